@@ -1,0 +1,274 @@
+//! The p-based distance field D_p (§IV-A): shortest-path length from a base
+//! point p inside G_r, swept only to a radius (the paper's 2h).
+//!
+//! Method: fast marching (Sethian) on the face-neighbour stencil, second order
+//! where two upwind cells are known and first order otherwise, with the cells
+//! within 1.5 voxels of p initialised to their exact Euclidean distance.
+//! Cells outside G_r are obstacles.
+//!
+//! Measured error (`cargo test -p cageloop-core distance -- --nocapture`,
+//! h = 1, open 61³ box, source at the centre; around a cylinder of radius 8):
+//!
+//! | path                                   | error of D        |
+//! |----------------------------------------|-------------------|
+//! | straight line along an axis, 28 cells  | +0.0% (exact)     |
+//! | straight line along the (1,1,1) diagonal, 28 cells | +1.2% |
+//! | straight line along (2,1,0), 27 cells  | −0.7%             |
+//! | round a cylinder (tangent + arc), 43 cells | +2.5%         |
+//!
+//! against +8.2% (worst direction) and staircase paths for 26-neighbour
+//! Dijkstra. The residual error is removed downstream: loops are tightened
+//! against the continuous offset field ([`crate::tighten`]).
+
+use crate::geom::{dist, V3};
+use crate::space::Space;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+const FAR: u8 = 0;
+const TRIAL: u8 = 1;
+const KNOWN: u8 = 2;
+
+#[derive(PartialEq)]
+struct Entry(f64, u32);
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Entry {
+    // BinaryHeap is a max-heap: reverse so the smallest distance pops first.
+    fn cmp(&self, other: &Self) -> Ordering {
+        other.0.total_cmp(&self.0).then_with(|| other.1.cmp(&self.1))
+    }
+}
+
+/// Reusable buffers for repeated marches over one [`Space`].
+pub struct Marcher {
+    /// D_p per compact cell; `f64::INFINITY` where not reached
+    pub dist: Vec<f64>,
+    /// whether each cell's value is final (reached within the radius)
+    pub known: Vec<bool>,
+    state: Vec<u8>,
+    heap: BinaryHeap<Entry>,
+}
+
+impl Marcher {
+    pub fn new(space: &Space) -> Marcher {
+        let n = space.len();
+        Marcher { dist: vec![f64::INFINITY; n], known: vec![false; n], state: vec![FAR; n], heap: BinaryHeap::new() }
+    }
+
+    /// Compute D_p from `source` up to `radius`. Returns the number of cells
+    /// reached, 0 when no cell of G_r lies within 1.5 voxels of the source.
+    pub fn march(&mut self, space: &Space, source: V3, radius: f64) -> usize {
+        self.dist.iter_mut().for_each(|d| *d = f64::INFINITY);
+        self.known.iter_mut().for_each(|k| *k = false);
+        self.state.iter_mut().for_each(|s| *s = FAR);
+        self.heap.clear();
+        let seeds = space.cells_near(source, 1.5 * space.h);
+        for &c in &seeds {
+            self.dist[c] = dist(space.position(c), source);
+            self.state[c] = KNOWN;
+            self.known[c] = true;
+        }
+        if seeds.is_empty() {
+            return 0;
+        }
+        for &c in &seeds {
+            self.update_neighbours(space, c);
+        }
+        let mut reached = seeds.len();
+        while let Some(Entry(d, c)) = self.heap.pop() {
+            let c = c as usize;
+            if self.state[c] == KNOWN || d > self.dist[c] {
+                continue; // stale heap entry
+            }
+            if d > radius {
+                break;
+            }
+            self.state[c] = KNOWN;
+            self.known[c] = true;
+            reached += 1;
+            self.update_neighbours(space, c);
+        }
+        // trial values beyond the radius are not final
+        for c in 0..self.dist.len() {
+            if !self.known[c] {
+                self.dist[c] = f64::INFINITY;
+            }
+        }
+        reached
+    }
+
+    fn update_neighbours(&mut self, space: &Space, c: usize) {
+        for n in 0..6 {
+            let m = space.nbr[c][n];
+            if m < 0 || self.state[m as usize] == KNOWN {
+                continue;
+            }
+            let m = m as usize;
+            let t = self.solve(space, m);
+            if t < self.dist[m] {
+                self.dist[m] = t;
+                self.state[m] = TRIAL;
+                self.heap.push(Entry(t, m as u32));
+            }
+        }
+    }
+
+    /// Upwind value of cell `c` from its known face neighbours.
+    fn solve(&self, space: &Space, c: usize) -> f64 {
+        // per axis: (first-order value a1, optional second-order value a2)
+        let mut axes: [(f64, f64); 3] = [(f64::INFINITY, f64::INFINITY); 3];
+        for (axis, slot) in axes.iter_mut().enumerate() {
+            for side in 0..2 {
+                let dir = 2 * axis + side;
+                let m = space.nbr[c][dir];
+                if m < 0 || self.state[m as usize] != KNOWN {
+                    continue;
+                }
+                let a1 = self.dist[m as usize];
+                if a1 < slot.0 {
+                    let m2 = space.nbr[m as usize][dir];
+                    let a2 = if m2 >= 0 && self.state[m2 as usize] == KNOWN && self.dist[m2 as usize] <= a1 {
+                        self.dist[m2 as usize]
+                    } else {
+                        f64::INFINITY
+                    };
+                    *slot = (a1, a2);
+                }
+            }
+        }
+        let h = space.h;
+        solve_second_order(&axes, h).unwrap_or_else(|| solve_first_order(&axes, h))
+    }
+}
+
+/// Solve Σ α_i (T − β_i)² = h² over the axes sorted by upwind value, adding
+/// axes while the solution stays upwind of them.
+fn solve_terms(terms: &mut [(f64, f64, f64)], h: f64) -> Option<f64> {
+    // terms: (upwind value a1 for ordering, alpha, beta)
+    terms.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut best = None;
+    let (mut sa, mut sb, mut sc) = (0.0, 0.0, 0.0);
+    for k in 0..terms.len() {
+        let (_, alpha, beta) = terms[k];
+        sa += alpha;
+        sb += alpha * beta;
+        sc += alpha * beta * beta;
+        let disc = sb * sb - sa * (sc - h * h);
+        if disc < 0.0 {
+            break;
+        }
+        let t = (sb + disc.sqrt()) / sa;
+        if t < terms[k].0 {
+            break;
+        }
+        best = Some(t);
+        if k + 1 == terms.len() || t <= terms[k + 1].0 {
+            break;
+        }
+    }
+    best
+}
+
+fn solve_first_order(axes: &[(f64, f64); 3], h: f64) -> f64 {
+    let mut terms: Vec<(f64, f64, f64)> = axes.iter().filter(|a| a.0.is_finite()).map(|a| (a.0, 1.0, a.0)).collect();
+    let fallback = terms.iter().map(|t| t.0).fold(f64::INFINITY, f64::min) + h;
+    solve_terms(&mut terms, h).unwrap_or(fallback)
+}
+
+fn solve_second_order(axes: &[(f64, f64); 3], h: f64) -> Option<f64> {
+    let mut terms: Vec<(f64, f64, f64)> = axes
+        .iter()
+        .filter(|a| a.0.is_finite())
+        .map(|&(a1, a2)| if a2.is_finite() { (a1, 2.25, (4.0 * a1 - a2) / 3.0) } else { (a1, 1.0, a1) })
+        .collect();
+    if terms.iter().all(|t| t.1 == 1.0) {
+        return None; // nothing second order: let the first-order solver decide
+    }
+    solve_terms(&mut terms, h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::space::tests::full_box;
+
+    fn rel_err(got: f64, want: f64) -> f64 {
+        (got - want) / want
+    }
+
+    fn value_at(space: &Space, m: &Marcher, ijk: [i64; 3]) -> f64 {
+        let c = space.compact[space.flat_at(ijk).unwrap()];
+        m.dist[c as usize]
+    }
+
+    #[test]
+    fn straight_lines_in_open_space() {
+        let n = 61;
+        let s = full_box(n, 1.0);
+        let mut m = Marcher::new(&s);
+        let src = [30.0, 30.0, 30.0];
+        m.march(&s, src, 1e9);
+        let axis = rel_err(value_at(&s, &m, [58, 30, 30]), 28.0);
+        let d = 28.0 / 3f64.sqrt();
+        let k = d.round();
+        let diag = rel_err(value_at(&s, &m, [30 + k as i64, 30 + k as i64, 30 + k as i64]), 3f64.sqrt() * k);
+        let p = [30 + 24, 30 + 12, 30];
+        let skew = rel_err(value_at(&s, &m, p), (24.0f64 * 24.0 + 12.0 * 12.0).sqrt());
+        println!("axis {axis:+.4} diagonal {diag:+.4} (2,1,0) {skew:+.4}");
+        assert!(axis.abs() < 0.005);
+        assert!(diag.abs() < 0.03);
+        assert!(skew.abs() < 0.02);
+    }
+
+    #[test]
+    fn around_a_cylinder_obstacle() {
+        // open box with a cylinder of radius rho along z removed; source on one
+        // side, target on the opposite side: geodesic = 2 tangents + an arc.
+        let n = 61;
+        let rho = 8.0;
+        let c = 30.0;
+        let mut mask = vec![true; n * n * n];
+        for i in 0..n {
+            for j in 0..n {
+                let r = ((i as f64 - c).powi(2) + (j as f64 - c).powi(2)).sqrt();
+                if r <= rho {
+                    for k in 0..n {
+                        mask[(i * n + j) * n + k] = false;
+                    }
+                }
+            }
+        }
+        let s = Space::from_mask(&mask, [n, n, n], [0.0; 3], 1.0);
+        let mut m = Marcher::new(&s);
+        let d = 20.0;
+        m.march(&s, [c - d, c, c], 1e9);
+        let got = value_at(&s, &m, [(c + d) as i64, c as i64, c as i64]);
+        let tangent = (d * d - rho * rho).sqrt();
+        let want = 2.0 * tangent + rho * (std::f64::consts::PI - 2.0 * (rho / d).acos());
+        let e = rel_err(got, want);
+        println!("cylinder: {got:.3} vs exact {want:.3}: {e:+.4}");
+        assert!(e > -0.01 && e < 0.05);
+    }
+
+    #[test]
+    fn sweep_stops_at_the_radius_and_obstacles_block() {
+        let s = full_box(21, 0.5);
+        let mut m = Marcher::new(&s);
+        m.march(&s, [5.0, 5.0, 5.0], 2.0);
+        for c in 0..s.len() {
+            if m.known[c] {
+                assert!(m.dist[c] <= 2.0);
+            } else {
+                assert!(m.dist[c].is_infinite());
+                assert!(dist(s.position(c), [5.0, 5.0, 5.0]) > 1.9);
+            }
+        }
+        // a source far from every cell reaches nothing
+        assert_eq!(m.march(&s, [100.0, 0.0, 0.0], 2.0), 0);
+    }
+}

@@ -1,0 +1,85 @@
+//! A scalar field sampled on the voxel grid, evaluated between grid points by
+//! trilinear interpolation. Loop tightening evaluates the offset function f
+//! thousands of times per loop; interpolating the grid samples costs a few
+//! nanoseconds where the RBF itself costs one pass over all its centres.
+//! Outside the grid the nearest border value is used.
+
+use crate::geom::V3;
+
+pub struct GridField<'a> {
+    pub shape: [usize; 3],
+    pub origin: V3,
+    pub h: f64,
+    /// values at grid points, C order, length nx·ny·nz
+    pub values: &'a [f64],
+}
+
+impl GridField<'_> {
+    #[inline]
+    fn at(&self, i: usize, j: usize, k: usize) -> f64 {
+        self.values[(i * self.shape[1] + j) * self.shape[2] + k]
+    }
+
+    /// Cell index and fractional position along each axis, clamped to the grid.
+    #[inline]
+    fn locate(&self, x: V3) -> ([usize; 3], V3) {
+        let mut idx = [0usize; 3];
+        let mut t = [0.0; 3];
+        for a in 0..3 {
+            let n = self.shape[a];
+            let u = ((x[a] - self.origin[a]) / self.h).clamp(0.0, (n - 1) as f64);
+            let i = (u.floor() as usize).min(n.saturating_sub(2));
+            idx[a] = i;
+            t[a] = u - i as f64;
+        }
+        (idx, t)
+    }
+
+    /// (value, gradient) at `x`.
+    pub fn sample(&self, x: V3) -> (f64, V3) {
+        let ([i, j, k], [tx, ty, tz]) = self.locate(x);
+        let c = |a, b, d| self.at(i + a, j + b, k + d);
+        let (c000, c100, c010, c110) = (c(0, 0, 0), c(1, 0, 0), c(0, 1, 0), c(1, 1, 0));
+        let (c001, c101, c011, c111) = (c(0, 0, 1), c(1, 0, 1), c(0, 1, 1), c(1, 1, 1));
+        let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+        let c00 = lerp(c000, c100, tx);
+        let c10 = lerp(c010, c110, tx);
+        let c01 = lerp(c001, c101, tx);
+        let c11 = lerp(c011, c111, tx);
+        let c0 = lerp(c00, c10, ty);
+        let c1 = lerp(c01, c11, ty);
+        let value = lerp(c0, c1, tz);
+        let dz = (c1 - c0) / self.h;
+        let dy = (lerp(c10, c11, tz) - lerp(c00, c01, tz)) / self.h;
+        let x0 = lerp(lerp(c000, c010, ty), lerp(c001, c011, ty), tz);
+        let x1 = lerp(lerp(c100, c110, ty), lerp(c101, c111, ty), tz);
+        let dx = (x1 - x0) / self.h;
+        (value, [dx, dy, dz])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn linear_fields_are_reproduced_exactly() {
+        let shape = [5, 6, 7];
+        let h = 0.1;
+        let origin = [-0.2, 0.1, 0.3];
+        let lin = |p: V3| 1.0 + 2.0 * p[0] - 3.0 * p[1] + 0.5 * p[2];
+        let mut v = Vec::new();
+        for i in 0..5 {
+            for j in 0..6 {
+                for k in 0..7 {
+                    v.push(lin([origin[0] + h * i as f64, origin[1] + h * j as f64, origin[2] + h * k as f64]));
+                }
+            }
+        }
+        let f = GridField { shape, origin, h, values: &v };
+        let x = [0.013, 0.377, 0.61];
+        let (val, g) = f.sample(x);
+        assert!((val - lin(x)).abs() < 1e-12);
+        assert!((g[0] - 2.0).abs() < 1e-9 && (g[1] + 3.0).abs() < 1e-9 && (g[2] - 0.5).abs() < 1e-9);
+    }
+}

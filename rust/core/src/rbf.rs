@@ -1,0 +1,121 @@
+//! Evaluation of the paper's offset RBF (§V-A):
+//!
+//! f(x) = Σ_i w_i φ(‖x − c_i‖) + c0 + c1·x + c2·y + c3·z,   φ(t) = t.
+//!
+//! The linear system is solved in Python (scipy); this module only evaluates
+//! f, ∇f and the Hessian at many points, in parallel over points.
+
+use crate::geom::V3;
+use rayon::prelude::*;
+
+/// A fitted RBF: `centres` (n), `weights` (n) and the linear polynomial
+/// `poly = [c0, c1, c2, c3]`.
+pub struct Rbf<'a> {
+    pub centres: &'a [V3],
+    pub weights: &'a [f64],
+    pub poly: [f64; 4],
+}
+
+impl Rbf<'_> {
+    /// f(x).
+    pub fn value(&self, x: V3) -> f64 {
+        let mut s = self.poly[0] + self.poly[1] * x[0] + self.poly[2] * x[1] + self.poly[3] * x[2];
+        for (c, w) in self.centres.iter().zip(self.weights) {
+            let dx = x[0] - c[0];
+            let dy = x[1] - c[1];
+            let dz = x[2] - c[2];
+            s += w * (dx * dx + dy * dy + dz * dz).sqrt();
+        }
+        s
+    }
+
+    /// (f, ∇f, Hessian as row-major 3×3). ∇‖x−c‖ = u, H = (I − u uᵀ)/t with
+    /// u = (x−c)/t; a centre closer than 1e-12 contributes nothing (its
+    /// derivative is undefined there and the term is zero).
+    pub fn derivatives(&self, x: V3) -> (f64, V3, [f64; 9]) {
+        let mut f = self.poly[0] + self.poly[1] * x[0] + self.poly[2] * x[1] + self.poly[3] * x[2];
+        let mut g = [self.poly[1], self.poly[2], self.poly[3]];
+        let mut h = [0.0; 9];
+        for (c, w) in self.centres.iter().zip(self.weights) {
+            let d = [x[0] - c[0], x[1] - c[1], x[2] - c[2]];
+            let t = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            f += w * t;
+            if t < 1e-12 {
+                continue;
+            }
+            let u = [d[0] / t, d[1] / t, d[2] / t];
+            for a in 0..3 {
+                g[a] += w * u[a];
+                for b in 0..3 {
+                    let delta = if a == b { 1.0 } else { 0.0 };
+                    h[3 * a + b] += w * (delta - u[a] * u[b]) / t;
+                }
+            }
+        }
+        (f, g, h)
+    }
+}
+
+/// f at every point, in parallel.
+pub fn evaluate(rbf: &Rbf, points: &[V3]) -> Vec<f64> {
+    points.par_iter().with_min_len(64).map(|&p| rbf.value(p)).collect()
+}
+
+/// f, ∇f (n×3) and Hessians (n×9) at every point, in parallel.
+pub fn evaluate_derivatives(rbf: &Rbf, points: &[V3]) -> (Vec<f64>, Vec<V3>, Vec<[f64; 9]>) {
+    let out: Vec<(f64, V3, [f64; 9])> = points.par_iter().with_min_len(16).map(|&p| rbf.derivatives(p)).collect();
+    let mut f = Vec::with_capacity(out.len());
+    let mut g = Vec::with_capacity(out.len());
+    let mut h = Vec::with_capacity(out.len());
+    for (a, b, c) in out {
+        f.push(a);
+        g.push(b);
+        h.push(c);
+    }
+    (f, g, h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample_rbf() -> (Vec<V3>, Vec<f64>) {
+        let c = vec![[0.0, 0.0, 0.0], [1.0, 0.2, -0.3], [-0.4, 0.9, 0.5]];
+        let w = vec![0.7, -0.2, -0.5];
+        (c, w)
+    }
+
+    #[test]
+    fn derivatives_match_finite_differences() {
+        let (c, w) = sample_rbf();
+        let rbf = Rbf { centres: &c, weights: &w, poly: [0.1, 0.2, -0.3, 0.4] };
+        let x = [0.3, -0.2, 0.6];
+        let (f, g, h) = rbf.derivatives(x);
+        assert!((f - rbf.value(x)).abs() < 1e-14);
+        let e = 1e-5;
+        for a in 0..3 {
+            let mut xp = x;
+            let mut xm = x;
+            xp[a] += e;
+            xm[a] -= e;
+            let fd = (rbf.value(xp) - rbf.value(xm)) / (2.0 * e);
+            assert!((fd - g[a]).abs() < 1e-8, "grad {a}: {fd} vs {}", g[a]);
+            let (_, gp, _) = rbf.derivatives(xp);
+            let (_, gm, _) = rbf.derivatives(xm);
+            for b in 0..3 {
+                let hd = (gp[b] - gm[b]) / (2.0 * e);
+                assert!((hd - h[3 * a + b]).abs() < 1e-6, "hess {a}{b}");
+            }
+        }
+    }
+
+    #[test]
+    fn single_centre_is_the_distance_function() {
+        let c = vec![[0.0, 0.0, 0.0]];
+        let w = vec![1.0];
+        let rbf = Rbf { centres: &c, weights: &w, poly: [0.0; 4] };
+        let pts = vec![[3.0, 4.0, 0.0], [0.0, 0.0, 2.0]];
+        let f = evaluate(&rbf, &pts);
+        assert!((f[0] - 5.0).abs() < 1e-14 && (f[1] - 2.0).abs() < 1e-14);
+    }
+}

@@ -1,0 +1,236 @@
+//! Tightening a loop against the continuous offset field (§III-B Def. 2).
+//!
+//! Voxel paths are staircases and fast marching lengths are a few percent
+//! long, so every traced loop is shortened: alternate a Laplacian step (move
+//! each vertex half way to the midpoint of its neighbours, which shortens the
+//! polyline) with a projection back into the grasping space — Newton steps
+//! along ∇f onto {f ≥ r}, then onto each violated half-space of the grown
+//! hull. The fixed point is a polyline that is locally shortest in G_r,
+//! i.e. a caging loop candidate of Definition 2, including at its base point.
+//! A loop that encloses nothing shrinks towards a point; once it is shorter
+//! than `min_length` it is reported as collapsed, which is how noise loops
+//! are rejected. Coarse-to-fine (4, 2, 1 × the spacing) for speed.
+
+use crate::field::GridField;
+use crate::geom::{add, closed_length, dot, resample_closed, scale, sub, V3};
+use rayon::prelude::*;
+
+/// The grasping space as continuous constraints.
+pub struct Constraints<'a> {
+    /// offset function f sampled on the grid
+    pub field: GridField<'a>,
+    /// the offset r: points must satisfy f ≥ level
+    pub level: f64,
+    /// half-spaces [nx, ny, nz, d] with unit n: inside when n·x ≤ d
+    pub hull: &'a [[f64; 4]],
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct TightenParams {
+    /// final vertex spacing
+    pub spacing: f64,
+    /// Laplacian steps per resolution level at most
+    pub max_iterations: usize,
+    /// stop a level when the length changes by less than this fraction over 5 steps
+    pub tolerance: f64,
+    /// shorter than this: collapsed (encloses nothing)
+    pub min_length: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct Tightened {
+    pub points: Vec<V3>,
+    pub length: f64,
+    pub collapsed: bool,
+    pub converged: bool,
+    pub iterations: usize,
+    /// largest distance of a vertex from G_r after the last projection
+    pub violation: f64,
+}
+
+impl Constraints<'_> {
+    /// Move `x` into G_r: Newton onto f = level where f < level, then onto
+    /// the violated hull planes; three rounds.
+    pub fn project(&self, mut x: V3) -> V3 {
+        let h = self.field.h;
+        for _ in 0..3 {
+            let (v, g) = self.field.sample(x);
+            if v < self.level {
+                let gg = dot(g, g);
+                if gg > 1e-18 {
+                    let mut step = (self.level - v) / gg;
+                    let move_len = step * gg.sqrt();
+                    if move_len > h {
+                        step *= h / move_len;
+                    }
+                    x = add(x, scale(g, step));
+                }
+            }
+            let mut outside = false;
+            for p in self.hull {
+                let s = p[0] * x[0] + p[1] * x[1] + p[2] * x[2] - p[3];
+                if s > 0.0 {
+                    x = sub(x, scale([p[0], p[1], p[2]], s));
+                    outside = true;
+                }
+            }
+            if !outside && self.field.sample(x).0 >= self.level - 1e-9 * h {
+                break;
+            }
+        }
+        x
+    }
+
+    /// How far `x` is from satisfying the constraints (0 inside).
+    pub fn violation(&self, x: V3) -> f64 {
+        let (v, g) = self.field.sample(x);
+        let field_gap = if v < self.level { (self.level - v) / dot(g, g).sqrt().max(1e-12) } else { 0.0 };
+        let hull_gap = self
+            .hull
+            .iter()
+            .map(|p| p[0] * x[0] + p[1] * x[1] + p[2] * x[2] - p[3])
+            .fold(0.0, f64::max);
+        field_gap.max(hull_gap)
+    }
+}
+
+fn laplacian_step(pts: &[V3], lambda: f64) -> Vec<V3> {
+    let n = pts.len();
+    (0..n)
+        .map(|i| {
+            let a = pts[(i + n - 1) % n];
+            let b = pts[(i + 1) % n];
+            let mid = scale(add(a, b), 0.5);
+            add(pts[i], scale(sub(mid, pts[i]), lambda))
+        })
+        .collect()
+}
+
+fn vertex_count(length: f64, spacing: f64) -> usize {
+    ((length / spacing).round() as usize).max(8)
+}
+
+/// Tighten one closed polyline.
+pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tightened {
+    let mut pts: Vec<V3> = loop_points.iter().map(|&x| c.project(x)).collect();
+    let mut total_iterations = 0;
+    let mut converged = false;
+    for level in [4.0, 2.0, 1.0] {
+        let spacing = p.spacing * level;
+        let mut length = closed_length(&pts);
+        if level > 1.0 && length / spacing < 12.0 {
+            continue; // too few vertices at this level to mean anything
+        }
+        pts = resample_closed(&pts, vertex_count(length, spacing));
+        converged = false;
+        let mut since_check = 0;
+        for _ in 0..p.max_iterations {
+            pts = laplacian_step(&pts, 0.5).into_iter().map(|x| c.project(x)).collect();
+            total_iterations += 1;
+            since_check += 1;
+            if since_check == 5 {
+                since_check = 0;
+                let new_length = closed_length(&pts);
+                if new_length < p.min_length {
+                    return Tightened {
+                        length: new_length,
+                        violation: pts.iter().map(|&x| c.violation(x)).fold(0.0, f64::max),
+                        points: pts,
+                        collapsed: true,
+                        converged: false,
+                        iterations: total_iterations,
+                    };
+                }
+                pts = resample_closed(&pts, vertex_count(new_length, spacing));
+                pts = pts.into_iter().map(|x| c.project(x)).collect();
+                if (length - new_length).abs() < p.tolerance * new_length {
+                    converged = true;
+                    break;
+                }
+                length = new_length;
+            }
+        }
+    }
+    let length = closed_length(&pts);
+    Tightened {
+        violation: pts.iter().map(|&x| c.violation(x)).fold(0.0, f64::max),
+        collapsed: length < p.min_length,
+        points: pts,
+        length,
+        converged,
+        iterations: total_iterations,
+    }
+}
+
+/// Tighten many loops in parallel; output order follows the input.
+pub fn tighten_many(c: &Constraints, loops: &[Vec<V3>], p: &TightenParams) -> Vec<Tightened> {
+    loops.par_iter().map(|l| tighten(c, l, p)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// f = distance from the z axis, sampled on a grid: the offset surface
+    /// f = r is a cylinder of radius r; a loose wobbly loop around the axis
+    /// must tighten to the circle of length 2πr.
+    #[test]
+    fn a_loop_round_a_cylinder_tightens_to_the_circle() {
+        let n = 41;
+        let h = 0.005;
+        let origin = [-0.1, -0.1, -0.1];
+        let mut v = Vec::with_capacity(n * n * n);
+        for i in 0..n {
+            for j in 0..n {
+                for _k in 0..n {
+                    let x = origin[0] + h * i as f64;
+                    let y = origin[1] + h * j as f64;
+                    v.push((x * x + y * y).sqrt());
+                }
+            }
+        }
+        let field = GridField { shape: [n, n, n], origin, h, values: &v };
+        let r = 0.03;
+        let c = Constraints { field, level: r, hull: &[] };
+        let wobbly: Vec<V3> = (0..60)
+            .map(|i| {
+                let t = i as f64 / 60.0 * std::f64::consts::TAU;
+                let rad = 0.06 + 0.01 * (5.0 * t).sin();
+                [rad * t.cos(), rad * t.sin(), 0.01 * (3.0 * t).cos()]
+            })
+            .collect();
+        let p = TightenParams { spacing: h / 2.0, max_iterations: 3000, tolerance: 1e-6, min_length: 0.01 };
+        let t = tighten(&c, &wobbly, &p);
+        let exact = std::f64::consts::TAU * r;
+        assert!(!t.collapsed);
+        assert!((t.length - exact).abs() / exact < 0.01, "{} vs {}", t.length, exact);
+        assert!(t.violation < 1e-6);
+    }
+
+    #[test]
+    fn a_loop_round_nothing_collapses() {
+        let n = 21;
+        let v = vec![1.0; n * n * n]; // f = 1 ≥ level everywhere: free space
+        let field = GridField { shape: [n, n, n], origin: [0.0; 3], h: 0.01, values: &v };
+        let c = Constraints { field, level: 0.5, hull: &[] };
+        let ring: Vec<V3> = (0..40)
+            .map(|i| {
+                let t = i as f64 / 40.0 * std::f64::consts::TAU;
+                [0.1 + 0.05 * t.cos(), 0.1 + 0.05 * t.sin(), 0.1]
+            })
+            .collect();
+        let p = TightenParams { spacing: 0.005, max_iterations: 5000, tolerance: 1e-7, min_length: 0.05 };
+        assert!(tighten(&c, &ring, &p).collapsed);
+    }
+
+    #[test]
+    fn hull_planes_are_respected() {
+        let n = 11;
+        let v = vec![1.0; n * n * n];
+        let field = GridField { shape: [n, n, n], origin: [0.0; 3], h: 0.1, values: &v };
+        let hull = [[0.0, 0.0, 1.0, 0.5]]; // z ≤ 0.5
+        let c = Constraints { field, level: 0.0, hull: &hull };
+        let x = c.project([0.2, 0.3, 0.9]);
+        assert!((x[2] - 0.5).abs() < 1e-12 && c.violation(x) < 1e-12);
+    }
+}

@@ -1,0 +1,209 @@
+//! `cageloop._core`: thin PyO3 wrappers over `cageloop-core`.
+//!
+//! Each function converts numpy arrays to slices, releases the GIL for the
+//! parallel work and converts the results back. No logic lives here; see the
+//! Python wrappers in `cageloop/` for documentation of shapes and units.
+
+use cageloop_core::critical::Kind;
+use cageloop_core::field::GridField;
+use cageloop_core::geom::V3;
+use cageloop_core::rbf::{self, Rbf};
+use cageloop_core::space::Space;
+use cageloop_core::tighten::{tighten_many, Constraints, TightenParams};
+use cageloop_core::trace::{loops_from_bases, TraceParams};
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+fn points3(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<Vec<V3>> {
+    let v = a.as_array();
+    if v.ncols() != 3 {
+        return Err(PyValueError::new_err(format!("{what} must have shape (n, 3), got {:?}", v.shape())));
+    }
+    Ok(v.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect())
+}
+
+fn vec3(a: &PyReadonlyArray1<f64>, what: &str) -> PyResult<V3> {
+    let v = a.as_array();
+    if v.len() != 3 {
+        return Err(PyValueError::new_err(format!("{what} must have 3 entries")));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+fn to_array2(rows: &[V3]) -> Array2<f64> {
+    let mut out = Array2::zeros((rows.len(), 3));
+    for (i, r) in rows.iter().enumerate() {
+        for a in 0..3 {
+            out[[i, a]] = r[a];
+        }
+    }
+    out
+}
+
+fn poly4(a: &PyReadonlyArray1<f64>) -> PyResult<[f64; 4]> {
+    let v = a.as_array();
+    if v.len() != 4 {
+        return Err(PyValueError::new_err("poly must have 4 entries"));
+    }
+    Ok([v[0], v[1], v[2], v[3]])
+}
+
+/// f at points (m,) for an RBF with centres (n,3), weights (n,), poly (4,).
+#[pyfunction]
+fn rbf_evaluate<'py>(
+    py: Python<'py>,
+    centres: PyReadonlyArray2<f64>,
+    weights: PyReadonlyArray1<f64>,
+    poly: PyReadonlyArray1<f64>,
+    points: PyReadonlyArray2<f64>,
+) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+    let c = points3(&centres, "centres")?;
+    let w = weights.as_array().to_vec();
+    let p = poly4(&poly)?;
+    let x = points3(&points, "points")?;
+    if w.len() != c.len() {
+        return Err(PyValueError::new_err("weights and centres differ in length"));
+    }
+    let f = py.detach(|| rbf::evaluate(&Rbf { centres: &c, weights: &w, poly: p }, &x));
+    Ok(Array1::from(f).into_pyarray(py))
+}
+
+/// (f (m,), grad (m,3), hessian (m,3,3)) at points.
+#[pyfunction]
+fn rbf_derivatives<'py>(
+    py: Python<'py>,
+    centres: PyReadonlyArray2<f64>,
+    weights: PyReadonlyArray1<f64>,
+    poly: PyReadonlyArray1<f64>,
+    points: PyReadonlyArray2<f64>,
+) -> PyResult<(Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray3<f64>>)> {
+    let c = points3(&centres, "centres")?;
+    let w = weights.as_array().to_vec();
+    let p = poly4(&poly)?;
+    let x = points3(&points, "points")?;
+    if w.len() != c.len() {
+        return Err(PyValueError::new_err("weights and centres differ in length"));
+    }
+    let (f, g, h) = py.detach(|| rbf::evaluate_derivatives(&Rbf { centres: &c, weights: &w, poly: p }, &x));
+    let mut hess = Array3::zeros((h.len(), 3, 3));
+    for (i, m) in h.iter().enumerate() {
+        for a in 0..3 {
+            for b in 0..3 {
+                hess[[i, a, b]] = m[3 * a + b];
+            }
+        }
+    }
+    Ok((Array1::from(f).into_pyarray(py), to_array2(&g).into_pyarray(py), hess.into_pyarray(py)))
+}
+
+/// Trace raw p-based loops in the grasping space `mask` (nx,ny,nz bool) from
+/// every base point (b,3). Returns a dict of lists/arrays and counts.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn trace_loops<'py>(
+    py: Python<'py>,
+    mask: PyReadonlyArray3<bool>,
+    origin: PyReadonlyArray1<f64>,
+    spacing: f64,
+    bases: PyReadonlyArray2<f64>,
+    radius: f64,
+    min_value: f64,
+    min_separation: f64,
+    suppress_radius: f64,
+    max_per_base: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let m = mask.as_array();
+    let shape = [m.shape()[0], m.shape()[1], m.shape()[2]];
+    let flat: Vec<bool> = m.iter().copied().collect(); // logical C order
+    let o = vec3(&origin, "origin")?;
+    let b = points3(&bases, "bases")?;
+    if !(spacing > 0.0) {
+        return Err(PyValueError::new_err("spacing must be positive"));
+    }
+    let params = TraceParams { radius, min_value, min_separation, suppress_radius, max_per_base };
+    let (loops, stats) = py.detach(|| {
+        let space = Space::from_mask(&flat, shape, o, spacing);
+        loops_from_bases(&space, &b, &params)
+    });
+    let out = PyDict::new(py);
+    let pts = PyList::empty(py);
+    for l in &loops {
+        pts.append(to_array2(&l.points).into_pyarray(py))?;
+    }
+    out.set_item("points", pts)?;
+    out.set_item("base", Array1::from_iter(loops.iter().map(|l| l.base as i64)).into_pyarray(py))?;
+    out.set_item("is_maximum", Array1::from_iter(loops.iter().map(|l| l.kind == Kind::Maximum)).into_pyarray(py))?;
+    out.set_item("value", Array1::from_iter(loops.iter().map(|l| l.value)).into_pyarray(py))?;
+    out.set_item("separation", Array1::from_iter(loops.iter().map(|l| l.separation)).into_pyarray(py))?;
+    let crit: Vec<V3> = loops.iter().map(|l| l.critical).collect();
+    out.set_item("critical", to_array2(&crit).into_pyarray(py))?;
+    let s = PyDict::new(py);
+    s.set_item("bases_used", stats.bases_used)?;
+    s.set_item("saddles", stats.saddles)?;
+    s.set_item("maxima", stats.maxima)?;
+    s.set_item("traced", stats.traced)?;
+    s.set_item("kept", stats.kept)?;
+    out.set_item("stats", s)?;
+    Ok(out)
+}
+
+/// Tighten closed polylines against f ≥ level (f sampled on the grid) and the
+/// hull half-spaces (p,4). Returns one dict per loop.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn tighten_loops<'py>(
+    py: Python<'py>,
+    field: PyReadonlyArray3<f64>,
+    origin: PyReadonlyArray1<f64>,
+    spacing: f64,
+    level: f64,
+    hull: PyReadonlyArray2<f64>,
+    loops: Vec<PyReadonlyArray2<f64>>,
+    vertex_spacing: f64,
+    max_iterations: usize,
+    tolerance: f64,
+    min_length: f64,
+) -> PyResult<Bound<'py, PyList>> {
+    let f = field.as_array();
+    let shape = [f.shape()[0], f.shape()[1], f.shape()[2]];
+    if shape.iter().any(|&n| n < 2) {
+        return Err(PyValueError::new_err("field must have at least 2 samples per axis"));
+    }
+    let values: Vec<f64> = f.iter().copied().collect();
+    let o = vec3(&origin, "origin")?;
+    let hv = hull.as_array();
+    if hv.nrows() > 0 && hv.ncols() != 4 {
+        return Err(PyValueError::new_err("hull must have shape (p, 4)"));
+    }
+    let planes: Vec<[f64; 4]> = hv.rows().into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect();
+    let input: Vec<Vec<V3>> = loops.iter().map(|l| points3(l, "loop")).collect::<PyResult<_>>()?;
+    let params = TightenParams { spacing: vertex_spacing, max_iterations, tolerance, min_length };
+    let result = py.detach(|| {
+        let c = Constraints { field: GridField { shape, origin: o, h: spacing, values: &values }, level, hull: &planes };
+        tighten_many(&c, &input, &params)
+    });
+    let out = PyList::empty(py);
+    for t in result {
+        let d = PyDict::new(py);
+        d.set_item("points", to_array2(&t.points).into_pyarray(py))?;
+        d.set_item("length", t.length)?;
+        d.set_item("collapsed", t.collapsed)?;
+        d.set_item("converged", t.converged)?;
+        d.set_item("iterations", t.iterations)?;
+        d.set_item("violation", t.violation)?;
+        out.append(d)?;
+    }
+    Ok(out)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(rbf_evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(rbf_derivatives, m)?)?;
+    m.add_function(wrap_pyfunction!(trace_loops, m)?)?;
+    m.add_function(wrap_pyfunction!(tighten_loops, m)?)?;
+    Ok(())
+}
