@@ -146,15 +146,24 @@ impl Marcher {
     }
 }
 
-/// Solve Σ α_i (T − β_i)² = h² over the axes sorted by upwind value, adding
-/// axes while the solution stays upwind of them.
-fn solve_terms(terms: &mut [(f64, f64, f64)], h: f64) -> Option<f64> {
-    // terms: (upwind value a1 for ordering, alpha, beta)
-    terms.sort_by(|a, b| a.0.total_cmp(&b.0));
+/// One upwind term α (T − β)² of the discrete eikonal equation, ordered by
+/// the upwind value `a` it came from.
+#[derive(Clone, Copy)]
+struct Term {
+    a: f64,
+    alpha: f64,
+    beta: f64,
+}
+
+/// Solve Σ α_i (T − β_i)² = h² over the terms sorted by upwind value, adding
+/// terms while the solution stays upwind of them. Fixed-size: no allocation
+/// in the inner loop of the march.
+fn solve_terms(terms: &mut [Term], h: f64) -> Option<f64> {
+    terms.sort_unstable_by(|x, y| x.a.total_cmp(&y.a));
     let mut best = None;
     let (mut sa, mut sb, mut sc) = (0.0, 0.0, 0.0);
     for k in 0..terms.len() {
-        let (_, alpha, beta) = terms[k];
+        let Term { a, alpha, beta } = terms[k];
         sa += alpha;
         sb += alpha * beta;
         sc += alpha * beta * beta;
@@ -163,33 +172,48 @@ fn solve_terms(terms: &mut [(f64, f64, f64)], h: f64) -> Option<f64> {
             break;
         }
         let t = (sb + disc.sqrt()) / sa;
-        if t < terms[k].0 {
+        if t < a {
             break;
         }
         best = Some(t);
-        if k + 1 == terms.len() || t <= terms[k + 1].0 {
+        if k + 1 == terms.len() || t <= terms[k + 1].a {
             break;
         }
     }
     best
 }
 
+fn collect_terms(axes: &[(f64, f64); 3], second_order: bool) -> ([Term; 3], usize, bool) {
+    let mut terms = [Term { a: 0.0, alpha: 0.0, beta: 0.0 }; 3];
+    let mut n = 0;
+    let mut any_second = false;
+    for &(a1, a2) in axes {
+        if !a1.is_finite() {
+            continue;
+        }
+        terms[n] = if second_order && a2.is_finite() {
+            any_second = true;
+            Term { a: a1, alpha: 2.25, beta: (4.0 * a1 - a2) / 3.0 }
+        } else {
+            Term { a: a1, alpha: 1.0, beta: a1 }
+        };
+        n += 1;
+    }
+    (terms, n, any_second)
+}
+
 fn solve_first_order(axes: &[(f64, f64); 3], h: f64) -> f64 {
-    let mut terms: Vec<(f64, f64, f64)> = axes.iter().filter(|a| a.0.is_finite()).map(|a| (a.0, 1.0, a.0)).collect();
-    let fallback = terms.iter().map(|t| t.0).fold(f64::INFINITY, f64::min) + h;
-    solve_terms(&mut terms, h).unwrap_or(fallback)
+    let (mut terms, n, _) = collect_terms(axes, false);
+    let fallback = terms[..n].iter().map(|t| t.a).fold(f64::INFINITY, f64::min) + h;
+    solve_terms(&mut terms[..n], h).unwrap_or(fallback)
 }
 
 fn solve_second_order(axes: &[(f64, f64); 3], h: f64) -> Option<f64> {
-    let mut terms: Vec<(f64, f64, f64)> = axes
-        .iter()
-        .filter(|a| a.0.is_finite())
-        .map(|&(a1, a2)| if a2.is_finite() { (a1, 2.25, (4.0 * a1 - a2) / 3.0) } else { (a1, 1.0, a1) })
-        .collect();
-    if terms.iter().all(|t| t.1 == 1.0) {
+    let (mut terms, n, any_second) = collect_terms(axes, true);
+    if !any_second {
         return None; // nothing second order: let the first-order solver decide
     }
-    solve_terms(&mut terms, h)
+    solve_terms(&mut terms[..n], h)
 }
 
 #[cfg(test)]

@@ -9,7 +9,8 @@
 //! i.e. a caging loop candidate of Definition 2, including at its base point.
 //! A loop that encloses nothing shrinks towards a point; once it is shorter
 //! than `min_length` it is reported as collapsed, which is how noise loops
-//! are rejected. Coarse-to-fine (4, 2, 1 × the spacing) for speed.
+//! are rejected. Coarse-to-fine (…, 4, 2, 1 × the spacing) for speed; only
+//! the hull planes near the loop are tested.
 
 use crate::field::GridField;
 use crate::geom::{add, closed_length, dot, resample_closed, scale, sub, V3};
@@ -29,6 +30,8 @@ pub struct Constraints<'a> {
 pub struct TightenParams {
     /// final vertex spacing
     pub spacing: f64,
+    /// resolution levels, coarsest first: spacing·2^(levels−1), …, spacing
+    pub levels: u32,
     /// Laplacian steps per resolution level at most
     pub max_iterations: usize,
     /// stop a level when the length changes by less than this fraction over 5 steps
@@ -48,7 +51,21 @@ pub struct Tightened {
     pub violation: f64,
 }
 
-impl Constraints<'_> {
+impl<'a> Constraints<'a> {
+    /// The same constraints with only the hull planes that come within
+    /// `margin` of some point of `pts` (the others cannot bind while no
+    /// point moves further than `margin`).
+    pub fn near(&self, pts: &[V3], margin: f64, store: &'a mut Vec<[f64; 4]>) -> Constraints<'a>
+    where
+        Self: Sized,
+    {
+        store.clear();
+        store.extend(self.hull.iter().copied().filter(|p| {
+            pts.iter().any(|x| p[0] * x[0] + p[1] * x[1] + p[2] * x[2] - p[3] > -margin)
+        }));
+        Constraints { field: GridField { values: self.field.values, ..self.field }, level: self.level, hull: store }
+    }
+
     /// Move `x` into G_r: Newton onto f = level where f < level, then onto
     /// the violated hull planes; three rounds.
     pub fn project(&self, mut x: V3) -> V3 {
@@ -115,40 +132,44 @@ pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tighte
     let mut pts: Vec<V3> = loop_points.iter().map(|&x| c.project(x)).collect();
     let mut total_iterations = 0;
     let mut converged = false;
-    for level in [4.0, 2.0, 1.0] {
-        let spacing = p.spacing * level;
+    let mut planes = Vec::new();
+    for level in (0..p.levels.max(1)).rev() {
+        let spacing = p.spacing * f64::from(1u32 << level);
         let mut length = closed_length(&pts);
-        if level > 1.0 && length / spacing < 12.0 {
+        if level > 0 && length / spacing < 12.0 {
             continue; // too few vertices at this level to mean anything
         }
         pts = resample_closed(&pts, vertex_count(length, spacing));
         converged = false;
+        // between plane refreshes (every 5 steps) a vertex moves less than this
+        let margin = 5.0 * c.field.h + 2.0 * spacing;
+        let mut local = c.near(&pts, margin, &mut planes);
         let mut since_check = 0;
         for _ in 0..p.max_iterations {
-            pts = laplacian_step(&pts, 0.5).into_iter().map(|x| c.project(x)).collect();
+            pts = laplacian_step(&pts, 0.5).into_iter().map(|x| local.project(x)).collect();
             total_iterations += 1;
             since_check += 1;
-            if since_check == 5 {
-                since_check = 0;
-                let new_length = closed_length(&pts);
-                if new_length < p.min_length {
-                    return Tightened {
-                        length: new_length,
-                        violation: pts.iter().map(|&x| c.violation(x)).fold(0.0, f64::max),
-                        points: pts,
-                        collapsed: true,
-                        converged: false,
-                        iterations: total_iterations,
-                    };
-                }
-                pts = resample_closed(&pts, vertex_count(new_length, spacing));
-                pts = pts.into_iter().map(|x| c.project(x)).collect();
-                if (length - new_length).abs() < p.tolerance * new_length {
-                    converged = true;
-                    break;
-                }
-                length = new_length;
+            if since_check < 5 {
+                continue;
             }
+            since_check = 0;
+            let new_length = closed_length(&pts);
+            if new_length < p.min_length {
+                converged = false;
+                break;
+            }
+            pts = resample_closed(&pts, vertex_count(new_length, spacing));
+            pts = pts.into_iter().map(|x| local.project(x)).collect();
+            if (length - new_length).abs() < p.tolerance * new_length {
+                converged = true;
+                break;
+            }
+            length = new_length;
+            drop(local);
+            local = c.near(&pts, margin, &mut planes);
+        }
+        if closed_length(&pts) < p.min_length {
+            break;
         }
     }
     let length = closed_length(&pts);
@@ -199,7 +220,7 @@ mod tests {
                 [rad * t.cos(), rad * t.sin(), 0.01 * (3.0 * t).cos()]
             })
             .collect();
-        let p = TightenParams { spacing: h / 2.0, max_iterations: 3000, tolerance: 1e-6, min_length: 0.01 };
+        let p = TightenParams { spacing: h / 2.0, levels: 3, max_iterations: 3000, tolerance: 1e-6, min_length: 0.01 };
         let t = tighten(&c, &wobbly, &p);
         let exact = std::f64::consts::TAU * r;
         assert!(!t.collapsed);
@@ -219,7 +240,7 @@ mod tests {
                 [0.1 + 0.05 * t.cos(), 0.1 + 0.05 * t.sin(), 0.1]
             })
             .collect();
-        let p = TightenParams { spacing: 0.005, max_iterations: 5000, tolerance: 1e-7, min_length: 0.05 };
+        let p = TightenParams { spacing: 0.005, levels: 3, max_iterations: 5000, tolerance: 1e-7, min_length: 0.05 };
         assert!(tighten(&c, &ring, &p).collapsed);
     }
 

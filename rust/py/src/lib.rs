@@ -163,6 +163,7 @@ fn tighten_loops<'py>(
     hull: PyReadonlyArray2<f64>,
     loops: Vec<PyReadonlyArray2<f64>>,
     vertex_spacing: f64,
+    levels: u32,
     max_iterations: usize,
     tolerance: f64,
     min_length: f64,
@@ -180,7 +181,7 @@ fn tighten_loops<'py>(
     }
     let planes: Vec<[f64; 4]> = hv.rows().into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect();
     let input: Vec<Vec<V3>> = loops.iter().map(|l| points3(l, "loop")).collect::<PyResult<_>>()?;
-    let params = TightenParams { spacing: vertex_spacing, max_iterations, tolerance, min_length };
+    let params = TightenParams { spacing: vertex_spacing, levels, max_iterations, tolerance, min_length };
     let result = py.detach(|| {
         let c = Constraints { field: GridField { shape, origin: o, h: spacing, values: &values }, level, hull: &planes };
         tighten_many(&c, &input, &params)

@@ -1,0 +1,134 @@
+"""Command line: ``cageloop plan INPUT [options]``.
+
+Exit status: 0 on success (also when no loop fits the hand: then ``loops``
+is empty and ``message`` says why), 2 with one line on stderr for bad input
+or options, 1 for an internal error, 130 when interrupted. Output files are
+written whole or not at all.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+from . import __version__
+from .errors import CageloopInputError
+from .gripper import builtin_names
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports usage errors as one line and exit 2."""
+
+    def error(self, message):  # noqa: D102 (argparse API)
+        raise CageloopInputError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog="cageloop", description="Caging loops for multi-finger grasps (Liu et al., ICRA 2018).")
+    parser.add_argument("--version", action="version", version=f"cageloop {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+    p = sub.add_parser("plan", help="compute caging loops for an object and a gripper")
+    p.add_argument("input", help="mesh file (OBJ, PLY, STL, OFF, GLB) or a bundled shape: torus, sphere, mug")
+    p.add_argument("--size", type=float, help="scale the object so its longest extent is SIZE metres")
+    p.add_argument("--gripper", default="bh8-282", help=f"profile name ({', '.join(builtin_names())}) or .toml/.json file")
+    p.add_argument("--finger-radius", type=float, help="override the finger sweep radius r (m)")
+    p.add_argument("--finger-length", type=float, help="override the finger length h (m)")
+    p.add_argument("--resolution", type=int, default=50, help="voxels along the longest axis (default 50)")
+    p.add_argument("--base-points", type=int, default=500, help="base points on S_r (default 500)")
+    p.add_argument("--max-loops", type=int, default=10, help="distinct loops to keep, best first (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", help="write the JSON here instead of standard output")
+    p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+    return parser
+
+
+def compact_json(text: str) -> str:
+    """Put innermost lists of numbers (points, bounds) on one line."""
+    number = r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?"
+    pattern = re.compile(r"\[\s*(" + number + r"(?:,\s*" + number + r")*)\s*\]")
+    return pattern.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text)
+
+
+def write_atomically(path: str, text: str) -> None:
+    """Write `text` to `path` via a temporary file in the same folder."""
+    target = Path(path)
+    if target.is_dir():
+        raise CageloopInputError(f"cannot write '{path}': it is a directory")
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise CageloopInputError(f"cannot write '{path}': folder '{folder}' does not exist")
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as out:
+            out.write(text)
+        os.replace(tmp, target)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise CageloopInputError(f"cannot write '{path}': {exc.strerror}") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def run_plan(args) -> int:
+    from .plan import plan  # heavy imports only when needed
+
+    if args.out:
+        write_target_check(args.out)
+    result = plan(args.input, gripper=args.gripper, finger_radius=args.finger_radius,
+                  finger_length=args.finger_length, size=args.size, resolution=args.resolution,
+                  base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
+                  progress=not args.quiet)
+    text = compact_json(result.to_json())
+    if args.out:
+        write_atomically(args.out, text)
+    else:
+        sys.stdout.write(text)
+    if not args.quiet:
+        total = sum(result.timings.values())
+        print(f"cageloop: {result.message} ({total:.2f} s)", file=sys.stderr)
+    return 0
+
+
+def write_target_check(path: str) -> None:
+    """Fail early, before any work, when `path` cannot be written."""
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if target.is_dir():
+        raise CageloopInputError(f"cannot write '{path}': it is a directory")
+    if not folder.is_dir():
+        raise CageloopInputError(f"cannot write '{path}': folder '{folder}' does not exist")
+    if not os.access(folder, os.W_OK):
+        raise CageloopInputError(f"cannot write '{path}': folder '{folder}' is not writable")
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``cageloop`` command."""
+    try:
+        args = build_parser().parse_args(argv)
+        if args.command == "plan":
+            return run_plan(args)
+        return 2
+    except CageloopInputError as exc:
+        print(f"cageloop: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cageloop: interrupted", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print("cageloop: error: out of memory: lower --resolution or --base-points", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug: say so in one line, full trace with CAGELOOP_DEBUG=1
+        if os.environ.get("CAGELOOP_DEBUG"):
+            raise
+        print(f"cageloop: internal error: {type(exc).__name__}: {exc} (set CAGELOOP_DEBUG=1 for a traceback)",
+              file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

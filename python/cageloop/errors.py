@@ -1,0 +1,18 @@
+"""Errors that cageloop reports to its user."""
+
+
+class CageloopInputError(ValueError):
+    """Bad user input: an unreadable or invalid file, object or option.
+
+    The message is a single line that starts in lower case and says what is
+    wrong and with what, e.g. ``cannot read 'foo.obj': no such file``. The
+    command line prints it as ``cageloop: error: <message>`` and exits with
+    status 2, without a traceback.
+
+    Any line breaks or runs of whitespace in ``message`` (for example from a
+    wrapped third-party exception) are collapsed into single spaces, so the
+    one-line contract holds whatever the caller passes.
+    """
+
+    def __init__(self, message: str) -> None:
+        super().__init__(" ".join(str(message).split()))

@@ -1,0 +1,211 @@
+"""Stage 1, load and place: read a triangle mesh, clean it, scale it.
+
+Point clouds are not supported yet. Everything returned is in metres and in
+the input's own frame: scaling is uniform about the origin of that frame.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from .errors import CageloopInputError
+
+#: Mesh file types read by load_mesh: extension -> trimesh file type.
+MESH_TYPES = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".off": "off",
+              ".glb": "glb", ".gltf": "gltf"}
+#: Point-cloud-only file types (design.md stage 1), not supported yet.
+CLOUD_TYPES = (".xyz", ".pcd", ".npy")
+
+# relative to the longest extent: vertices closer than _MERGE are merged,
+# faces lower than _MERGE dropped, a mesh thinner than _FLAT counts as flat
+_MERGE = 1e-8
+_FLAT = 1e-9
+
+
+@dataclass
+class LoadedObject:
+    """A cleaned, scaled triangle mesh ready for the pipeline.
+
+    Attributes
+    ----------
+    mesh : trimesh.Trimesh
+        vertices : (n, 3) float, metres, in the input's frame after scaling;
+        faces : (m, 3) int, wound consistently per connected body, counter-
+        clockwise seen from outside (outward normals) on every watertight body.
+    scale : float
+        Uniform factor applied to the input coordinates (about the origin):
+        ``mesh.vertices == input vertices * scale``. 1.0 when no size was given.
+    source : str
+        The path as given, or ``"<mesh>"`` for an in-memory mesh.
+    watertight : bool
+        Whether the cleaned mesh is closed and manifold (every edge shared
+        by exactly two faces).
+    """
+
+    mesh: trimesh.Trimesh
+    scale: float
+    source: str
+    watertight: bool
+
+
+def load_mesh(source, size: float | None = None) -> LoadedObject:
+    """Load, clean and optionally scale a triangle mesh.
+
+    Parameters
+    ----------
+    source : str, os.PathLike, trimesh.Trimesh or trimesh.Scene
+        A mesh file (OBJ, PLY, STL, OFF, GLB, GLTF; a scene is baked and
+        concatenated into one mesh) or an in-memory mesh, which is not modified.
+    size : float or None, metres
+        If given, scale uniformly about the origin so that the longest
+        bounding-box extent equals ``size``; None keeps the file's units.
+
+    Raises CageloopInputError (one-line message) for an unreadable file, an
+    unsupported type, a mesh without faces, non-finite coordinates,
+    degenerate (flat) geometry or an invalid ``size``.
+    """
+    _check_size(size)
+    name = "<mesh>" if isinstance(source, (trimesh.Trimesh, trimesh.Scene)) else str(source)
+    vertices, faces = _read(source, name)
+    mesh = _clean(vertices, faces, name)
+    scale = 1.0 if size is None else float(size) / float(mesh.extents.max())
+    if scale != 1.0:
+        mesh.apply_scale(scale)
+    return LoadedObject(mesh=mesh, scale=scale, source=name, watertight=bool(mesh.is_watertight))
+
+
+def _check_size(size) -> None:
+    """Raise unless ``size`` is None or a finite length > 0 (metres)."""
+    if size is None:
+        return
+    try:
+        value = float(size)
+    except (TypeError, ValueError):
+        raise CageloopInputError(f"invalid size {size!r}: expected a length in metres") from None
+    if isinstance(size, bool) or not math.isfinite(value) or value <= 0:
+        raise CageloopInputError(f"invalid size {size!r}: must be a finite length > 0 in metres")
+
+
+def _read(source, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Raw (vertices, faces) of a path or in-memory mesh; checks faces and values."""
+    if isinstance(source, trimesh.Trimesh):
+        return _gather([source], name)
+    if isinstance(source, trimesh.Scene):
+        return _gather(source.dump(), name)
+    if isinstance(source, (str, os.PathLike)):
+        file_type = _check_file(Path(source), name)
+        return _gather(_parse_file(Path(source), name, file_type), name, file_type)
+    if isinstance(source, trimesh.PointCloud):
+        raise CageloopInputError(
+            "cannot use a point cloud as a mesh: point clouds are not supported yet")
+    raise CageloopInputError(
+        f"cannot load an object of type {type(source).__name__}: "
+        "expected a file path or a trimesh.Trimesh")
+
+
+def _check_file(path: Path, name: str) -> str:
+    """Trimesh file type of ``path``; raise if missing, unreadable, empty or unsupported."""
+    if not os.path.exists(path):
+        raise CageloopInputError(f"cannot read '{name}': no such file")
+    if os.path.isdir(path):
+        raise CageloopInputError(f"cannot read '{name}': is a directory")
+    ext = path.suffix.lower()
+    if ext in CLOUD_TYPES:
+        raise CageloopInputError(
+            f"cannot read '{name}': point-cloud files ({ext}) are not supported yet, give a mesh")
+    if ext not in MESH_TYPES:
+        known = ", ".join(MESH_TYPES)
+        raise CageloopInputError(
+            f"cannot read '{name}': unsupported file type '{ext or path.name}' (expected {known})")
+    try:
+        with open(path, "rb") as handle:
+            empty = not handle.read(1)
+    except OSError as exc:
+        raise CageloopInputError(f"cannot read '{name}': {(exc.strerror or str(exc)).lower()}") from None
+    if empty:
+        raise CageloopInputError(f"cannot read '{name}': the file is empty")
+    return MESH_TYPES[ext]
+
+
+def _parse_file(path: Path, name: str, file_type: str) -> list:
+    """Geometries in a mesh file, with scene transforms baked in."""
+    try:
+        return trimesh.load_scene(str(path), file_type=file_type, process=False).dump()
+    except Exception as exc:  # trimesh raises anything from KeyError to struct.error
+        detail = str(exc).strip() or type(exc).__name__
+        if isinstance(exc, KeyError):
+            detail = f"missing {detail}"
+        raise CageloopInputError(
+            f"cannot read '{name}': not a valid {file_type.upper()} file ({detail[:160]})") from None
+
+
+def _gather(geometries: list, name: str, file_type: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Concatenate the triangle meshes among ``geometries``; raise if there are none."""
+    meshes = [g for g in geometries if isinstance(g, trimesh.Trimesh) and len(g.faces)]
+    if not meshes:
+        points = sum(len(getattr(g, "vertices", ())) for g in geometries)
+        if points:
+            raise CageloopInputError(
+                f"cannot use '{name}': it has {points} points but no faces "
+                "(point clouds are not supported yet)")
+        if file_type:
+            raise CageloopInputError(
+                f"cannot read '{name}': not a valid {file_type.upper()} file (no vertices or faces found)")
+        raise CageloopInputError(f"cannot use '{name}': it has no faces")
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes])
+    vertices = np.vstack([np.asarray(m.vertices, dtype=np.float64) for m in meshes])
+    faces = np.vstack([np.asarray(m.faces, dtype=np.int64) + o for m, o in zip(meshes, offsets)])
+    bad = int((~np.isfinite(vertices)).any(axis=1).sum())
+    if bad:
+        raise CageloopInputError(
+            f"invalid mesh '{name}': NaN or infinite coordinates in {bad} of {len(vertices)} vertices")
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise CageloopInputError(f"invalid mesh '{name}': faces refer to vertices that do not exist")
+    return vertices, faces
+
+
+def _clean(vertices: np.ndarray, faces: np.ndarray, name: str) -> trimesh.Trimesh:
+    """Geometry-preserving clean-up and consistent outward orientation.
+
+    Merges vertices closer than 1e-8 of the extent, drops zero-area and
+    repeated faces and unused vertices (visuals and file normals are not
+    kept), then orients the faces: consistent winding per connected body, and
+    every watertight body turned to positive volume. An inner shell bounding
+    a cavity is therefore turned outward too (not handled yet); open bodies
+    keep the orientation of one of their faces.
+    """
+    extent = float(np.ptp(vertices[faces.ravel()], axis=0).max())
+    if not extent > 0:
+        raise CageloopInputError(f"invalid mesh '{name}': zero extent (all vertices coincide)")
+    merge = _MERGE * extent
+    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+    mesh.merge_vertices(merge_tex=True, merge_norm=True,
+                        digits_vertex=trimesh.util.decimal_to_digits(merge))
+    mesh.update_faces(mesh.nondegenerate_faces(height=merge))
+    mesh.update_faces(mesh.unique_faces())
+    mesh.remove_unreferenced_vertices()
+    if len(mesh.faces) == 0:
+        raise CageloopInputError(f"invalid mesh '{name}': all its faces have zero area")
+    _check_solid(mesh.vertices, name)
+    trimesh.repair.fix_winding(mesh)  # per body; needs networkx
+    with np.errstate(divide="ignore", invalid="ignore"):  # bodies of zero volume
+        trimesh.repair.fix_inversion(mesh, multibody=True)
+    return mesh
+
+
+def _check_solid(vertices: np.ndarray, name: str) -> None:
+    """Raise unless the vertices span three dimensions (not a point, line or plane)."""
+    extent = float(np.ptp(vertices, axis=0).max())
+    centred = vertices - vertices.mean(axis=0)
+    axes = np.linalg.svd(centred, full_matrices=False)[2]
+    spans = np.ptp(centred @ axes.T, axis=0)
+    if spans[1] <= _FLAT * extent:
+        raise CageloopInputError(f"invalid mesh '{name}': all vertices lie on a line, it has no volume")
+    if spans[2] <= _FLAT * extent:
+        raise CageloopInputError(f"invalid mesh '{name}': all vertices lie on a plane, it has no volume")

@@ -1,0 +1,209 @@
+"""Stages 5–8 (paper §IV): distance fields, Morse critical points, loop
+tracing, tightening and filtering.
+
+The hot loops run in Rust (``cageloop._core``): for every base point p the
+distance field D_p inside G_r is swept to 2h (fast marching), its saddles
+and maxima are found by a lower-link test, and a p-based loop is traced from
+each through two different lower components. Here the raw loops are
+
+1. tightened against the continuous field, coarsely for every raw loop,
+   finely once duplicates are merged (Laplacian shortening alternated
+   with projection onto {f ≥ r} ∩ H_r) — loops that enclose nothing collapse
+   and are dropped: together with the separation test in the tracer this is
+   the paper's "locally shortest" filter (Definition 2), also at p;
+2. kept when no longer than 4h (the sweep of 2h finds all of those);
+3. merged when two are the same loop found from different base points
+   (symmetric mean closest-point distance below a voxel and a half);
+4. probed for stability: the loop is shifted by ±1.5 voxels along the normal
+   of its best-fit plane and re-tightened; if either side comes back shorter
+   the loop holds only by symmetry (a great circle of a sphere, a loop round
+   the outside of a torus): the paper's *unstable* kind. Unstable loops are
+   reported only when no stable loop exists (then they are the paper's
+   acceptable unstable grasps, as on a sphere);
+5. sorted by length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _core
+from .space import GraspingSpace
+
+
+@dataclass
+class Loop:
+    """One caging loop.
+
+    Attributes
+    ----------
+    points : (k, 3) float
+        Closed polyline, metres, first point not repeated.
+    length : float
+        Length of the closed polyline, metres.
+    stable : bool
+        False for loops that hold only by symmetry (great circles).
+    support : int
+        How many raw loops (from different base points) merged into it.
+    from_maximum : bool
+        Traced from a maximum of D_p rather than a saddle.
+    """
+
+    points: np.ndarray
+    length: float
+    stable: bool
+    support: int = 1
+    from_maximum: bool = False
+
+
+@dataclass
+class LoopParams:
+    """Tuning of stages 5–8 (lengths in voxels unless said)."""
+
+    min_separation_voxels: float = 2.5
+    suppress_voxels: float = 2.0
+    max_per_base: int = 3
+    coarse_spacing_voxels: float = 2.0   # phase A: every raw loop, levels 4 and 2 voxels
+    vertex_spacing_voxels: float = 0.5   # phase B: merged loops, levels 1 and 0.5 voxel
+    max_iterations: int = 300
+    tolerance: float = 2e-4
+    merge_voxels: float = 1.5
+    probe_voxels: float = 1.5
+    probe_shortening: float = 0.004  # relative length drop that marks a loop unstable
+
+
+@dataclass
+class LoopSearch:
+    """Result of :func:`find_loops`: final loops plus counts for reporting."""
+
+    loops: list
+    stats: dict = field(default_factory=dict)
+
+
+def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
+               params: LoopParams | None = None, progress=None) -> LoopSearch:
+    """Caging loops in G_r from base points (b, 3), for fingers of length h.
+
+    `progress`, when given, is called with (done, total) base points.
+    """
+    p = params or LoopParams()
+    r, vox = space.r, space.spacing
+    min_length = 0.9 * 2 * np.pi * r
+    raw = trace(space, bases, 2 * finger_length, 0.4 * min_length, p, progress)
+    stats = dict(raw["stats"], raw_loops=len(raw["points"]))
+    coarse = tighten(space, raw["points"], p.coarse_spacing_voxels * vox, 2, p, min_length)
+    ok = [i for i, t in enumerate(coarse) if not t["collapsed"] and t["length"] <= 4.2 * finger_length]
+    stats["collapsed"] = sum(t["collapsed"] for t in coarse)
+    stats["too_long"] = len(coarse) - stats["collapsed"] - len(ok)
+    candidates = [Loop(coarse[i]["points"], coarse[i]["length"], True, 1, bool(raw["is_maximum"][i])) for i in ok]
+    merged = merge_duplicates(candidates, 2 * p.merge_voxels * vox)
+    fine = tighten(space, [l.points for l in merged], p.vertex_spacing_voxels * vox, 2, p, min_length)
+    for loop, t in zip(merged, fine):
+        loop.points, loop.length = t["points"], t["length"]
+    merged = [l for l, t in zip(merged, fine) if not t["collapsed"] and t["length"] <= 4 * finger_length]
+    merged = merge_duplicates(merged, p.merge_voxels * vox)
+    stats["distinct"] = len(merged)
+    for loop in merged:
+        loop.stable = is_stable(space, loop, p, min_length)
+    stable = [l for l in merged if l.stable]
+    stats["stable"] = len(stable)
+    final = stable if stable else merged
+    final.sort(key=lambda l: l.length)
+    return LoopSearch(final, stats)
+
+
+def trace(space: GraspingSpace, bases: np.ndarray, radius: float, min_value: float, p: LoopParams,
+          progress=None, batches: int = 10) -> dict:
+    """Raw p-based loops from every base point (Rust, parallel), in batches so
+    progress can be reported."""
+    vox = space.spacing
+    bases = np.ascontiguousarray(bases, dtype=np.float64).reshape(-1, 3)
+    parts = np.array_split(np.arange(len(bases)), max(1, min(batches, len(bases))))
+    out = {"points": [], "base": [], "is_maximum": [], "value": [], "separation": [], "critical": []}
+    stats: dict = {}
+    for k, idx in enumerate(parts):
+        res = _core.trace_loops(np.ascontiguousarray(space.mask), np.asarray(space.origin, float), vox,
+                                bases[idx], radius, min_value, p.min_separation_voxels * vox,
+                                p.suppress_voxels * vox, p.max_per_base)
+        out["points"].extend(res["points"])
+        out["base"].extend(idx[res["base"]] if len(res["base"]) else [])
+        for key in ("is_maximum", "value", "separation"):
+            out[key].extend(res[key])
+        for key, v in res["stats"].items():
+            stats[key] = stats.get(key, 0) + v
+        if progress:
+            progress(int(idx[-1]) + 1 if len(idx) else 0, len(bases))
+    out["stats"] = stats
+    return out
+
+
+def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: LoopParams,
+            min_length: float, max_iterations: int | None = None) -> list:
+    """Tighten closed polylines (list of (k, 3)) in parallel (Rust) to vertex
+    `spacing` (metres), coarse-to-fine over `levels` halvings."""
+    if not loops:
+        return []
+    return _core.tighten_loops(np.ascontiguousarray(space.field), np.asarray(space.origin, float),
+                               space.spacing, space.r, np.ascontiguousarray(space.hull),
+                               [np.ascontiguousarray(l, dtype=np.float64) for l in loops],
+                               spacing, levels, max_iterations or p.max_iterations, p.tolerance,
+                               min_length)
+
+
+def resample_closed(points: np.ndarray, count: int) -> np.ndarray:
+    """Closed polyline (k, 3) resampled to `count` points evenly spaced by arc length."""
+    ring = np.vstack([points, points[:1]])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
+    t = np.linspace(0.0, arc[-1], count, endpoint=False)
+    return np.stack([np.interp(t, arc, ring[:, a]) for a in range(3)], axis=1)
+
+
+def loop_distances(a: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """Symmetric mean closest-point distance from resampled loop a (s, 3) to
+    each of `others` (m, s, 3) → (m,)."""
+    d = np.linalg.norm(a[None, :, None, :] - others[:, None, :, :], axis=3)
+    return 0.5 * (d.min(axis=2).mean(axis=1) + d.min(axis=1).mean(axis=1))
+
+
+def merge_duplicates(loops: list, tolerance: float, samples: int = 48) -> list:
+    """Greedy merge, shortest first: a loop within `tolerance` (symmetric
+    mean closest-point distance) of a kept one adds to its support."""
+    kept: list = []
+    shapes = np.empty((0, samples, 3))
+    centroids = np.empty((0, 3))
+    for loop in sorted(loops, key=lambda l: l.length):
+        ring = resample_closed(loop.points, samples)
+        centre = ring.mean(axis=0)
+        # loops within `tolerance` of each other have nearby centroids
+        near = np.nonzero(np.linalg.norm(centroids - centre, axis=1) < 3 * tolerance)[0]
+        if len(near):
+            d = loop_distances(ring, shapes[near])
+            best = int(np.argmin(d))
+            if d[best] < tolerance:
+                twin = kept[near[best]]
+                twin.support += loop.support
+                twin.from_maximum &= loop.from_maximum
+                continue
+        kept.append(loop)
+        shapes = np.concatenate([shapes, ring[None]], axis=0)
+        centroids = np.vstack([centroids, centre])
+    return kept
+
+
+def plane_normal(points: np.ndarray) -> np.ndarray:
+    """Unit normal (3,) of the least-squares plane through points (k, 3)."""
+    centred = points - points.mean(axis=0)
+    return np.linalg.svd(centred, full_matrices=False)[2][2]
+
+
+def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float) -> bool:
+    """Shift ±δ along the plane normal, re-tighten, compare lengths."""
+    n = plane_normal(loop.points)
+    delta = p.probe_voxels * space.spacing
+    probes = [loop.points, loop.points + delta * n, loop.points - delta * n]
+    res = tighten(space, probes, p.vertex_spacing_voxels * space.spacing, 1, p, min_length, max_iterations=60)
+    ref = res[0]["length"]
+    shifted = [t["length"] if not t["collapsed"] else 0.0 for t in res[1:]]
+    return min(shifted) >= ref * (1 - p.probe_shortening)

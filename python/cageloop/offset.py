@@ -1,0 +1,193 @@
+"""Stage 2 (paper §V-A): the r-offset surface S_r = {f = r} from an RBF fit.
+
+    f(x) = Σ_i w_i ‖x − c_i‖ + c0 + c1·x + c2·y + c3·z
+
+interpolating f = 0 at surface samples x_i and f = d_i at the offset points
+x_i + d_i·n_i, with the four side conditions Σw_i = Σw_i·c_i = 0. The paper
+takes d_i = r. Where another part of the surface is closer than r to the
+offset point (a hole or a gap narrower than 2r), d_i is reduced until the
+offset point's nearest surface point is its own x_i (Carr et al. 2001);
+without that rule the field would claim clearance that is not there and
+narrow holes would stay open.
+
+Centres are a farthest-point subset of the samples (``centres`` of them, on
+and off the surface: 2×centres RBF terms), because the dense solve is cubic.
+The fit's accuracy on held-out samples is measured on every fit and stored
+in :attr:`OffsetField.accuracy`; `tests/test_offset.py` checks it on a torus
+against the exact offset distance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
+
+from . import _core
+from .errors import CageloopInputError
+
+
+@dataclass
+class OffsetField:
+    """A fitted offset RBF.
+
+    Attributes
+    ----------
+    centres : (c, 3) float
+        RBF centres, metres (surface samples first, then offset points).
+    weights : (c,) float
+        RBF weights.
+    poly : (4,) float
+        Linear polynomial [c0, c1, c2, c3].
+    r : float
+        The offset (finger sweep radius), metres.
+    accuracy : dict
+        Residuals on held-out samples, metres: ``surface_median``,
+        ``surface_p95`` (|f| on the surface) and ``offset_median``,
+        ``offset_p95`` (|f − d| at offset points).
+    """
+
+    centres: np.ndarray
+    weights: np.ndarray
+    poly: np.ndarray
+    r: float
+    accuracy: dict = field(default_factory=dict)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """f at points (n, 3) → (n,)."""
+        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        return _core.rbf_evaluate(self.centres, self.weights, self.poly, pts)
+
+    def derivatives(self, points: np.ndarray):
+        """(f (n,), ∇f (n, 3), Hessian (n, 3, 3)) at points (n, 3)."""
+        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        return _core.rbf_derivatives(self.centres, self.weights, self.poly, pts)
+
+    def project(self, points: np.ndarray, iterations: int = 4) -> np.ndarray:
+        """Newton steps along ∇f moving points (n, 3) onto S_r = {f = r}."""
+        x = np.array(points, dtype=np.float64).reshape(-1, 3)
+        for _ in range(iterations):
+            f, g, _ = self.derivatives(x)
+            gg = np.maximum(np.einsum("ij,ij->i", g, g), 1e-18)
+            x += ((self.r - f) / gg)[:, None] * g
+        return x
+
+
+def farthest_point_indices(points: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """Indices of `count` evenly spread points of `points` (n, 3), greedy
+    farthest-point order starting from a seeded random point."""
+    n = len(points)
+    if count >= n:
+        return np.arange(n)
+    rng = np.random.default_rng(seed)
+    chosen = np.empty(count, dtype=np.int64)
+    chosen[0] = rng.integers(n)
+    nearest = np.linalg.norm(points - points[chosen[0]], axis=1)
+    for k in range(1, count):
+        chosen[k] = int(np.argmax(nearest))
+        np.minimum(nearest, np.linalg.norm(points - points[chosen[k]], axis=1), out=nearest)
+    return chosen
+
+
+def spread_subset(points: np.ndarray, count: int, seed: int = 0, oversample: int = 4) -> np.ndarray:
+    """Indices of `count` evenly spread points: farthest-point sampling over
+    a seeded random pool of `oversample`·count candidates (the pool keeps
+    the greedy loop linear in `count`)."""
+    rng = np.random.default_rng(seed)
+    pool = rng.permutation(len(points))[: oversample * count]
+    return np.sort(pool[farthest_point_indices(points[pool], count, seed)])
+
+
+def safe_offsets(points: np.ndarray, normals: np.ndarray, r: float, surface: cKDTree,
+                 tolerance: float) -> np.ndarray:
+    """Offset distance d_i ≤ r per sample such that x_i + d_i·n_i is no closer
+    than d_i − tolerance to any surface sample (bisection, 12 steps)."""
+    def clear(d):
+        gap, _ = surface.query(points + d[:, None] * normals)
+        return gap >= d - tolerance
+
+    d = np.full(len(points), float(r))
+    bad = ~clear(d)
+    lo, hi = np.zeros(bad.sum()), d[bad].copy()
+    sub_pts, sub_nrm = points[bad], normals[bad]
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        gap, _ = surface.query(sub_pts + mid[:, None] * sub_nrm)
+        ok = gap >= mid - tolerance
+        lo = np.where(ok, mid, lo)
+        hi = np.where(ok, hi, mid)
+    d[bad] = lo
+    return d
+
+
+def solve_rbf(centres: np.ndarray, values: np.ndarray):
+    """Solve the paper's system for weights (c,) and poly (4,)."""
+    c = len(centres)
+    a = cdist(centres, centres)
+    p = np.hstack([np.ones((c, 1)), centres])
+    system = np.zeros((c + 4, c + 4))
+    system[:c, :c] = a
+    system[:c, c:] = p
+    system[c:, :c] = p.T
+    rhs = np.concatenate([values, np.zeros(4)])
+    try:
+        sol = scipy.linalg.solve(system, rhs, assume_a="sym", check_finite=False)
+    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError) as exc:
+        raise CageloopInputError(f"the offset surface cannot be fitted: {exc}") from None
+    return sol[:c], sol[c:]
+
+
+def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres: int = 1000,
+                     seed: int = 0) -> OffsetField:
+    """Fit f from dense oriented samples of the object's surface.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Surface samples, metres (n should be ≥ 4·centres: the rest are
+        used to check clearance and to measure the fit's accuracy).
+    normals : (n, 3) float
+        Outward unit normals at the samples.
+    r : float
+        Offset distance, metres.
+    centres : int
+        Number of surface samples used as RBF centres (each also gives one
+        offset centre).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    surface = cKDTree(points)
+    spacing = float(np.median(surface.query(points, k=2)[0][:, 1]))
+    chosen = spread_subset(points, centres, seed)
+    x, n = points[chosen], normals[chosen]
+    d = safe_offsets(x, n, r, surface, tolerance=spacing)
+    keep = d > 0.05 * r  # an offset point squeezed onto the surface adds nothing
+    all_centres = np.vstack([x, x[keep] + d[keep, None] * n[keep]])
+    values = np.concatenate([np.zeros(len(x)), d[keep]])
+    weights, poly = solve_rbf(all_centres, values)
+    fitted = OffsetField(all_centres, weights, poly, float(r))
+    fitted.accuracy = held_out_accuracy(fitted, points, normals, chosen, r, surface, spacing, seed)
+    return fitted
+
+
+def held_out_accuracy(f: OffsetField, points, normals, chosen, r, surface, spacing, seed) -> dict:
+    """Residuals of f on up to 2000 samples that are not centres."""
+    rest = np.setdiff1d(np.arange(len(points)), chosen)
+    if len(rest) == 0:
+        return {}
+    rng = np.random.default_rng(seed + 1)
+    pick = rng.choice(rest, size=min(2000, len(rest)), replace=False)
+    x, n = points[pick], normals[pick]
+    d = safe_offsets(x, n, r, surface, tolerance=spacing)
+    on = np.abs(f(x))
+    off = np.abs(f(x + d[:, None] * n) - d)
+    return {
+        "surface_median": float(np.median(on)),
+        "surface_p95": float(np.percentile(on, 95)),
+        "offset_median": float(np.median(off)),
+        "offset_p95": float(np.percentile(off, 95)),
+    }

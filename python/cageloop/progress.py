@@ -1,0 +1,44 @@
+"""Progress on stderr for long work (tqdm), silent when disabled."""
+
+from __future__ import annotations
+
+import sys
+import time
+from contextlib import contextmanager
+
+from tqdm import tqdm
+
+
+class Progress:
+    """Stage timer and optional progress bar.
+
+    ``timings`` collects seconds per stage whether or not anything is shown.
+    """
+
+    def __init__(self, enabled: bool = False, stream=None):
+        self.enabled = enabled
+        self.stream = stream or sys.stderr
+        self.timings: dict = {}
+        self._bar = None
+
+    @contextmanager
+    def stage(self, name: str, total: int | None = None):
+        """Time a stage; with `total`, show a bar advanced by :meth:`update`."""
+        start = time.perf_counter()
+        if self.enabled:
+            self._bar = tqdm(total=total, desc=f"{name:<16}", file=self.stream, leave=False,
+                             bar_format="{desc} {bar} {n_fmt}/{total_fmt} [{elapsed}]" if total else "{desc} [{elapsed}]")
+        try:
+            yield self
+        finally:
+            self.timings[name] = time.perf_counter() - start
+            if self._bar is not None:
+                self._bar.close()
+                self._bar = None
+
+    def update(self, done: int, total: int) -> None:
+        """Set the current bar to `done` of `total`."""
+        if self._bar is not None:
+            self._bar.total = total
+            self._bar.n = done
+            self._bar.refresh()

@@ -1,0 +1,165 @@
+"""Generated test and default objects.
+
+The project ships only shapes it generates itself. Every function here returns
+a new watertight ``trimesh.Trimesh`` in metres, centred at the origin, with
+outward face normals:
+
+vertices : (n, 3) float, metres
+faces : (m, 3) int, counter-clockwise seen from outside
+
+Curved surfaces are faceted finely enough that no point of the mesh is farther
+than ``tolerance`` (default 0.05 mm, well below 0.2 mm) from the exact surface.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import trimesh
+
+from .errors import CageloopInputError
+
+#: Default faceting tolerance, metres: largest distance mesh -> exact surface.
+FACETING_TOLERANCE = 5e-5
+
+
+def _sections(radius: float, tolerance: float, minimum: int = 8) -> int:
+    """Segments per turn so a circle of ``radius`` (m) sags at most ``tolerance`` (m)."""
+    if tolerance >= radius:
+        return minimum
+    return max(minimum, math.ceil(math.pi / math.acos(1.0 - tolerance / radius)))
+
+
+def _require_positive(**values: float) -> None:
+    """Raise CageloopInputError unless every value is a finite number > 0."""
+    for name, value in values.items():
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise CageloopInputError(f"invalid {name} {value!r}: expected a positive length in metres")
+
+
+def torus(core_radius: float = 0.05, tube_radius: float = 0.02, sections=None,
+          tolerance: float = FACETING_TOLERANCE) -> trimesh.Trimesh:
+    """Torus around the z-axis (core circle in the xy-plane), centred at the origin.
+
+    Parameters
+    ----------
+    core_radius : float, metres
+        Radius R of the core circle (centre of the torus to centre of the tube).
+    tube_radius : float, metres
+        Radius a of the tube; must be below ``core_radius`` (the hole is R - a wide).
+    sections : None, int or (int, int)
+        Segments around the core circle and around the tube. None chooses them
+        so the faceting error stays below ``tolerance``; one int sets both.
+    tolerance : float, metres
+        Largest sag of each circle when ``sections`` is None.
+
+    Exact volume 2 pi^2 R a^2; the faceted mesh (vertices on the exact surface)
+    is slightly smaller.
+    """
+    _require_positive(core_radius=core_radius, tube_radius=tube_radius, tolerance=tolerance)
+    if tube_radius >= core_radius:
+        raise CageloopInputError(
+            f"invalid torus: tube radius {tube_radius} must be below core radius {core_radius}")
+    if sections is None:
+        # half the budget each: the two sags add up at the middle of a quad
+        major = _sections(core_radius + tube_radius, tolerance / 2)
+        minor = _sections(tube_radius, tolerance / 2)
+    else:
+        major, minor = (sections, sections) if np.isscalar(sections) else sections
+    return trimesh.creation.torus(major_radius=core_radius, minor_radius=tube_radius,
+                                  major_sections=int(major), minor_sections=int(minor))
+
+
+def sphere(radius: float = 0.05, tolerance: float = FACETING_TOLERANCE) -> trimesh.Trimesh:
+    """Icosphere of ``radius`` (m) centred at the origin.
+
+    The subdivision level is the smallest whose faceting error (radius minus
+    the smallest distance from the centre to a face plane) is below
+    ``tolerance`` (m). Exact volume 4/3 pi radius^3; the mesh is slightly smaller.
+    """
+    _require_positive(radius=radius, tolerance=tolerance)
+    for subdivisions in range(1, 9):
+        mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius)
+        plane_distance = np.einsum("ij,ij->i", mesh.face_normals, mesh.triangles[:, 0])
+        if radius - plane_distance.min() < tolerance:
+            break
+    return mesh
+
+
+def _cylinder(radius: float, z0: float, z1: float, tolerance: float) -> trimesh.Trimesh:
+    """Closed cylinder around the z-axis from height z0 to z1 (m)."""
+    return trimesh.creation.cylinder(radius=radius, segment=[[0, 0, z0], [0, 0, z1]],
+                                     sections=_sections(radius, tolerance))
+
+
+def _handle(radius: float, height: float, handle: tuple[float, float],
+            tolerance: float) -> trimesh.Trimesh:
+    """Torus ring in the xz-plane centred at (x, 0, 0) just outside the cup wall.
+
+    The ring's centre sits a third of its core radius outside the wall, so the
+    ring cuts into the wall above and below while the hole between ring and
+    wall spans ``handle_core - handle_tube + handle_core / 3`` across.
+    """
+    core, tube = handle
+    _require_positive(handle_core_radius=core, handle_tube_radius=tube)
+    if tube >= core / 2 or core + tube >= height / 2:
+        raise CageloopInputError(
+            f"invalid mug handle {handle!r}: need tube < core / 2 and core + tube < height / 2")
+    ring = torus(core, tube, tolerance=tolerance)
+    ring.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [1, 0, 0]))
+    ring.apply_translation([radius + core / 3, 0, 0])
+    return ring
+
+
+def mug(height: float = 0.10, radius: float = 0.04, wall: float = 0.006,
+        handle: tuple[float, float] | None = (0.03, 0.007),
+        tolerance: float = FACETING_TOLERANCE) -> trimesh.Trimesh:
+    """Upright cup with a side handle, built with manifold3d booleans.
+
+    Placement: the cup's axis is the z-axis and its mid-height is at z = 0, so
+    the base is at z = -height/2 and the open rim at z = +height/2; the handle
+    sticks out along +x in the xz-plane (y = 0).
+
+    Parameters
+    ----------
+    height : float, metres
+        Outer height of the cup, base included.
+    radius : float, metres
+        Outer radius of the cup.
+    wall : float, metres
+        Thickness of the side wall and of the closed bottom.
+    handle : (float, float) or None
+        (core radius, tube radius) in metres of the torus ring that forms the
+        handle; its part inside the cup is cut away. The hole between handle
+        and wall is ``core - tube + core / 3`` wide along x (0.033 m by
+        default: room for a finger). None gives a cup without a handle.
+    tolerance : float, metres
+        Faceting tolerance of the curved surfaces.
+
+    Returns a single watertight body: genus 1 with a handle, genus 0 without.
+    """
+    _require_positive(height=height, radius=radius, wall=wall)
+    if wall >= radius or wall >= height:
+        raise CageloopInputError(
+            f"invalid mug: wall {wall} must be below radius {radius} and height {height}")
+    solid = _cylinder(radius, -height / 2, height / 2, tolerance)
+    if handle is not None:
+        solid = trimesh.boolean.union([solid, _handle(radius, height, handle, tolerance)],
+                                      engine="manifold")
+    cavity = _cylinder(radius - wall, -height / 2 + wall, height, tolerance)
+    return trimesh.boolean.difference([solid, cavity], engine="manifold")
+
+
+#: Bundled objects by name: each a function returning a new mesh.
+DEFAULT_OBJECTS = {"torus": torus, "sphere": sphere, "mug": mug}
+
+
+def default_object(name: str) -> trimesh.Trimesh:
+    """The bundled object ``name`` (see DEFAULT_OBJECTS) with default parameters."""
+    try:
+        make = DEFAULT_OBJECTS[name]
+    except (KeyError, TypeError):
+        known = ", ".join(sorted(DEFAULT_OBJECTS))
+        raise CageloopInputError(f"unknown object {name!r}: known objects are {known}") from None
+    return make()

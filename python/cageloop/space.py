@@ -1,0 +1,160 @@
+"""Stage 3 (paper §IV-B Theorem 2, §VI): the grasping space G_r.
+
+G_r = {f ≥ r} ∩ H_r on a voxel grid over the box of S_r, where H_r is the
+convex hull of S_r grown by `hull_growth` voxels. Growing matters: on convex
+parts S_r and H_r coincide and G_r would have zero thickness there, so no
+loop round a convex tube could close (measured, see the design notes).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from .errors import CageloopInputError
+from .offset import OffsetField
+
+BYTES_PER_CELL = 48  # field + mask + neighbour table and marcher buffers for G_r (measured upper bound)
+
+
+@dataclass
+class GraspingSpace:
+    """G_r on a regular grid.
+
+    Attributes
+    ----------
+    origin : (3,) float
+        Centre of cell (0, 0, 0), metres.
+    spacing : float
+        Voxel edge, metres.
+    field : (nx, ny, nz) float
+        f at the cell centres.
+    mask : (nx, ny, nz) bool
+        Cells in G_r.
+    hull : (p, 4) float
+        Grown hull as half-spaces [n, d], unit n, inside where n·x ≤ d.
+    r : float
+        The offset, metres.
+    """
+
+    origin: np.ndarray
+    spacing: float
+    field: np.ndarray
+    mask: np.ndarray
+    hull: np.ndarray
+    r: float
+
+    @property
+    def shape(self) -> tuple:
+        return self.mask.shape
+
+    @property
+    def voxel_count(self) -> int:
+        return int(self.mask.sum())
+
+    def cell_centres(self) -> np.ndarray:
+        """Centres of all cells, (nx·ny·nz, 3), C order."""
+        axes = [self.origin[a] + self.spacing * np.arange(n) for a, n in enumerate(self.shape)]
+        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def grid_for(bounds: np.ndarray, r: float, resolution: int, margin_cells: int = 3):
+    """Origin, spacing and shape of a grid with `resolution` cells along the
+    longest axis of the box of S_r (object bounds (2, 3) grown by r), plus
+    `margin_cells` on every side."""
+    lo = np.asarray(bounds[0], float) - r
+    hi = np.asarray(bounds[1], float) + r
+    spacing = float((hi - lo).max() / resolution)
+    shape = np.ceil((hi - lo) / spacing).astype(int) + 1 + 2 * margin_cells
+    origin = lo - margin_cells * spacing
+    return origin, spacing, tuple(int(s) for s in shape)
+
+
+def check_memory(shape: tuple, limit_bytes: int | None = None) -> None:
+    """Refuse grids whose buffers would not fit in (half the) memory."""
+    cells = int(np.prod(shape))
+    need = cells * BYTES_PER_CELL
+    if limit_bytes is None:
+        try:
+            limit_bytes = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2
+        except (ValueError, OSError):
+            limit_bytes = 8 << 30
+    if need > limit_bytes:
+        raise CageloopInputError(
+            f"a grid of {shape[0]}x{shape[1]}x{shape[2]} cells needs about {need / 2**30:.1f} GiB, "
+            f"more than the {limit_bytes / 2**30:.1f} GiB available: lower --resolution"
+        )
+
+
+def level_crossings(field: np.ndarray, level: float, origin: np.ndarray, spacing: float) -> np.ndarray:
+    """Points (k, 3) where the sampled field crosses `level` along grid edges
+    (linear interpolation): a sub-voxel sampling of S_r."""
+    out = []
+    for axis in range(3):
+        a = np.moveaxis(field, axis, 0)
+        f0, f1 = a[:-1], a[1:]
+        hit = (f0 < level) != (f1 < level)
+        idx = np.nonzero(hit)
+        t = (level - f0[idx]) / (f1[idx] - f0[idx])
+        ijk = np.stack(idx, axis=1).astype(float)
+        ijk = np.insert(np.delete(ijk, 0, axis=1), axis, ijk[:, 0], axis=1)
+        ijk[:, axis] += t
+        out.append(origin + spacing * ijk)
+    return np.vstack(out)
+
+
+def hull_halfspaces(points: np.ndarray, growth: float, merge: float) -> np.ndarray:
+    """Convex hull of points (k, 3) as half-spaces (p, 4), grown outward by
+    `growth`; facets are merged by Qhull where their centrums lie within
+    `merge` of the neighbouring facet (fewer planes, same hull within
+    `merge`)."""
+    try:
+        hull = ConvexHull(points, qhull_options=f"Qt C{merge:.6g}")
+    except (QhullError, ValueError) as exc:
+        raise CageloopInputError(f"the offset surface has no volume ({str(exc).splitlines()[0]})") from None
+    eq = np.unique(np.round(hull.equations, 12), axis=0)
+    normals, offsets = eq[:, :3], eq[:, 3]
+    return np.hstack([normals, (-offsets + growth + merge)[:, None]])
+
+
+def build_grasping_space(f: OffsetField, bounds: np.ndarray, resolution: int = 50,
+                         hull_growth: float = 1.5) -> GraspingSpace:
+    """Sample f on the grid and form G_r.
+
+    Parameters
+    ----------
+    f : OffsetField
+        The fitted offset field (with its r).
+    bounds : (2, 3) float
+        Axis-aligned bounds of the object, metres.
+    resolution : int
+        Cells along the longest axis of the box of S_r.
+    hull_growth : float
+        How far the hull is grown, in voxels.
+    """
+    origin, spacing, shape = grid_for(bounds, f.r, resolution)
+    check_memory(shape)
+    values = f(_centres(origin, spacing, shape)).reshape(shape)
+    crossings = level_crossings(values, f.r, origin, spacing)
+    if len(crossings) < 4:
+        raise CageloopInputError("the offset surface S_r was not found on the grid: the object is degenerate")
+    hull = hull_halfspaces(crossings, hull_growth * spacing, merge=0.25 * spacing)
+    inside = _inside_hull(_centres(origin, spacing, shape), hull).reshape(shape)
+    mask = (values >= f.r) & inside
+    return GraspingSpace(origin, spacing, values, mask, hull, f.r)
+
+
+def _centres(origin, spacing, shape) -> np.ndarray:
+    axes = [origin[a] + spacing * np.arange(n) for a, n in enumerate(shape)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def _inside_hull(points: np.ndarray, hull: np.ndarray, chunk: int = 65536) -> np.ndarray:
+    inside = np.empty(len(points), dtype=bool)
+    for s in range(0, len(points), chunk):
+        p = points[s:s + chunk]
+        inside[s:s + chunk] = np.all(p @ hull[:, :3].T <= hull[:, 3], axis=1)
+    return inside
