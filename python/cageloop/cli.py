@@ -89,8 +89,7 @@ def run_plan(args) -> int:
     else:
         sys.stdout.write(text)
     if not args.quiet:
-        total = sum(result.timings.values())
-        print(f"cageloop: {result.message} ({total:.2f} s)", file=sys.stderr)
+        print(f"cageloop: {result.message} ({result.total_seconds:.2f} s)", file=sys.stderr)
     return 0
 
 

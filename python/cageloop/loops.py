@@ -25,6 +25,7 @@ each through two different lower components. Here the raw loops are
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,6 +81,7 @@ class LoopSearch:
 
     loops: list
     stats: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
 
 
 def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
@@ -91,8 +93,11 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     p = params or LoopParams()
     r, vox = space.r, space.spacing
     min_length = 0.9 * 2 * np.pi * r
+    clock = time.perf_counter()
     raw = trace(space, bases, 2 * finger_length, 0.4 * min_length, p, progress)
+    timings = {"trace": time.perf_counter() - clock}
     stats = dict(raw["stats"], raw_loops=len(raw["points"]))
+    clock = time.perf_counter()
     coarse = tighten(space, raw["points"], p.coarse_spacing_voxels * vox, 2, p, min_length)
     ok = [i for i, t in enumerate(coarse) if not t["collapsed"] and t["length"] <= 4.2 * finger_length]
     stats["collapsed"] = sum(t["collapsed"] for t in coarse)
@@ -105,13 +110,16 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     merged = [l for l, t in zip(merged, fine) if not t["collapsed"] and t["length"] <= 4 * finger_length]
     merged = merge_duplicates(merged, p.merge_voxels * vox)
     stats["distinct"] = len(merged)
+    timings["tighten and merge"] = time.perf_counter() - clock
+    clock = time.perf_counter()
     for loop in merged:
         loop.stable = is_stable(space, loop, p, min_length)
+    timings["stability"] = time.perf_counter() - clock
     stable = [l for l in merged if l.stable]
     stats["stable"] = len(stable)
     final = stable if stable else merged
     final.sort(key=lambda l: l.length)
-    return LoopSearch(final, stats)
+    return LoopSearch(final, stats, timings)
 
 
 def trace(space: GraspingSpace, bases: np.ndarray, radius: float, min_value: float, p: LoopParams,

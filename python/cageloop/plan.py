@@ -111,7 +111,13 @@ class Plan:
         }
         if timings:
             doc["timings"] = {k: round(v, 4) for k, v in self.timings.items()}
+            doc["timings"]["total"] = round(self.total_seconds, 4)
         return doc
+
+    @property
+    def total_seconds(self) -> float:
+        """Wall time of the whole plan (stage timings without their sub-steps)."""
+        return sum(v for k, v in self.timings.items() if ":" not in k)
 
     def to_json(self, timings: bool = True) -> str:
         """The CLI's JSON output."""
@@ -203,7 +209,9 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     with prog.stage("loops", total=len(bases.points)):
         search = find_loops(space, bases.points, hand.finger_length, LoopParams(), progress=prog.update)
     loops = search.loops[:max_loops]
-    return Plan(loops, obj, hand, options, f, space, bases, search.stats, prog.timings,
+    timings = dict(prog.timings)
+    timings.update({f"loops: {k}": v for k, v in search.timings.items()})
+    return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
                 _message(loops, search.stats, hand))
 
 

@@ -13,11 +13,12 @@ class Progress:
     """Stage timer and optional progress bar.
 
     ``timings`` collects seconds per stage whether or not anything is shown.
+    Bars are drawn only on a terminal, so logs and pipes stay clean.
     """
 
     def __init__(self, enabled: bool = False, stream=None):
-        self.enabled = enabled
         self.stream = stream or sys.stderr
+        self.enabled = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
         self.timings: dict = {}
         self._bar = None
 

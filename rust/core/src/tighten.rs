@@ -123,6 +123,29 @@ fn laplacian_step(pts: &[V3], lambda: f64) -> Vec<V3> {
         .collect()
 }
 
+/// Insert projected midpoints into segments longer than `max_segment`
+/// (a few passes).
+fn refine(c: &Constraints, mut pts: Vec<V3>, max_segment: f64) -> Vec<V3> {
+    for _ in 0..4 {
+        let n = pts.len();
+        let mut out = Vec::with_capacity(n + 8);
+        let mut split = false;
+        for i in 0..n {
+            let (a, b) = (pts[i], pts[(i + 1) % n]);
+            out.push(a);
+            if crate::geom::dist(a, b) > max_segment {
+                out.push(c.project(scale(add(a, b), 0.5)));
+                split = true;
+            }
+        }
+        pts = out;
+        if !split {
+            break;
+        }
+    }
+    pts
+}
+
 fn vertex_count(length: f64, spacing: f64) -> usize {
     ((length / spacing).round() as usize).max(8)
 }
@@ -172,6 +195,11 @@ pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tighte
             break;
         }
     }
+    // even spacing for the caller: resample once more and project; where the
+    // projection spread points apart (round a sharp ridge of S_r), fill in
+    let count = vertex_count(closed_length(&pts), p.spacing);
+    pts = resample_closed(&pts, count).into_iter().map(|x| c.project(x)).collect();
+    pts = refine(c, pts, 1.5 * p.spacing);
     let length = closed_length(&pts);
     Tightened {
         violation: pts.iter().map(|&x| c.violation(x)).fold(0.0, f64::max),

@@ -1,0 +1,113 @@
+"""The command line contract of the design notes: JSON schema, exit codes,
+one-line errors, no partial output, byte-identical repeat runs."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from cageloop.cli import main
+from cageloop.shapes import torus
+
+FAST = ["--resolution", "30", "--base-points", "150", "--quiet"]
+
+
+def run_cli(*args):
+    """Run the installed entry point in a subprocess: (code, stdout, stderr)."""
+    proc = subprocess.run([sys.executable, "-m", "cageloop", *args], capture_output=True, text=True, timeout=600)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def without_timings(text: str) -> dict:
+    doc = json.loads(text)
+    doc.pop("timings", None)
+    return doc
+
+
+def test_plan_writes_the_contracted_json(tmp_path):
+    out = tmp_path / "plan.json"
+    assert main(["plan", "torus", *FAST, "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["schema"] == "cageloop.plan/1"
+    assert doc["object"]["scale"] == 1.0
+    assert doc["gripper"]["finger_radius"] == 0.0125 and doc["gripper"]["finger_length"] == 0.13
+    assert 1 <= len(doc["loops"]) <= 10
+    for loop in doc["loops"]:
+        pts = np.asarray(loop["points"])
+        assert pts.shape[1] == 3 and not np.allclose(pts[0], pts[-1])
+        closed = np.vstack([pts, pts[:1]])
+        assert abs(np.linalg.norm(np.diff(closed, axis=0), axis=1).sum() - loop["length"]) < 1e-5
+    lengths = [l["length"] for l in doc["loops"]]
+    assert lengths == sorted(lengths)
+
+
+def test_same_command_and_seed_give_identical_json(tmp_path):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    for out in (a, b):
+        assert main(["plan", "torus", *FAST, "--seed", "3", "--out", str(out)]) == 0
+    assert without_timings(a.read_text()) == without_timings(b.read_text())
+    # byte-identical up to the timings block, which comes last
+    head = lambda p: p.read_text().split('"timings"')[0]
+    assert head(a) == head(b)
+
+
+def test_size_and_gripper_overrides_are_recorded(tmp_path):
+    mesh = tmp_path / "torus.stl"
+    torus(0.05, 0.02).export(mesh)
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(mesh), "--size", "0.28", "--finger-radius", "0.01", "--finger-length", "0.12",
+                 *FAST, "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["object"]["scale"] == pytest.approx(2.0, rel=1e-6)
+    assert doc["gripper"]["finger_radius"] == 0.01 and doc["gripper"]["finger_length"] == 0.12
+    for loop in doc["loops"]:
+        assert loop["length"] <= 4 * 0.12
+
+
+def bad_inputs(tmp):
+    garbage = tmp / "garbage.obj"
+    garbage.write_text("this is not a mesh\n")
+    nan_mesh = tmp / "nan.obj"
+    nan_mesh.write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
+    flat = tmp / "flat.obj"
+    flat.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
+    return [
+        ["plan", str(tmp / "missing.obj")],
+        ["plan", str(garbage)],
+        ["plan", str(nan_mesh)],
+        ["plan", str(flat)],
+        ["plan", "torus", "--size", "0"],
+        ["plan", "torus", "--size", "-2"],
+        ["plan", "torus", "--finger-radius", "-0.01"],
+        ["plan", "torus", "--finger-length", "nan"],
+        ["plan", "torus", "--resolution", "3"],
+        ["plan", "torus", "--resolution", "999"],
+        ["plan", "torus", "--base-points", "0"],
+        ["plan", "torus", "--gripper", "no-such-hand"],
+        ["plan", "torus", "--resolution", "lots"],
+        ["plan", "torus", "--out", str(tmp / "no" / "such" / "dir.json")],
+        ["plan"],
+        ["fly"],
+    ]
+
+
+def test_bad_input_ends_in_one_line_and_exit_2(tmp_path):
+    for args in bad_inputs(tmp_path):
+        code, out, err = run_cli(*args, *(["--out", str(tmp_path / "x.json")] if "--out" not in args and args[:1] == ["plan"] and len(args) > 1 else []))
+        assert code == 2, (args, code, err)
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("cageloop: error:"), (args, err)
+        assert "Traceback" not in err
+        assert not (tmp_path / "x.json").exists()
+
+
+def test_a_grid_too_large_for_memory_is_refused_before_any_work(tmp_path):
+    from cageloop.errors import CageloopInputError
+    from cageloop.space import check_memory
+
+    with pytest.raises(CageloopInputError, match="lower --resolution"):
+        check_memory((2000, 2000, 2000), limit_bytes=8 << 30)
+    check_memory((50, 50, 50), limit_bytes=8 << 30)

@@ -1,0 +1,93 @@
+"""End-to-end oracles of the design notes on closed-form shapes and the
+shared models: linking numbers, lengths, clearances against the exact mesh."""
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+import cageloop
+from cageloop.shapes import sphere, torus
+from cageloop.topology import circle, linking_number
+
+from conftest import model_path
+
+R_BH8, H_BH8 = 0.0125, 0.13
+
+
+@pytest.fixture(scope="module")
+def torus_plan():
+    return cageloop.plan(torus(0.05, 0.02), gripper="bh8-282")
+
+
+def core_circle():
+    return circle([0, 0, 0], [0, 0, 1], 0.05, 400)
+
+
+def test_torus_best_loop_threads_the_hole_with_the_exact_length(torus_plan):
+    loops = torus_plan.loops
+    assert 1 <= len(loops) <= 10
+    assert round(abs(linking_number(loops[0].points, core_circle()))) == 1
+    exact = 2 * math.pi * (0.02 + R_BH8)
+    assert abs(loops[0].length - exact) / exact < 0.05
+
+
+def test_every_torus_loop_links_the_core_circle(torus_plan):
+    for loop in torus_plan.loops:
+        assert round(abs(linking_number(loop.points, core_circle()))) == 1
+
+
+def test_fingers_thicker_than_the_hole_never_thread_it():
+    plan = cageloop.plan(torus(0.05, 0.02), finger_radius=0.035)
+    for loop in plan.loops:
+        assert round(abs(linking_number(loop.points, core_circle()))) == 0
+    assert plan.message
+
+
+def test_sphere_loops_are_great_circles_of_the_offset_sphere():
+    plan = cageloop.plan(sphere(0.05))
+    assert plan.loops
+    exact = 2 * math.pi * (0.05 + R_BH8)
+    for loop in plan.loops:
+        assert abs(loop.length - exact) / exact < 0.05
+        # a great circle: its centre is the sphere's centre
+        assert np.linalg.norm(loop.points.mean(axis=0)) < 0.1 * 0.05
+
+
+def clearance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """Distance (n,) from points to the exact mesh surface."""
+    _, dist, _ = trimesh.proximity.closest_point(mesh, points)
+    return dist
+
+
+def assert_valid_loops(plan, mesh_in_plan_frame):
+    r, h, vox = plan.gripper.finger_radius, plan.gripper.finger_length, plan.space.spacing
+    assert plan.loops, plan.message
+    for loop in plan.loops:
+        pts = loop.points
+        assert pts.ndim == 2 and pts.shape[1] == 3 and len(pts) >= 8
+        seg = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)
+        assert seg[-1] < 2 * np.median(seg)  # closed: the last point joins the first
+        assert seg.max() < 2 * vox  # resolved finely everywhere
+        assert loop.length <= 4 * h + 1e-9
+        assert abs(seg.sum() - loop.length) < 1e-6
+        assert clearance(mesh_in_plan_frame, pts).min() >= r - vox
+
+
+@pytest.mark.parametrize("name", ["fertility.obj", "kitten.obj", "yoga.obj"])
+def test_shared_models_keep_clearance_r_from_the_exact_mesh(name):
+    path = model_path(name)
+    plan = cageloop.plan(str(path), size=0.20)
+    mesh = trimesh.load(path, force="mesh")
+    mesh.apply_scale(plan.object.scale)
+    assert_valid_loops(plan, mesh)
+
+
+def test_tucano_plans_from_samples_of_an_open_multibody_mesh():
+    path = model_path("tucano.obj")
+    plan = cageloop.plan(str(path), size=0.25)
+    assert plan.object.scale == pytest.approx(0.25 / 180.0, rel=0.01)
+    mesh = trimesh.load(path, force="mesh")
+    mesh.apply_scale(plan.object.scale)
+    assert_valid_loops(plan, mesh)
