@@ -44,7 +44,7 @@ pub fn find_critical(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical
     let lens = offset_lengths();
     let mut out = Vec::new();
     for c in 0..space.len() {
-        if !m.known[c] || m.dist[c] < min_value {
+        if !m.known(c) || m.dist[c] < min_value {
             continue;
         }
         let nb = &space.nbr[c];
@@ -56,7 +56,7 @@ pub fn find_critical(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical
                 continue;
             }
             let x = x as usize;
-            if !m.known[x] {
+            if !m.known(x) {
                 complete = false;
                 break;
             }
@@ -75,6 +75,9 @@ pub fn find_critical(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical
             }
             continue;
         }
+        if star_connected(lower_mask, &adj) {
+            continue; // regular: the common case, decided without a flood fill
+        }
         let comps = components(lower_mask, &adj);
         if comps.len() >= 2 {
             // the two components that reach lowest
@@ -91,6 +94,13 @@ pub fn find_critical(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical
     }
     out.sort_by(|a, b| a.value.total_cmp(&b.value).then(a.cell.cmp(&b.cell)));
     out
+}
+
+/// Cheap sufficient test of connectedness: some lower face neighbour is
+/// adjacent to every other lower neighbour (the set is a star around it).
+#[inline]
+fn star_connected(mask: u32, adj: &[u32; 26]) -> bool {
+    (0..6).any(|f| mask & (1 << f) != 0 && mask & !(adj[f] | (1 << f)) == 0)
 }
 
 /// 26-connected components of the neighbours in `mask`, as bit masks.
@@ -153,6 +163,21 @@ fn opposite_descents(space: &Space, m: &Marcher, c: usize, mask: u32, lens: &[f6
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn star_test_agrees_with_the_flood_fill() {
+        let adj = neighbour_adjacency();
+        let mut state = 12345u64;
+        for _ in 0..20000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let mask = (state as u32) & ((1 << 26) - 1);
+            if mask != 0 && star_connected(mask, &adj) {
+                assert_eq!(components(mask, &adj).len(), 1, "{mask:b}");
+            }
+        }
+    }
 
     #[test]
     fn components_split_opposite_faces() {

@@ -48,8 +48,6 @@ impl Ord for Entry {
 pub struct Marcher {
     /// D_p per compact cell; `f64::INFINITY` where not reached
     pub dist: Vec<f64>,
-    /// whether each cell's value is final (reached within the radius)
-    pub known: Vec<bool>,
     state: Vec<u8>,
     heap: BinaryHeap<Entry>,
 }
@@ -57,21 +55,25 @@ pub struct Marcher {
 impl Marcher {
     pub fn new(space: &Space) -> Marcher {
         let n = space.len();
-        Marcher { dist: vec![f64::INFINITY; n], known: vec![false; n], state: vec![FAR; n], heap: BinaryHeap::new() }
+        Marcher { dist: vec![f64::INFINITY; n], state: vec![FAR; n], heap: BinaryHeap::new() }
+    }
+
+    /// Whether cell `c` has its final value (reached within the radius).
+    #[inline]
+    pub fn known(&self, c: usize) -> bool {
+        self.state[c] == KNOWN
     }
 
     /// Compute D_p from `source` up to `radius`. Returns the number of cells
     /// reached, 0 when no cell of G_r lies within 1.5 voxels of the source.
     pub fn march(&mut self, space: &Space, source: V3, radius: f64) -> usize {
         self.dist.iter_mut().for_each(|d| *d = f64::INFINITY);
-        self.known.iter_mut().for_each(|k| *k = false);
         self.state.iter_mut().for_each(|s| *s = FAR);
         self.heap.clear();
         let seeds = space.cells_near(source, 1.5 * space.h);
         for &c in &seeds {
             self.dist[c] = dist(space.position(c), source);
             self.state[c] = KNOWN;
-            self.known[c] = true;
         }
         if seeds.is_empty() {
             return 0;
@@ -89,14 +91,13 @@ impl Marcher {
                 break;
             }
             self.state[c] = KNOWN;
-            self.known[c] = true;
             reached += 1;
             self.update_neighbours(space, c);
         }
         // trial values beyond the radius are not final
-        for c in 0..self.dist.len() {
-            if !self.known[c] {
-                self.dist[c] = f64::INFINITY;
+        for (d, &s) in self.dist.iter_mut().zip(&self.state) {
+            if s != KNOWN {
+                *d = f64::INFINITY;
             }
         }
         reached
@@ -104,7 +105,7 @@ impl Marcher {
 
     fn update_neighbours(&mut self, space: &Space, c: usize) {
         for n in 0..6 {
-            let m = space.nbr[c][n];
+            let m = space.faces[c][n];
             if m < 0 || self.state[m as usize] == KNOWN {
                 continue;
             }
@@ -125,13 +126,13 @@ impl Marcher {
         for (axis, slot) in axes.iter_mut().enumerate() {
             for side in 0..2 {
                 let dir = 2 * axis + side;
-                let m = space.nbr[c][dir];
+                let m = space.faces[c][dir];
                 if m < 0 || self.state[m as usize] != KNOWN {
                     continue;
                 }
                 let a1 = self.dist[m as usize];
                 if a1 < slot.0 {
-                    let m2 = space.nbr[m as usize][dir];
+                    let m2 = space.faces[m as usize][dir];
                     let a2 = if m2 >= 0 && self.state[m2 as usize] == KNOWN && self.dist[m2 as usize] <= a1 {
                         self.dist[m2 as usize]
                     } else {
@@ -285,7 +286,7 @@ mod tests {
         let mut m = Marcher::new(&s);
         m.march(&s, [5.0, 5.0, 5.0], 2.0);
         for c in 0..s.len() {
-            if m.known[c] {
+            if m.known(c) {
                 assert!(m.dist[c] <= 2.0);
             } else {
                 assert!(m.dist[c].is_infinite());

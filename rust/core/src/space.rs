@@ -82,6 +82,8 @@ pub struct Space {
     pub compact: Vec<i32>,
     /// compact neighbours in [`OFFSETS`] order, −1 outside G_r or the grid
     pub nbr: Vec<[i32; 26]>,
+    /// the first six of `nbr` (face neighbours), packed for fast marching
+    pub faces: Vec<[i32; 6]>,
 }
 
 impl Space {
@@ -96,8 +98,9 @@ impl Space {
                 cells.push(flat as u32);
             }
         }
-        let mut space = Space { shape, origin, h, cells, compact, nbr: Vec::new() };
+        let mut space = Space { shape, origin, h, cells, compact, nbr: Vec::new(), faces: Vec::new() };
         space.nbr = (0..space.cells.len()).map(|c| space.neighbours_of(space.cells[c] as usize)).collect();
+        space.faces = space.nbr.iter().map(|n| [n[0], n[1], n[2], n[3], n[4], n[5]]).collect();
         space
     }
 

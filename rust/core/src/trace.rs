@@ -64,7 +64,7 @@ pub fn descend(space: &Space, m: &Marcher, start: usize) -> Vec<usize> {
         let mut best = None;
         let mut best_slope = 0.0;
         for (n, &x) in space.nbr[c].iter().enumerate() {
-            if x < 0 || !m.known[x as usize] {
+            if x < 0 || !m.known(x as usize) {
                 continue;
             }
             let drop = m.dist[c] - m.dist[x as usize];
