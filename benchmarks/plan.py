@@ -148,24 +148,39 @@ def comparison_line(results: list) -> str:
             f"{ratio_phrase(PAPER_SECONDS, r['total'], 'the paper')}.")
 
 
-def machine_line() -> str:
-    """CPU count, Python and numpy versions, OPENBLAS_CORETYPE."""
-    coretype = os.environ.get("OPENBLAS_CORETYPE")
-    blas = f"OPENBLAS_CORETYPE={coretype}" if coretype else "OPENBLAS_CORETYPE not set"
+def env_flag(name: str) -> str:
+    """'NAME=value' or 'NAME not set' for an environment variable."""
+    value = os.environ.get(name)
+    return f"{name}={value}" if value is not None else f"{name} not set"
+
+
+def machine_line(load_before: str) -> str:
+    """CPU count, Python and numpy versions, BLAS settings and the load before the runs."""
+    blas = ", ".join(env_flag(v) for v in ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS"))
     return (f"Machine: {os.cpu_count()} CPUs, Python {platform.python_version()}, "
-            f"numpy {np.__version__}, cageloop {cageloop.__version__}, {blas}.")
+            f"numpy {np.__version__}, cageloop {cageloop.__version__}, {blas}, "
+            f"load average before the runs {load_before}.")
+
+
+def load_average() -> str:
+    """The 1-minute load average (a hint of a noisy machine), or 'unknown'."""
+    try:
+        return f"{os.getloadavg()[0]:.2f}"
+    except (AttributeError, OSError):
+        return "unknown"
 
 
 def main(argv=None) -> int:
     """Run the selected cases and print the table, comparison and machine."""
     args = parse_args(argv)
     check_models(args.cases)
+    load_before = load_average()
     results = [run_case(name, args.repeats) for name in args.cases]
     header, rows = table_rows(results)
     print(format_markdown(header, rows) if args.markdown else format_plain(header, rows))
     print()
     print(comparison_line(results))
-    print(machine_line())
+    print(machine_line(load_before))
     return 0
 
 

@@ -27,10 +27,8 @@ class OneLineParser(argparse.ArgumentParser):
         raise CageloopInputError(message)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="cageloop", description="Caging loops for multi-finger grasps (Liu et al., ICRA 2018).")
-    parser.add_argument("--version", action="version", version=f"cageloop {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+def add_plan_command(sub) -> None:
+    """``cageloop plan``."""
     p = sub.add_parser("plan", help="compute caging loops for an object and a gripper")
     p.add_argument("input", help="mesh file (OBJ, PLY, STL, OFF, GLB) or a bundled shape: torus, sphere, mug")
     p.add_argument("--size", type=float, help="scale the object so its longest extent is SIZE metres")
@@ -43,6 +41,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--out", help="write the JSON here instead of standard output")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+    p.set_defaults(run=run_plan)
+
+
+# Each subcommand is (function adding its parser, which sets ``run``). A new
+# command lives in its own module and adds one entry here.
+COMMANDS = [add_plan_command]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog="cageloop", description="Caging loops for multi-finger grasps (Liu et al., ICRA 2018).")
+    parser.add_argument("--version", action="version", version=f"cageloop {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+    for add in COMMANDS:
+        add(sub)
     return parser
 
 
@@ -109,9 +121,7 @@ def main(argv=None) -> int:
     """Entry point of the ``cageloop`` command."""
     try:
         args = build_parser().parse_args(argv)
-        if args.command == "plan":
-            return run_plan(args)
-        return 2
+        return args.run(args)
     except CageloopInputError as exc:
         print(f"cageloop: error: {exc}", file=sys.stderr)
         return 2
