@@ -71,6 +71,7 @@ class LoopParams:
     max_iterations: int = 300
     tolerance: float = 2e-4
     merge_voxels: float = 1.5
+    raw_merge_voxels: float = 2.0
     probe_voxels: float = 1.5
     probe_shortening: float = 0.004  # relative length drop that marks a loop unstable
 
@@ -98,11 +99,18 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     timings = {"trace": time.perf_counter() - clock}
     stats = dict(raw["stats"], raw_loops=len(raw["points"]))
     clock = time.perf_counter()
-    coarse = tighten(space, raw["points"], p.coarse_spacing_voxels * vox, 2, p, min_length)
+    # raw loops from neighbouring base points through the same saddle region
+    # are near copies: merge them before any tightening
+    raw_loops = [Loop(np.asarray(pts), 2.0 * v, True, 1, bool(m))
+                 for pts, v, m in zip(raw["points"], raw["value"], raw["is_maximum"])]
+    raw_loops = merge_duplicates(raw_loops, p.raw_merge_voxels * vox, samples=32)
+    stats["raw_distinct"] = len(raw_loops)
+    coarse = tighten(space, [l.points for l in raw_loops], p.coarse_spacing_voxels * vox, 2, p, min_length)
     ok = [i for i, t in enumerate(coarse) if not t["collapsed"] and t["length"] <= 4.2 * finger_length]
     stats["collapsed"] = sum(t["collapsed"] for t in coarse)
     stats["too_long"] = len(coarse) - stats["collapsed"] - len(ok)
-    candidates = [Loop(coarse[i]["points"], coarse[i]["length"], True, 1, bool(raw["is_maximum"][i])) for i in ok]
+    candidates = [Loop(coarse[i]["points"], coarse[i]["length"], True, raw_loops[i].support,
+                       raw_loops[i].from_maximum) for i in ok]
     merged = merge_duplicates(candidates, 2 * p.merge_voxels * vox)
     fine = tighten(space, [l.points for l in merged], p.vertex_spacing_voxels * vox, 2, p, min_length)
     for loop, t in zip(merged, fine):
@@ -168,36 +176,25 @@ def resample_closed(points: np.ndarray, count: int) -> np.ndarray:
     return np.stack([np.interp(t, arc, ring[:, a]) for a in range(3)], axis=1)
 
 
-def loop_distances(a: np.ndarray, others: np.ndarray) -> np.ndarray:
-    """Symmetric mean closest-point distance from resampled loop a (s, 3) to
-    each of `others` (m, s, 3) → (m,)."""
-    d = np.linalg.norm(a[None, :, None, :] - others[:, None, :, :], axis=3)
-    return 0.5 * (d.min(axis=2).mean(axis=1) + d.min(axis=1).mean(axis=1))
-
-
 def merge_duplicates(loops: list, tolerance: float, samples: int = 48) -> list:
-    """Greedy merge, shortest first: a loop within `tolerance` (symmetric
-    mean closest-point distance) of a kept one adds to its support."""
-    kept: list = []
-    shapes = np.empty((0, samples, 3))
-    centroids = np.empty((0, 3))
-    for loop in sorted(loops, key=lambda l: l.length):
-        ring = resample_closed(loop.points, samples)
-        centre = ring.mean(axis=0)
-        # loops within `tolerance` of each other have nearby centroids
-        near = np.nonzero(np.linalg.norm(centroids - centre, axis=1) < 3 * tolerance)[0]
-        if len(near):
-            d = loop_distances(ring, shapes[near])
-            best = int(np.argmin(d))
-            if d[best] < tolerance:
-                twin = kept[near[best]]
-                twin.support += loop.support
-                twin.from_maximum &= loop.from_maximum
-                continue
-        kept.append(loop)
-        shapes = np.concatenate([shapes, ring[None]], axis=0)
-        centroids = np.vstack([centroids, centre])
-    return kept
+    """Greedy merge, shortest first (Rust): a loop within `tolerance`
+    (symmetric mean closest-point distance, metres) of a kept one adds to
+    its support."""
+    order = sorted(range(len(loops)), key=lambda i: loops[i].length)
+    if not order:
+        return []
+    owner = _core.merge_loops([np.ascontiguousarray(loops[i].points, dtype=np.float64) for i in order],
+                              float(tolerance), samples)
+    kept = {}
+    for pos, own in enumerate(owner):
+        loop = loops[order[pos]]
+        if own == pos:
+            kept[pos] = loop
+        else:
+            twin = kept[int(own)]
+            twin.support += loop.support
+            twin.from_maximum &= loop.from_maximum
+    return list(kept.values())
 
 
 def plane_normal(points: np.ndarray) -> np.ndarray:

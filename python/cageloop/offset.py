@@ -78,18 +78,12 @@ class OffsetField:
 
 def farthest_point_indices(points: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
     """Indices of `count` evenly spread points of `points` (n, 3), greedy
-    farthest-point order starting from a seeded random point."""
+    farthest-point order (Rust) starting from a seeded random point."""
     n = len(points)
     if count >= n:
         return np.arange(n)
-    rng = np.random.default_rng(seed)
-    chosen = np.empty(count, dtype=np.int64)
-    chosen[0] = rng.integers(n)
-    nearest = np.linalg.norm(points - points[chosen[0]], axis=1)
-    for k in range(1, count):
-        chosen[k] = int(np.argmax(nearest))
-        np.minimum(nearest, np.linalg.norm(points - points[chosen[k]], axis=1), out=nearest)
-    return chosen
+    first = int(np.random.default_rng(seed).integers(n))
+    return _core.farthest_points(np.ascontiguousarray(points, dtype=np.float64), count, first)
 
 
 def spread_subset(points: np.ndarray, count: int, seed: int = 0, oversample: int = 4) -> np.ndarray:

@@ -44,28 +44,12 @@ pub fn find_critical(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical
     let lens = offset_lengths();
     let mut out = Vec::new();
     for c in 0..space.len() {
-        if !m.known(c) || m.dist[c] < min_value {
+        // after a march, cells not reached hold +∞: finiteness is knownness
+        let dc = m.dist[c];
+        if !dc.is_finite() || dc < min_value {
             continue;
         }
-        let nb = &space.nbr[c];
-        let mut lower_mask = 0u32;
-        let mut complete = true;
-        let mut any_upper = false;
-        for (n, &x) in nb.iter().enumerate() {
-            if x < 0 {
-                continue;
-            }
-            let x = x as usize;
-            if !m.known(x) {
-                complete = false;
-                break;
-            }
-            if lower(m, x, c) {
-                lower_mask |= 1 << n;
-            } else {
-                any_upper = true;
-            }
-        }
+        let (lower_mask, any_upper, complete) = classify_neighbours(space, m, c, dc);
         if !complete || lower_mask == 0 {
             continue;
         }
@@ -94,6 +78,30 @@ pub fn find_critical(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical
     }
     out.sort_by(|a, b| a.value.total_cmp(&b.value).then(a.cell.cmp(&b.cell)));
     out
+}
+
+/// Bit mask of the lower neighbours of `c`, whether any neighbour is higher,
+/// and whether every neighbour in G_r was reached. Branch-free: a missing
+/// neighbour (−1) reads the marcher's NaN sentinel, which is neither lower
+/// nor higher, and an unreached one reads +∞.
+#[inline]
+fn classify_neighbours(space: &Space, m: &Marcher, c: usize, dc: f64) -> (u32, bool, bool) {
+    let sentinel = space.len() as u32;
+    debug_assert!(m.dist.len() > space.len() && m.dist[space.len()].is_nan());
+    let mut lower_mask = 0u32;
+    let mut any_upper = false;
+    let mut incomplete = false;
+    for (k, &x) in space.nbr[c].iter().enumerate() {
+        let xi = (x as u32).min(sentinel) as usize;
+        // SAFETY: xi ≤ space.len() < m.dist.len() (the sentinel slot)
+        let dx = unsafe { *m.dist.get_unchecked(xi) };
+        incomplete |= dx == f64::INFINITY;
+        let lo = (dx < dc) | ((dx == dc) & (xi < c));
+        let up = (dx > dc) | ((dx == dc) & (xi > c));
+        lower_mask |= (lo as u32) << k;
+        any_upper |= up;
+    }
+    (lower_mask, any_upper, !incomplete)
 }
 
 /// Cheap sufficient test of connectedness: some lower face neighbour is

@@ -96,3 +96,47 @@ mod tests {
         assert!(hi - lo < 1e-2 * hi);
     }
 }
+
+/// Greedy farthest-point order: `count` indices of `points`, starting at
+/// `first`, each the point farthest from those already chosen.
+pub fn farthest_points(points: &[V3], count: usize, first: usize) -> Vec<usize> {
+    let n = points.len();
+    if n == 0 || count == 0 {
+        return Vec::new();
+    }
+    let count = count.min(n);
+    let mut chosen = Vec::with_capacity(count);
+    let mut nearest = vec![f64::INFINITY; n];
+    let mut next = first.min(n - 1);
+    for _ in 0..count {
+        chosen.push(next);
+        let p = points[next];
+        let mut best = (0.0, next);
+        for (i, q) in points.iter().enumerate() {
+            let d = dot(sub(*q, p), sub(*q, p));
+            if d < nearest[i] {
+                nearest[i] = d;
+            }
+            if nearest[i] > best.0 {
+                best = (nearest[i], i);
+            }
+        }
+        next = best.1;
+    }
+    chosen
+}
+
+#[cfg(test)]
+mod fps_tests {
+    use super::*;
+
+    #[test]
+    fn farthest_points_spread_over_a_line() {
+        let pts: Vec<V3> = (0..101).map(|i| [i as f64, 0.0, 0.0]).collect();
+        let idx = farthest_points(&pts, 3, 50);
+        assert_eq!(idx[0], 50);
+        assert!(idx[1] == 0 || idx[1] == 100);
+        assert!(idx[2] == 0 || idx[2] == 100);
+        assert_ne!(idx[1], idx[2]);
+    }
+}

@@ -14,11 +14,13 @@
 //! | [`critical`]  | §IV-A Thm 1              | Morse saddles and maxima of D_p                |
 //! | [`trace`]     | §IV-A, Alg. 2            | p-based loops traced from critical points      |
 //! | [`tighten`]   | §III-B Def. 2, §IV-B     | shorten a loop against the continuous field    |
+//! | [`merge`]     | §IV-B                    | merge copies of one loop from different bases  |
 
 pub mod critical;
 pub mod distance;
 pub mod field;
 pub mod geom;
+pub mod merge;
 pub mod rbf;
 pub mod space;
 pub mod tighten;

@@ -200,11 +200,43 @@ fn tighten_loops<'py>(
     Ok(out)
 }
 
+/// For loops (list of (k,3)) in the given order: index of the kept loop
+/// each one duplicates (its own index when kept).
+#[pyfunction]
+fn merge_loops<'py>(
+    py: Python<'py>,
+    loops: Vec<PyReadonlyArray2<f64>>,
+    tolerance: f64,
+    samples: usize,
+) -> PyResult<Bound<'py, numpy::PyArray1<i64>>> {
+    let input: Vec<Vec<V3>> = loops.iter().map(|l| points3(l, "loop")).collect::<PyResult<_>>()?;
+    if samples < 3 {
+        return Err(PyValueError::new_err("samples must be at least 3"));
+    }
+    let owner = py.detach(|| cageloop_core::merge::merge(&input, tolerance, samples));
+    Ok(Array1::from_iter(owner.into_iter().map(|o| o as i64)).into_pyarray(py))
+}
+
+/// Farthest-point order: `count` indices into points (n,3) starting at `first`.
+#[pyfunction]
+fn farthest_points<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<f64>,
+    count: usize,
+    first: usize,
+) -> PyResult<Bound<'py, numpy::PyArray1<i64>>> {
+    let p = points3(&points, "points")?;
+    let idx = py.detach(|| cageloop_core::geom::farthest_points(&p, count, first));
+    Ok(Array1::from_iter(idx.into_iter().map(|i| i as i64)).into_pyarray(py))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rbf_evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(rbf_derivatives, m)?)?;
     m.add_function(wrap_pyfunction!(trace_loops, m)?)?;
     m.add_function(wrap_pyfunction!(tighten_loops, m)?)?;
+    m.add_function(wrap_pyfunction!(merge_loops, m)?)?;
+    m.add_function(wrap_pyfunction!(farthest_points, m)?)?;
     Ok(())
 }
