@@ -209,3 +209,61 @@ def _check_solid(vertices: np.ndarray, name: str) -> None:
         raise CageloopInputError(f"invalid mesh '{name}': all vertices lie on a line, it has no volume")
     if spans[2] <= _FLAT * extent:
         raise CageloopInputError(f"invalid mesh '{name}': all vertices lie on a plane, it has no volume")
+
+
+@dataclass
+class Surface:
+    """What the pipeline needs of an object: oriented samples of its surface.
+
+    Attributes
+    ----------
+    points : (n, 3) float
+        Surface samples, metres, scaled input frame.
+    normals : (n, 3) float
+        Outward unit normals at the samples.
+    bounds : (2, 3) float
+        Axis-aligned bounds of the object, metres.
+    scale : float
+        Uniform factor applied to the input coordinates.
+    source : str
+        Path as given, ``"<mesh>"``, or a bundled shape name.
+    kind : str
+        ``"mesh"`` or ``"cloud"``.
+    mesh : trimesh.Trimesh or None
+        The cleaned, scaled mesh when the input was one.
+    watertight : bool
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    bounds: np.ndarray
+    scale: float
+    source: str
+    kind: str
+    mesh: trimesh.Trimesh | None = None
+    watertight: bool = False
+
+
+def mesh_surface(loaded: LoadedObject, count: int, seed: int) -> Surface:
+    """Surface of a loaded mesh: `count` area-uniform seeded samples with
+    their face normals."""
+    mesh = loaded.mesh
+    pts, faces = trimesh.sample.sample_surface(mesh, count, seed=seed)
+    return Surface(np.asarray(pts, float), np.asarray(mesh.face_normals[faces], float),
+                   np.asarray(mesh.bounds, float), loaded.scale, loaded.source, "mesh", mesh,
+                   loaded.watertight)
+
+
+def load_surface(source, size: float | None = None, count: int = 20000, seed: int = 0) -> Surface:
+    """The object of any supported input as a :class:`Surface`: a path, a
+    ``trimesh.Trimesh``, or the name of a bundled shape (torus, sphere, mug)
+    when no file of that name exists."""
+    from .shapes import DEFAULT_OBJECTS, default_object
+
+    if isinstance(source, str) and source in DEFAULT_OBJECTS and not Path(source).exists():
+        loaded = load_mesh(default_object(source), size=size)
+        loaded.source = source
+    else:
+        loaded = load_mesh(source, size=size)
+    return mesh_surface(loaded, count, seed)
+

@@ -10,20 +10,17 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from .errors import CageloopInputError
 from .gripper import Gripper, load_gripper
-from .load import LoadedObject, load_mesh
+from .load import Surface, load_surface
 from .loops import LoopParams, find_loops
 from .offset import OffsetField, fit_offset_field
 from .progress import Progress
 from .sampling import BasePoints
 from .sampling import base_points as choose_base_points
-from .shapes import DEFAULT_OBJECTS, default_object
 from .space import GraspingSpace, build_grasping_space
 
 SCHEMA = "cageloop.plan/1"
@@ -58,7 +55,7 @@ class Plan:
     loops : list of cageloop.loops.Loop
         Best first; each has ``points`` (k, 3) metres in the scaled input
         frame and ``length`` (m).
-    object : LoadedObject
+    object : cageloop.load.Surface
     gripper : Gripper
     options : PlanOptions
     offset : OffsetField
@@ -72,7 +69,7 @@ class Plan:
     """
 
     loops: list
-    object: LoadedObject
+    object: Surface
     gripper: Gripper
     options: PlanOptions
     offset: OffsetField
@@ -86,10 +83,10 @@ class Plan:
         """The JSON document as a dict (schema ``cageloop.plan/1``)."""
         doc = {
             "schema": SCHEMA,
-            "input": {"source": self.object.source},
+            "input": {"source": self.object.source, "kind": self.object.kind},
             "object": {
                 "scale": _num(self.object.scale),
-                "bounds": _round(self.object.mesh.bounds),
+                "bounds": _round(self.object.bounds),
                 "watertight": bool(self.object.watertight),
             },
             "gripper": {
@@ -143,22 +140,6 @@ def _loop_dict(loop) -> dict:
     }
 
 
-def resolve_object(source, size=None) -> LoadedObject:
-    """A path, a trimesh.Trimesh, or the name of a bundled shape (torus,
-    sphere, mug) when no file of that name exists."""
-    if isinstance(source, str) and source in DEFAULT_OBJECTS and not Path(source).exists():
-        loaded = load_mesh(default_object(source), size=size)
-        loaded.source = source
-        return loaded
-    return load_mesh(source, size=size)
-
-
-def surface_samples(mesh: trimesh.Trimesh, count: int, seed: int):
-    """Oriented samples (count, 3) points and unit normals of a mesh."""
-    pts, faces = trimesh.sample.sample_surface(mesh, count, seed=seed)
-    return np.asarray(pts, float), np.asarray(mesh.face_normals[faces], float)
-
-
 def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None = None,
          finger_length: float | None = None, size: float | None = None, resolution: int = 50,
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
@@ -198,12 +179,12 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     hand = hand.with_overrides(finger_radius, finger_length)
     prog = Progress(progress)
     with prog.stage("load"):
-        obj = resolve_object(source, size)
-        pts, nrm = surface_samples(obj.mesh, SURFACE_SAMPLES, seed)
+        obj = load_surface(source, size, SURFACE_SAMPLES, seed)
+        pts, nrm = obj.points, obj.normals
     with prog.stage("offset surface"):
         f = fit_offset_field(pts, nrm, hand.finger_radius, min(rbf_centres, SURFACE_SAMPLES // 4), seed)
     with prog.stage("grasping space"):
-        space = build_grasping_space(f, obj.mesh.bounds, resolution)
+        space = build_grasping_space(f, obj.bounds, resolution)
     with prog.stage("base points"):
         bases = choose_base_points(f, pts, nrm, options.base_points, seed)
     with prog.stage("loops", total=len(bases.points)):
