@@ -40,8 +40,12 @@ def test_plan_writes_the_contracted_json(tmp_path):
         assert pts.shape[1] == 3 and not np.allclose(pts[0], pts[-1])
         closed = np.vstack([pts, pts[:1]])
         assert abs(np.linalg.norm(np.diff(closed, axis=0), axis=1).sum() - loop["length"]) < 1e-5
-    lengths = [l["length"] for l in doc["loops"]]
-    assert lengths == sorted(lengths)
+    # best first: feasible grasps before infeasible ones, each group by score
+    keys = [(not l["feasible"], l["score"]) for l in doc["loops"]]
+    assert keys == sorted(keys)
+    for loop in doc["loops"]:
+        assert set(loop["score_terms"]) == {"centre", "tilt", "length", "stability"}
+        assert np.asarray(loop["grasp"]["pose"]).shape == (4, 4)
 
 
 def test_same_command_and_seed_give_identical_json(tmp_path):

@@ -39,6 +39,8 @@ def add_plan_command(sub) -> None:
     p.add_argument("--base-points", type=int, default=500, help="base points on S_r (default 500)")
     p.add_argument("--max-loops", type=int, default=10, help="distinct loops to keep, best first (default 10)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--gravity", default="0,0,-1", help="gravity direction x,y,z for ranking (default 0,0,-1)")
+    p.add_argument("--weights", help="ranking weights, e.g. centre=1,tilt=1,length=0.5,stability=0.5")
     p.add_argument("--out", help="write the JSON here instead of standard output")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
     p.set_defaults(run=run_plan)
@@ -94,7 +96,7 @@ def run_plan(args) -> int:
     result = plan(args.input, gripper=args.gripper, finger_radius=args.finger_radius,
                   finger_length=args.finger_length, size=args.size, resolution=args.resolution,
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
-                  progress=not args.quiet)
+                  gravity=args.gravity, weights=args.weights, progress=not args.quiet)
     text = compact_json(result.to_json())
     if args.out:
         write_atomically(args.out, text)

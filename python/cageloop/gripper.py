@@ -1,8 +1,25 @@
-"""Gripper profiles: hands are data (TOML or JSON files), not code.
+"""Gripper profiles and the kinematic hand model.
 
-A profile gives at least ``name``, ``finger_radius`` (m, the sweep radius r
-of a finger: half its thickness) and ``finger_length`` (m, h). Built-in
-profiles live in ``cageloop/grippers/``; ``--gripper`` also takes a path.
+Hands are data: a TOML or JSON profile (see ``cageloop/grippers/*.toml``)
+gives the finger radius r (half the finger thickness, the offset of the
+paper) and length h, the palm, the finger links, the finger bases on the
+palm face and the joint limits. ``--gripper`` takes a built-in name or a
+path. The same :class:`HandModel` serves the interference check here and
+the physics model of the simulator.
+
+Hand frame (the grasp pose of §V-B): origin o on the loop; x = Dir1, away
+from the object; y = Dir2, the loop's tangent at o; z = n, the normal of the
+loop's plane. The palm is a disc of ``palm_radius`` whose face lies in the
+plane x = 0 and whose body extends to x = ``palm_thickness``. Each finger is
+a chain of capsules of radius r in a plane parallel to the loop plane (for
+spread 0), based at ``base`` = (y, z) on the palm face.
+
+Joint convention (degrees): proximal flexion 0 = the finger lies in the palm
+plane pointing away from the palm centre along ±y (fully open, the
+pre-grasp of §V-B in which the spread hand moves to o); 90 = straight out of
+the palm towards the object (−x); beyond 90 the finger curls behind the
+object. Distal flexion is relative to the proximal link. Spread turns the
+flexion plane of the spreading fingers about the x axis, in opposite senses.
 """
 
 from __future__ import annotations
@@ -10,12 +27,23 @@ from __future__ import annotations
 import json
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from .errors import CageloopInputError
 
 PROFILE_DIR = Path(__file__).with_name("grippers")
+
+
+@dataclass(frozen=True)
+class Finger:
+    """One finger: base (y, z) on the palm face, metres; whether it spreads."""
+
+    name: str
+    base: tuple
+    spreads: bool = False
 
 
 @dataclass(frozen=True)
@@ -30,30 +58,100 @@ class Gripper:
     finger_length : float
         h, metres: loops are at most 4h long, distance fields swept to 2h.
     fingers : int
+        Number of fingers.
+    palm_radius, palm_thickness : float
+        Palm disc, metres.
+    links : tuple of float
+        Link lengths of each finger, metres, base first (sum ≈ h).
+    proximal_limits, distal_limits, spread_limits : tuple of float
+        Joint limits, degrees (see the module docstring for the convention).
+    distal_coupling : float
+        Distal flexion per unit proximal flexion beyond straight while the
+        finger moves freely (BH8-282: about 1/3).
+    finger_layout : tuple of Finger
     """
 
     name: str
     finger_radius: float
     finger_length: float
     fingers: int = 3
+    palm_radius: float = 0.045
+    palm_thickness: float = 0.08
+    links: tuple = (0.07, 0.06)
+    proximal_limits: tuple = (0.0, 220.0)
+    distal_limits: tuple = (0.0, 100.0)
+    spread_limits: tuple = (0.0, 180.0)
+    distal_coupling: float = 0.33
+    finger_layout: tuple = field(default=())
 
     def with_overrides(self, finger_radius=None, finger_length=None) -> "Gripper":
-        """A copy with r and/or h replaced (validated)."""
+        """A copy with r and/or h replaced (validated); links scale with h."""
         r = self.finger_radius if finger_radius is None else finger_radius
         h = self.finger_length if finger_length is None else finger_length
-        return make_gripper(self.name, r, h, self.fingers)
+        _check_positive("finger radius", r)
+        _check_positive("finger length", h)
+        scale = h / self.finger_length
+        links = tuple(l * scale for l in self.links)
+        return make_gripper({**self.__dict__, "finger_radius": r, "finger_length": h, "links": links,
+                             "finger_layout": self.finger_layout})
+
+    @property
+    def model(self) -> "HandModel":
+        return HandModel(self)
 
 
-def make_gripper(name: str, finger_radius, finger_length, fingers=3) -> Gripper:
-    """Validated Gripper."""
-    for label, v in (("finger radius", finger_radius), ("finger length", finger_length)):
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
-            raise CageloopInputError(f"{label} must be a positive number of metres, got {v!r}")
-    if not isinstance(fingers, int) or fingers < 2:
-        raise CageloopInputError(f"a gripper needs at least 2 fingers, got {fingers!r}")
-    if finger_radius >= finger_length:
-        raise CageloopInputError(f"finger radius {finger_radius} m is not smaller than finger length {finger_length} m")
-    return Gripper(str(name), float(finger_radius), float(finger_length), fingers)
+def _check_positive(label: str, v) -> None:
+    if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+        raise CageloopInputError(f"{label} must be a positive number of metres, got {v!r}")
+
+
+def _limits(label: str, v) -> tuple:
+    try:
+        lo, hi = (float(x) for x in v)
+    except (TypeError, ValueError):
+        raise CageloopInputError(f"{label} must be a pair [low, high] of degrees, got {v!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+        raise CageloopInputError(f"{label} must be a pair [low, high] of degrees with low <= high, got {v!r}")
+    return (lo, hi)
+
+
+def default_layout(fingers: int, radius: float) -> tuple:
+    """Finger bases evenly round the palm face when a profile gives none."""
+    out = []
+    for i in range(fingers):
+        a = 2 * math.pi * i / fingers
+        out.append(Finger(f"F{i + 1}", (radius * math.cos(a), radius * math.sin(a)), False))
+    return tuple(out)
+
+
+def make_gripper(data: dict) -> Gripper:
+    """Validated Gripper from a profile dict (keys as in the TOML files)."""
+    r, h = data.get("finger_radius"), data.get("finger_length")
+    _check_positive("finger radius", r)
+    _check_positive("finger length", h)
+    if r >= h:
+        raise CageloopInputError(f"finger radius {r} m is not smaller than finger length {h} m")
+    links = tuple(float(l) for l in data.get("links", (0.55 * h, 0.45 * h)))
+    if not links or any(not math.isfinite(l) or l <= 0 for l in links):
+        raise CageloopInputError(f"finger links must be positive lengths in metres, got {links!r}")
+    layout = data.get("finger_layout") or tuple(
+        Finger(str(f.get("name", f"F{i + 1}")), tuple(float(x) for x in f["base"]), bool(f.get("spreads", False)))
+        for i, f in enumerate(data.get("finger", [])))
+    palm_radius = float(data.get("palm_radius", 2 * r + 0.02))
+    layout = tuple(layout) or default_layout(int(data.get("fingers", 3)), 0.6 * palm_radius)
+    if len(layout) < 2:
+        raise CageloopInputError(f"a gripper needs at least 2 fingers, got {len(layout)}")
+    for label in ("palm_radius", "palm_thickness"):
+        if label in data:
+            _check_positive(label.replace("_", " "), data[label])
+    return Gripper(
+        name=str(data.get("name", "custom")), finger_radius=float(r), finger_length=float(h),
+        fingers=len(layout), palm_radius=palm_radius,
+        palm_thickness=float(data.get("palm_thickness", 0.06)), links=links,
+        proximal_limits=_limits("proximal limits", data.get("proximal_limits", (0.0, 220.0))),
+        distal_limits=_limits("distal limits", data.get("distal_limits", (0.0, 100.0))),
+        spread_limits=_limits("spread limits", data.get("spread_limits", (0.0, 180.0))),
+        distal_coupling=float(data.get("distal_coupling", 0.0)), finger_layout=layout)
 
 
 def builtin_names() -> list:
@@ -74,8 +172,115 @@ def load_gripper(name_or_path: str) -> Gripper:
         data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise CageloopInputError(f"cannot read gripper profile '{path}': {exc}") from None
+    if not isinstance(data, dict):
+        raise CageloopInputError(f"gripper profile '{path}' is not a table of settings")
+    data.setdefault("name", path.stem)
     try:
-        return make_gripper(data.get("name", path.stem), data["finger_radius"], data["finger_length"],
-                            data.get("fingers", 3))
-    except KeyError as exc:
-        raise CageloopInputError(f"gripper profile '{path}' lacks {exc.args[0]}") from None
+        return make_gripper(data)
+    except (KeyError, TypeError) as exc:
+        raise CageloopInputError(f"gripper profile '{path}' is incomplete or malformed: {exc}") from None
+
+
+@dataclass
+class HandPose:
+    """Joint angles of a hand, degrees: ``spread`` and per finger
+    ``(proximal, distal)``."""
+
+    spread: float
+    fingers: list
+
+    def to_dict(self, hand: Gripper) -> dict:
+        return {"spread": round(float(self.spread), 4),
+                "fingers": {f.name: [round(float(a), 4) for a in ang]
+                            for f, ang in zip(hand.finger_layout, self.fingers)}}
+
+
+class HandModel:
+    """Forward kinematics of a profile: capsules of the fingers and the palm
+    cylinder, in the hand frame or placed by a 4×4 pose."""
+
+    def __init__(self, gripper: Gripper):
+        self.g = gripper
+
+    def open_pose(self) -> HandPose:
+        """The spread pre-grasp: every finger fully open (lower limits)."""
+        lo = (self.g.proximal_limits[0], self.g.distal_limits[0])
+        return HandPose(self.g.spread_limits[0], [lo for _ in self.g.finger_layout])
+
+    def closing_direction(self, finger: Finger, spread_deg: float) -> np.ndarray:
+        """Unit vector (3,) in the hand frame along which the open finger
+        points (away from the palm centre); closing swings it towards −x."""
+        side = 1.0 if finger.base[0] >= 0 else -1.0
+        d = np.array([0.0, side, 0.0])
+        if finger.spreads:
+            sense = 1.0 if finger.base[1] >= 0 else -1.0
+            a = math.radians(spread_deg) * 0.5 * sense
+            rot = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+            d = rot @ d
+        return d
+
+    def finger_points(self, finger: Finger, spread: float, angles) -> np.ndarray:
+        """Joint positions (links+1, 3) of one finger in the hand frame,
+        base first, for flexion `angles` (degrees, per link, relative)."""
+        out = np.zeros((len(self.g.links) + 1, 3))
+        out[0] = [0.0, finger.base[0], finger.base[1]]
+        outward = self.closing_direction(finger, spread)
+        inward = np.array([-1.0, 0.0, 0.0])
+        total = 0.0
+        for k, length in enumerate(self.g.links):
+            total += math.radians(angles[k] if k < len(angles) else 0.0)
+            direction = math.cos(total) * outward + math.sin(total) * inward
+            out[k + 1] = out[k] + length * direction
+        return out
+
+    def capsules(self, pose: HandPose, frame: np.ndarray | None = None) -> list:
+        """Finger capsules [(a (3,), b (3,), radius)], world frame when a 4×4
+        `frame` is given."""
+        caps = []
+        for finger, angles in zip(self.g.finger_layout, pose.fingers):
+            pts = self.finger_points(finger, pose.spread, angles)
+            if frame is not None:
+                pts = pts @ frame[:3, :3].T + frame[:3, 3]
+            caps += [(pts[k], pts[k + 1], self.g.finger_radius) for k in range(len(pts) - 1)]
+        return caps
+
+    def palm(self, frame: np.ndarray | None = None) -> tuple:
+        """Palm cylinder (face centre (3,), unit axis out of the face into the
+        palm body (3,), radius, thickness), world frame when given."""
+        centre, axis = np.zeros(3), np.array([1.0, 0.0, 0.0])
+        if frame is not None:
+            centre = frame[:3, 3].copy()
+            axis = frame[:3, :3] @ axis
+        return centre, axis, self.g.palm_radius, self.g.palm_thickness
+
+    def sample_points(self, pose: HandPose, frame: np.ndarray, spacing: float = 0.004):
+        """Points on the axes of the finger capsules (n, 3) with the capsule
+        radius each (n,), and points filling the palm (m, 3): what the
+        interference check measures against the object."""
+        axes, radii = [], []
+        for a, b, rad in self.capsules(pose, frame):
+            n = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1)
+            t = np.linspace(0.0, 1.0, n)[:, None]
+            axes.append(a + t * (b - a))
+            radii.append(np.full(n, rad))
+        centre, axis, radius, thick = self.palm(frame)
+        palm = _cylinder_points(centre, axis, radius, thick, spacing)
+        return np.vstack(axes), np.concatenate(radii), palm
+
+
+def _cylinder_points(centre, axis, radius, thickness, spacing) -> np.ndarray:
+    """Points filling a cylinder (face centre, unit axis): face disc and
+    layers behind it."""
+    helper = np.eye(3)[np.argmin(np.abs(axis))]
+    u = np.cross(axis, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    rings = np.arange(0.0, radius + 1e-12, spacing)
+    pts = []
+    for rad in rings:
+        count = max(1, int(2 * np.pi * rad / spacing))
+        t = np.linspace(0, 2 * np.pi, count, endpoint=False)
+        pts.append(rad * (np.cos(t)[:, None] * u + np.sin(t)[:, None] * v))
+    disc = np.vstack(pts)
+    layers = np.linspace(0.0, thickness, max(2, int(thickness / (4 * spacing)) + 1))
+    return np.vstack([centre + disc + s * axis for s in layers])

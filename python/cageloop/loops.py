@@ -57,6 +57,9 @@ class Loop:
     stable: bool
     support: int = 1
     from_maximum: bool = False
+    grasp: object = None          # cageloop.grasp.Grasp, set by the planner
+    score: float = float("nan")   # ranking score, lower is better
+    score_terms: dict = field(default_factory=dict)
 
 
 @dataclass

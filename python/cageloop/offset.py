@@ -25,6 +25,7 @@ import numpy as np
 import scipy.linalg
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
+from threadpoolctl import threadpool_limits
 
 from . import _core
 from .errors import CageloopInputError
@@ -117,10 +118,18 @@ def safe_offsets(points: np.ndarray, normals: np.ndarray, r: float, surface: cKD
     return d
 
 
-def solve_rbf(centres: np.ndarray, values: np.ndarray):
-    """Solve the paper's system for weights (c,) and poly (4,)."""
+def solve_rbf(centres: np.ndarray, values: np.ndarray, smoothing: float = 0.0):
+    """Solve the paper's system for weights (c,) and poly (4,).
+
+    ``smoothing`` λ ≥ 0 (metres) turns interpolation into the smoothing
+    spline of Carr et al. 2001 (§3.3): the matrix A becomes A − λI, so the
+    fit misses each value by λ·|w_i| instead of wiggling through noise
+    (A − λI, not A + λI, because φ(t) = t is conditionally negative definite).
+    """
     c = len(centres)
     a = cdist(centres, centres)
+    if smoothing:
+        a[np.diag_indices(c)] -= float(smoothing)
     p = np.hstack([np.ones((c, 1)), centres])
     system = np.zeros((c + 4, c + 4))
     system[:c, :c] = a
@@ -128,14 +137,17 @@ def solve_rbf(centres: np.ndarray, values: np.ndarray):
     system[c:, :c] = p.T
     rhs = np.concatenate([values, np.zeros(4)])
     try:
-        sol = scipy.linalg.solve(system, rhs, assume_a="sym", check_finite=False)
+        # one BLAS thread: multi-threaded OpenBLAS spin-waits and slows down
+        # many-fold when the cores are shared (measured: 0.3 s → 5 s)
+        with threadpool_limits(1, user_api="blas"):
+            sol = scipy.linalg.solve(system, rhs, assume_a="sym", check_finite=False)
     except (np.linalg.LinAlgError, scipy.linalg.LinAlgError) as exc:
         raise CageloopInputError(f"the offset surface cannot be fitted: {exc}") from None
     return sol[:c], sol[c:]
 
 
 def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres: int = 1000,
-                     seed: int = 0) -> OffsetField:
+                     seed: int = 0, smoothing: float = 0.0) -> OffsetField:
     """Fit f from dense oriented samples of the object's surface.
 
     Parameters
@@ -150,6 +162,8 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
     centres : int
         Number of surface samples used as RBF centres (each also gives one
         offset centre).
+    smoothing : float
+        λ of :func:`solve_rbf`, metres; 0 (default) interpolates exactly.
     """
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
@@ -162,7 +176,7 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
     keep = d > 0.05 * r  # an offset point squeezed onto the surface adds nothing
     all_centres = np.vstack([x, x[keep] + d[keep, None] * n[keep]])
     values = np.concatenate([np.zeros(len(x)), d[keep]])
-    weights, poly = solve_rbf(all_centres, values)
+    weights, poly = solve_rbf(all_centres, values, smoothing)
     fitted = OffsetField(all_centres, weights, poly, float(r))
     fitted.accuracy = held_out_accuracy(fitted, points, normals, chosen, r, surface, spacing, seed)
     return fitted

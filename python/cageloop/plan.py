@@ -12,13 +12,16 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .errors import CageloopInputError
+from .grasp import ObjectDistance, configure
 from .gripper import Gripper, load_gripper
 from .load import Surface, load_surface
 from .loops import LoopParams, find_loops
 from .offset import OffsetField, fit_offset_field
 from .progress import Progress
+from .ranking import DEFAULT_WEIGHTS, loop_terms, parse_gravity, parse_weights, score
 from .sampling import BasePoints
 from .sampling import base_points as choose_base_points
 from .space import GraspingSpace, build_grasping_space
@@ -36,6 +39,14 @@ class PlanOptions:
     seed: int = 0
     max_loops: int = 10
     rbf_centres: int = 1000
+    gravity: tuple = (0.0, 0.0, -1.0)
+    weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
+
+    def to_dict(self) -> dict:
+        d = {k: int(getattr(self, k)) for k in ("resolution", "base_points", "seed", "max_loops", "rbf_centres")}
+        d["gravity"] = [float(x) for x in self.gravity]
+        d["weights"] = {k: float(v) for k, v in self.weights.items()}
+        return d
 
     def validate(self) -> None:
         checks = (("resolution", 8, 1000), ("base_points", 1, 100000), ("max_loops", 1, 10000),
@@ -44,6 +55,8 @@ class PlanOptions:
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or not lo <= v <= hi:
                 raise CageloopInputError(f"{name.replace('_', '-')} must be a whole number from {lo} to {hi}, got {v!r}")
+        self.gravity = tuple(float(x) for x in parse_gravity(self.gravity))
+        self.weights = parse_weights(self.weights)
 
 
 @dataclass
@@ -95,7 +108,7 @@ class Plan:
                 "finger_length": self.gripper.finger_length,
                 "fingers": self.gripper.fingers,
             },
-            "options": {k: int(v) for k, v in self.options.__dict__.items()},
+            "options": self.options.to_dict(),
             "offset": {"centres": int(len(self.offset.centres)),
                        "accuracy": {k: _num(v) for k, v in self.offset.accuracy.items()}},
             "space": {"shape": [int(n) for n in self.space.shape], "voxel": _num(self.space.spacing),
@@ -104,7 +117,7 @@ class Plan:
                             "used": int(self.counts.get("bases_used", 0))},
             "counts": {k: int(v) for k, v in self.counts.items()},
             "message": self.message,
-            "loops": [_loop_dict(l) for l in self.loops],
+            "loops": [_loop_dict(l, self.gripper) for l in self.loops],
         }
         if timings:
             doc["timings"] = {k: round(v, 4) for k, v in self.timings.items()}
@@ -130,26 +143,34 @@ def _round(a) -> list:
     return np.round(np.asarray(a, dtype=float), 7).tolist()
 
 
-def _loop_dict(loop) -> dict:
-    return {
+def _loop_dict(loop, hand: Gripper) -> dict:
+    out = {
         "points": _round(loop.points),
         "length": _num(loop.length),
         "stable": bool(loop.stable),
         "support": int(loop.support),
         "critical": "maximum" if loop.from_maximum else "saddle",
     }
+    if loop.grasp is not None:
+        out["feasible"] = bool(loop.grasp.feasible)
+        out["score"] = _num(loop.score)
+        out["score_terms"] = {k: _num(v) for k, v in loop.score_terms.items()}
+        out["grasp"] = loop.grasp.to_dict(hand)
+    return out
 
 
 def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None = None,
          finger_length: float | None = None, size: float | None = None, resolution: int = 50,
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
-         progress: bool = False) -> Plan:
+         gravity=(0.0, 0.0, -1.0), weights=None, progress: bool = False) -> Plan:
     """Plan caging loops for an object and a gripper.
 
     Parameters
     ----------
-    source : str, path or trimesh.Trimesh
-        Mesh file (OBJ, PLY, STL, OFF, GLB), mesh, or bundled shape name.
+    source : str, path, trimesh.Trimesh or cageloop.cloud.Cloud
+        Mesh file (OBJ, PLY, STL, OFF, GLB), point-cloud file (PLY without
+        faces, PCD, XYZ, NPY), mesh, cloud, or bundled shape name; see
+        :func:`cageloop.load.load_surface`.
     gripper : str or Gripper
         Built-in profile name (``bh8-282``), profile file, or Gripper.
     finger_radius, finger_length : float, optional
@@ -166,6 +187,10 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         Keep at most this many distinct loops, best first.
     rbf_centres : int
         Surface samples used as RBF centres.
+    gravity : sequence of 3 floats or "x,y,z"
+        Direction of gravity (ranking: loops ⟂ to it are horizontal).
+    weights : dict or "name=value,..." , optional
+        Ranking weights over :data:`cageloop.ranking.DEFAULT_WEIGHTS`.
     progress : bool
         Show progress on stderr.
 
@@ -173,7 +198,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     -------
     Plan
     """
-    options = PlanOptions(resolution, base_points, seed, max_loops, rbf_centres)
+    options = PlanOptions(resolution, base_points, seed, max_loops, rbf_centres, gravity,
+                          weights if weights is not None else dict(DEFAULT_WEIGHTS))
     options.validate()
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     hand = hand.with_overrides(finger_radius, finger_length)
@@ -182,24 +208,55 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         obj = load_surface(source, size, SURFACE_SAMPLES, seed)
         pts, nrm = obj.points, obj.normals
     with prog.stage("offset surface"):
-        f = fit_offset_field(pts, nrm, hand.finger_radius, min(rbf_centres, SURFACE_SAMPLES // 4), seed)
+        f = fit_offset_field(pts, nrm, hand.finger_radius, min(rbf_centres, len(pts) // 4), seed)
     with prog.stage("grasping space"):
         space = build_grasping_space(f, obj.bounds, resolution)
     with prog.stage("base points"):
         bases = choose_base_points(f, pts, nrm, options.base_points, seed)
     with prog.stage("loops", total=len(bases.points)):
         search = find_loops(space, bases.points, hand.finger_length, LoopParams(), progress=prog.update)
-    loops = search.loops[:max_loops]
+    with prog.stage("grasps", total=min(len(search.loops), 2 * max_loops)):
+        loops = rank_and_configure(search.loops[: 2 * max_loops], obj, f, space, hand, options, prog.update)
+    loops = loops[:max_loops]
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
                 _message(loops, search.stats, hand))
 
 
+def centre_of_gravity(obj: Surface) -> np.ndarray:
+    """Centre of mass (3,) of a watertight mesh (uniform density), else the
+    mean of the area-uniform surface samples."""
+    if obj.mesh is not None and obj.watertight and obj.mesh.volume > 0:
+        return np.asarray(obj.mesh.center_mass, float)
+    return obj.points.mean(axis=0)
+
+
+def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: GraspingSpace, hand: Gripper,
+                       options: PlanOptions, progress=None) -> list:
+    """Gripper configuration and interference check for each loop (§V-B),
+    ranking terms and score (§III-A); feasible loops first, each group by
+    score."""
+    gravity = np.asarray(options.gravity, float)
+    cog = centre_of_gravity(obj)
+    size = float(np.ptp(obj.bounds, axis=0).max())
+    distance = ObjectDistance(obj.points, obj.mesh)
+    cone_samples = cKDTree(obj.points[:: max(1, len(obj.points) // 4000)])
+    for k, loop in enumerate(loops):
+        loop.grasp = configure(loop.points, f, hand, cone_samples, distance, -gravity, space.spacing)
+        loop.score_terms = loop_terms(loop.points, loop.length, loop.stable, hand, cog, size, gravity)
+        loop.score = score(loop.score_terms, options.weights)
+        if progress:
+            progress(k + 1, len(loops))
+    return sorted(loops, key=lambda l: (not l.grasp.feasible, l.score, l.length))
+
+
 def _message(loops: list, counts: dict, hand: Gripper) -> str:
     if loops:
         kind = "stable" if loops[0].stable else "unstable (no stable loop exists)"
-        return f"{len(loops)} caging loop(s); the shortest is {loops[0].length:.4f} m, {kind}"
+        feasible = sum(1 for l in loops if l.grasp is not None and l.grasp.feasible)
+        return (f"{len(loops)} caging loop(s), {feasible} with a feasible grasp; the best is "
+                f"{loops[0].length:.4f} m long, {kind}")
     if counts.get("bases_used", 0) == 0:
         return "no base point lies in the grasping space: the object may be too small for the grid"
     return (f"no caging loop fits the hand: none of length at most 4h = {4 * hand.finger_length:.3f} m "

@@ -1,0 +1,360 @@
+"""Stage 10 (paper §V-B): from a caging loop to a gripper pose, and the
+interference check the paper ran in OpenRAVE.
+
+Origin o. For every loop point p, the *inward cone* of §V-B is the cone with
+apex p whose axis is the outward normal of S_r at p (∇f/‖∇f‖ of the offset
+RBF; the Remark's t_p × n, oriented away from the loop's centre, where p is
+not on S_r). Its opening θ_p is the largest half-angle for which no object
+point lies inside it: θ_p = min over object samples q within 2h of p of the
+angle between q − p and the axis, computed against the dense surface
+samples of the object (the mesh's area-uniform samples, or the cloud). o is
+the loop point with the widest cone; ``opening_angle`` is 2θ_o.
+
+Frame. c is the mean of the loop points, n the unit normal of the loop's
+least-squares plane, oriented against gravity; Dir1 = (o − c)/‖o − c‖
+projected into the loop plane; Dir2 = n × Dir1. (The paper writes
+Dir2 = Dir1 × n; with that sense (Dir1, Dir2, n) would be left-handed, so we
+take the same axis with the opposite sense and the pose is a rotation.)
+pose = [[Dir1 Dir2 n o], [0 0 0 1]].
+
+Hand. The spread pre-grasp is the open hand (:meth:`HandModel.open_pose`)
+at the pose. The wrapped hand follows the loop: the fingers based at y > 0
+follow the loop's branch leaving o towards +Dir2, the others the branch
+towards −Dir2; each link's far joint is placed on that branch (within the
+joint limits). Interference: the open hand must not come closer to the
+object than ``clearance_tolerance`` less than the finger radius (palm: no
+point inside the object); the wrapped fingers may penetrate the object by
+at most ``penetration_tolerance``. Distances are to the exact mesh when the
+object is a mesh (trimesh), else to the nearest cloud sample.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from .gripper import Gripper, HandModel, HandPose
+from .offset import OffsetField
+
+
+@dataclass
+class Grasp:
+    """A gripper configuration for one loop.
+
+    Attributes
+    ----------
+    origin, dir1, dir2, normal : (3,) float
+        o (metres) and the unit axes of the hand frame.
+    pose : (4, 4) float
+        Rotation columns Dir1, Dir2, n; translation o.
+    opening_angle : float
+        Full opening 2θ_o of the free inward cone at o, degrees.
+    origin_index : int
+        Index of o among the loop points.
+    pregrasp, wrapped : HandPose
+    feasible : bool
+    reason : str
+        Why not feasible ('' when feasible).
+    min_clearance : float
+        Smallest distance from the open hand's finger surfaces to the object, metres.
+    max_penetration : float
+        Deepest penetration of the wrapped fingers into the object, metres.
+    """
+
+    origin: np.ndarray
+    dir1: np.ndarray
+    dir2: np.ndarray
+    normal: np.ndarray
+    pose: np.ndarray
+    opening_angle: float
+    origin_index: int
+    pregrasp: HandPose
+    wrapped: HandPose
+    feasible: bool = True
+    reason: str = ""
+    min_clearance: float = 0.0
+    max_penetration: float = 0.0
+    checks: dict = field(default_factory=dict)
+
+    def to_dict(self, hand: Gripper) -> dict:
+        r = lambda a: np.round(np.asarray(a, float), 7).tolist()
+        return {
+            "origin": r(self.origin), "dir1": r(self.dir1), "dir2": r(self.dir2), "normal": r(self.normal),
+            "opening_angle": round(float(self.opening_angle), 4), "pose": r(self.pose),
+            "pregrasp": self.pregrasp.to_dict(hand), "wrapped": self.wrapped.to_dict(hand),
+            "feasible": bool(self.feasible), "reason": self.reason,
+            "min_clearance": round(float(self.min_clearance), 7),
+            "max_penetration": round(float(self.max_penetration), 7),
+        }
+
+
+class ObjectDistance:
+    """Distance from points to the object: exact mesh when given
+    (signed: negative inside a watertight mesh), else nearest sample."""
+
+    def __init__(self, samples: np.ndarray, mesh: trimesh.Trimesh | None = None):
+        self.mesh = mesh if mesh is not None and len(mesh.faces) else None
+        self.watertight = bool(self.mesh is not None and self.mesh.is_watertight)
+        self.tree = cKDTree(samples)
+        self.spacing = float(np.median(self.tree.query(samples[: min(len(samples), 2000)], k=2)[0][:, 1]))
+
+    def approximate(self, points: np.ndarray) -> np.ndarray:
+        """Distance to the nearest surface sample (n,): fast, unsigned,
+        within about a sample spacing of the true distance near the surface."""
+        return self.tree.query(np.asarray(points, float).reshape(-1, 3))[0]
+
+    def __call__(self, points: np.ndarray, exact_within: float = np.inf) -> np.ndarray:
+        """Distance (n,) from points (n, 3); exact (mesh) for the points whose
+        sample distance is below `exact_within`, the sample distance for the
+        others (farther points need no precision)."""
+        points = np.asarray(points, float).reshape(-1, 3)
+        dist = self.tree.query(points)[0]
+        if self.mesh is None:
+            return dist
+        near = dist < exact_within
+        if self.watertight:
+            near |= self.mesh.contains(points)
+        if near.any():
+            _, exact, _ = trimesh.proximity.closest_point(self.mesh, points[near])
+            if self.watertight:
+                exact = np.where(self.mesh.contains(points[near]), -exact, exact)
+            dist[near] = exact
+        return dist
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Whether points (n, 3) are inside the object (n,) bool: exact for a
+        watertight mesh, else within half a sample spacing of a sample."""
+        points = np.asarray(points, float).reshape(-1, 3)
+        if self.watertight:
+            return self.mesh.contains(points)
+        return self.tree.query(points)[0] < 0.5 * self.spacing
+
+
+def plane_normal(points: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Unit normal (3,) of the least-squares plane of points (k, 3), on the
+    side of `up` (ties: towards +x, then +y, +z)."""
+    n = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2][2]
+    s = float(n @ up)
+    if abs(s) < 1e-9:
+        s = next((float(v) for v in n if abs(v) > 1e-9), 1.0)
+    return n if s > 0 else -n
+
+
+def cone_axes(loop: np.ndarray, f: OffsetField, normal: np.ndarray, on_surface_tol: float) -> np.ndarray:
+    """Outward cone axis (k, 3) per loop point: ∇f/‖∇f‖ on S_r, else the
+    Remark's t_p × n oriented away from the loop centre."""
+    values, grad, _ = f.derivatives(loop)
+    axes = grad / np.maximum(np.linalg.norm(grad, axis=1, keepdims=True), 1e-300)
+    tangent = np.roll(loop, -1, axis=0) - np.roll(loop, 1, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-300)
+    remark = np.cross(tangent, normal)
+    outward = loop - loop.mean(axis=0)
+    flip = np.einsum("ij,ij->i", remark, outward) < 0
+    remark[flip] *= -1.0
+    off = np.abs(values - f.r) > on_surface_tol
+    axes[off] = remark[off]
+    return axes
+
+
+def cone_openings(loop: np.ndarray, axes: np.ndarray, samples: cKDTree, reach: float) -> np.ndarray:
+    """Half-angle θ_p (k,), radians, of the widest cone at each loop point
+    about its axis containing no object sample within `reach`."""
+    theta = np.full(len(loop), math.pi)
+    for i, nbrs in enumerate(samples.query_ball_point(loop, reach)):
+        if not nbrs:
+            continue
+        d = samples.data[nbrs] - loop[i]
+        d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+        theta[i] = float(np.arccos(np.clip(d @ axes[i], -1.0, 1.0)).min())
+    return theta
+
+
+def hand_frame(loop: np.ndarray, o: np.ndarray, up: np.ndarray):
+    """(Dir1, Dir2, n, pose 4×4) of §V-B for origin o on the loop."""
+    n = plane_normal(loop, up)
+    c = loop.mean(axis=0)
+    d1 = (o - c) - ((o - c) @ n) * n
+    if np.linalg.norm(d1) < 1e-12:  # o at the centre: any in-plane direction
+        d1 = np.cross(n, np.eye(3)[np.argmin(np.abs(n))])
+    d1 /= np.linalg.norm(d1)
+    d2 = np.cross(n, d1)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = d1, d2, n, o
+    return d1, d2, n, pose
+
+
+def loop_branches(loop: np.ndarray, index: int, pose: np.ndarray):
+    """The loop in the hand frame (k, 3), as two branches leaving o: towards
+    +Dir2 and towards −Dir2, each ordered from o."""
+    local = (loop - pose[:3, 3]) @ pose[:3, :3]
+    ring = np.roll(local, -index, axis=0)
+    forward = np.vstack([ring, ring[:1]])
+    backward = np.vstack([ring[:1], ring[::-1]])
+    if forward[1:4, 1].mean() < backward[1:4, 1].mean():
+        forward, backward = backward, forward
+    return forward, backward
+
+
+def place_link(start: np.ndarray, length: float, branch: np.ndarray, from_index: int):
+    """First point on the branch polyline (2-D, x and y), at or after vertex
+    `from_index`, at distance `length` from `start`: (point (2,), index) or
+    None when the branch never gets that far from start."""
+    d = np.linalg.norm(branch - start, axis=1)
+    for i in range(max(from_index, 0), len(branch) - 1):
+        if d[i] <= length <= d[i + 1] or d[i] >= length >= d[i + 1]:
+            a, b = branch[i], branch[i + 1]
+            # solve |a + t(b−a) − start| = length for t in [0, 1]
+            ab, as_ = b - a, a - start
+            qa, qb, qc = ab @ ab, 2 * ab @ as_, as_ @ as_ - length ** 2
+            disc = max(qb * qb - 4 * qa * qc, 0.0)
+            roots = [(-qb + s * math.sqrt(disc)) / (2 * qa) for s in (1, -1)] if qa > 0 else [0.0]
+            t = min((t for t in roots if -1e-9 <= t <= 1 + 1e-9), default=0.0)
+            return a + t * ab, i
+    return None
+
+
+def loop_target_angle(joint: np.ndarray, length: float, branch: np.ndarray, at: int, side: float,
+                      absolute: float, curl: float):
+    """Absolute flexion (degrees) that puts the link's far end on the loop
+    branch, and the branch index reached (unchanged when the branch never
+    gets `length` away: then curl by `curl` degrees)."""
+    hit = place_link(joint, length, branch, at)
+    if hit is None:
+        return absolute + curl, at
+    target, at = hit
+    step = target - joint
+    return math.degrees(math.atan2(-step[0], side * step[1])), at
+
+
+def link_end(joint: np.ndarray, length: float, side: float, absolute: float) -> np.ndarray:
+    """Far end (2,) of a link from `joint` (x, y) at absolute flexion (degrees)."""
+    a = math.radians(absolute)
+    return joint + length * np.array([-math.sin(a), side * math.cos(a)])
+
+
+def wrap_pose(hand: Gripper, loop: np.ndarray, index: int, pose: np.ndarray, touches) -> HandPose:
+    """Close each finger along its loop branch: every link turns towards the
+    angle that puts its far joint on the loop, but no further than contact
+    (``touches(finger, angles) -> bool`` says whether a finger posture
+    penetrates the object); angles in degrees, within the joint limits."""
+    plus, minus = loop_branches(loop, index, pose)
+    limits = [hand.proximal_limits] + [hand.distal_limits] * (len(hand.links) - 1)
+    fingers = []
+    for finger in hand.finger_layout:
+        branch = (plus if finger.base[0] >= 0 else minus)[:, :2]
+        side = 1.0 if finger.base[0] >= 0 else -1.0
+        joint, at, absolute, angles = np.array([0.0, finger.base[0]]), 0, 0.0, []
+        for k, length in enumerate(hand.links):
+            want, at = loop_target_angle(joint, length, branch, at, side, absolute, limits[k][1] if k else 90.0)
+            lo, hi = limits[k]
+            target = float(np.clip(want - absolute, lo, hi))
+            rel = close_until_contact(lambda a: touches(finger, angles + [a]), lo, target)
+            angles.append(rel)
+            absolute += rel
+            joint = link_end(joint, length, side, absolute)
+        fingers.append(tuple(angles))
+    return HandPose(hand.spread_limits[0], fingers)
+
+
+def close_until_contact(penetrates, lo: float, target: float, steps: int = 6) -> float:
+    """Largest angle in [lo, target] (degrees) not penetrating, by bisection
+    (assumes penetration is monotone in the angle); lo when even lo does."""
+    if not penetrates(target):
+        return target
+    if penetrates(lo):
+        return lo
+    good, bad = lo, target
+    for _ in range(steps):
+        mid = 0.5 * (good + bad)
+        good, bad = (mid, bad) if not penetrates(mid) else (good, mid)
+    return good
+
+
+def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree, distance: ObjectDistance,
+              up: np.ndarray, voxel: float, clearance_tolerance: float | None = None,
+              penetration_tolerance: float | None = None) -> Grasp:
+    """The §V-B configuration of one loop (k, 3) and its interference check."""
+    n = plane_normal(loop, up)
+    axes = cone_axes(loop, f, n, on_surface_tol=0.5 * voxel)
+    theta = cone_openings(loop, axes, samples, hand.finger_length)
+    index = int(np.argmax(theta))
+    o = loop[index]
+    d1, d2, n, pose = hand_frame(loop, o, up)
+    model = HandModel(hand)
+    tol = 0.5 * hand.finger_radius if penetration_tolerance is None else penetration_tolerance
+    # closing searches with the fast nearest-sample distance; the final check
+    # below measures against the exact mesh
+    near = distance.approximate
+    touches = lambda finger, angles: finger_penetration(model, finger, angles, pose, near) > 0.5 * tol
+    pre, wrapped = model.open_pose(), wrap_pose(hand, loop, index, pose, touches)
+    grasp = Grasp(o, d1, d2, n, pose, math.degrees(2 * theta[index]), index, pre, wrapped)
+    check_interference(grasp, model, distance, voxel if clearance_tolerance is None else clearance_tolerance, tol)
+    check_enclosure(grasp, model, loop)
+    return grasp
+
+
+def finger_penetration(model: HandModel, finger, angles, pose: np.ndarray, distance, spacing=0.005) -> float:
+    """Deepest penetration (m) of one finger posture into the object."""
+    pts = model.finger_points(finger, 0.0, list(angles))
+    pts = pts[: len(angles) + 1] @ pose[:3, :3].T + pose[:3, 3]
+    axis = []
+    for a, b in zip(pts[:-1], pts[1:]):
+        n = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1)
+        axis.append(a + np.linspace(0, 1, n)[:, None] * (b - a))
+    return float(max(0.0, (model.g.finger_radius - distance(np.vstack(axis))).max()))
+
+
+def check_enclosure(grasp: Grasp, model: HandModel, loop: np.ndarray, need: float = 0.5) -> None:
+    """A cage needs the fingers round the object: the loop arc from o to the
+    loop points nearest the two sides' fingertips must cover at least
+    `need` of the loop; otherwise the grasp is marked infeasible."""
+    ring = np.roll(loop, -grasp.origin_index, axis=0)
+    seg = np.linalg.norm(np.diff(np.vstack([ring, ring[:1]]), axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])[:-1]
+    total = seg.sum()
+    reach = {1.0: 0.0, -1.0: 0.0}
+    for finger, angles in zip(model.g.finger_layout, grasp.wrapped.fingers):
+        tip = model.finger_points(finger, grasp.wrapped.spread, list(angles))[-1]
+        tip = grasp.pose[:3, :3] @ tip + grasp.pose[:3, 3]
+        nearest = int(np.argmin(np.linalg.norm(ring - tip, axis=1)))
+        side = 1.0 if finger.base[0] >= 0 else -1.0
+        # arc travelled from o along this finger's branch
+        along = arc[nearest] if _branch_sign(ring, grasp.pose) == side else (total - arc[nearest]) % total
+        reach[side] = max(reach[side], along)
+    grasp.checks["coverage"] = float(min(1.0, (reach[1.0] + reach[-1.0]) / total))
+    if grasp.checks["coverage"] < need:
+        msg = f"the wrapped fingers cover only {100 * grasp.checks['coverage']:.0f}% of the loop"
+        grasp.reason = "; ".join(x for x in (grasp.reason, msg) if x)
+        grasp.feasible = False
+
+
+def _branch_sign(ring: np.ndarray, pose: np.ndarray) -> float:
+    """+1 when the ring's forward order leaves o towards +Dir2."""
+    local = (ring[1:4] - pose[:3, 3]) @ pose[:3, 1]
+    return 1.0 if local.mean() >= 0 else -1.0
+
+
+
+def check_interference(grasp: Grasp, model: HandModel, distance: ObjectDistance, clearance_tolerance: float,
+                       penetration_tolerance: float) -> None:
+    """Fill in feasible/reason/min_clearance/max_penetration."""
+    axes, radii, palm = model.sample_points(grasp.pregrasp, grasp.pose)
+    reach = 2 * model.g.finger_radius
+    finger_gap = distance(axes, exact_within=reach) - radii
+    grasp.min_clearance = float(finger_gap.min())
+    reasons = []
+    if grasp.min_clearance < -clearance_tolerance:
+        reasons.append(f"the open hand's fingers reach {-grasp.min_clearance * 1000:.1f} mm into the object")
+    palm_inside = distance.inside(palm)
+    if palm_inside.any():
+        reasons.append(f"the palm intersects the object ({palm_inside.sum()} of {len(palm)} palm samples inside)")
+    axes_w, radii_w, _ = model.sample_points(grasp.wrapped, grasp.pose)
+    grasp.max_penetration = float(max(0.0, (radii_w - distance(axes_w, exact_within=reach)).max()))
+    if grasp.max_penetration > penetration_tolerance:
+        reasons.append(f"the wrapped fingers penetrate the object by {grasp.max_penetration * 1000:.1f} mm")
+    grasp.feasible = not reasons
+    grasp.reason = "; ".join(reasons)

@@ -1,0 +1,93 @@
+"""Stage 9 (paper §III-A): ranking loops by the paper's mechanical criteria.
+
+Each loop gets four terms, each in [0, 1], lower is better, and the score
+Σ wᵢ·termᵢ (lower is better):
+
+``centre``
+    distance of the loop's centre (mean of its points) from the object's
+    centre of gravity, over the object's longest extent (clipped at 1):
+    a loop round the centre of gravity minimises the moment of inertia.
+``tilt``
+    angle between the loop's plane and the horizontal (the plane ⟂ gravity),
+    over 90°: a horizontal loop lifts the object steadily.
+``length``
+    |L − L*| / L*, clipped at 1, with L* = 2h + the palm's knuckle span: the
+    length the hand wraps best (each side's fingers cover about h); loops
+    too short for palm and fingers and loops near the 4h limit score worse.
+``stability``
+    0 for a stable loop, 1 for one that holds only by symmetry.
+
+Default weights: centre 1, tilt 1, length 0.5, stability 0.5; raising a
+weight makes its criterion decide more of the order. Feasible grasps are
+listed before infeasible ones whatever their score.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import CageloopInputError
+from .gripper import Gripper
+
+DEFAULT_WEIGHTS = {"centre": 1.0, "tilt": 1.0, "length": 0.5, "stability": 0.5}
+
+
+def parse_weights(text: str | dict | None) -> dict:
+    """Weights from ``"centre=2,tilt=1"`` (or a dict), merged over the
+    defaults; unknown names and negative or non-finite values are errors."""
+    weights = dict(DEFAULT_WEIGHTS)
+    if text is None:
+        return weights
+    items = text.items() if isinstance(text, dict) else (
+        part.split("=", 1) if "=" in part else (part, None) for part in str(text).split(",") if part.strip())
+    for name, value in items:
+        name = str(name).strip()
+        if name not in weights:
+            raise CageloopInputError(f"unknown ranking weight '{name}': use {', '.join(DEFAULT_WEIGHTS)}")
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise CageloopInputError(f"ranking weight {name} needs a number, got {value!r}") from None
+        if not math.isfinite(v) or v < 0:
+            raise CageloopInputError(f"ranking weight {name} must be a finite number >= 0, got {value!r}")
+        weights[name] = v
+    return weights
+
+
+def parse_gravity(value) -> np.ndarray:
+    """Unit gravity direction (3,) from ``"0,0,-1"`` or a sequence."""
+    try:
+        g = np.array([float(x) for x in (value.split(",") if isinstance(value, str) else value)], float)
+    except (TypeError, ValueError):
+        raise CageloopInputError(f"gravity must be three numbers x,y,z, got {value!r}") from None
+    if g.shape != (3,) or not np.all(np.isfinite(g)) or np.linalg.norm(g) == 0:
+        raise CageloopInputError(f"gravity must be three finite numbers x,y,z, not all zero, got {value!r}")
+    return g / np.linalg.norm(g)
+
+
+def ideal_length(hand: Gripper) -> float:
+    """L*: two sides of fingers of length h plus the span between knuckles."""
+    ys = [f.base[0] for f in hand.finger_layout]
+    return 2 * hand.finger_length + (max(ys) - min(ys))
+
+
+def loop_terms(points: np.ndarray, length: float, stable: bool, hand: Gripper, cog: np.ndarray,
+               size: float, gravity: np.ndarray) -> dict:
+    """The four ranking terms of one loop (see the module docstring)."""
+    centre = points.mean(axis=0)
+    normal = np.linalg.svd(points - centre, full_matrices=False)[2][2]
+    tilt = math.degrees(math.acos(min(1.0, abs(float(normal @ gravity)))))
+    target = ideal_length(hand)
+    return {
+        "centre": float(min(1.0, np.linalg.norm(centre - cog) / size)),
+        "tilt": tilt / 90.0,
+        "length": float(min(1.0, abs(length - target) / target)),
+        "stability": 0.0 if stable else 1.0,
+    }
+
+
+def score(terms: dict, weights: dict) -> float:
+    """Σ wᵢ·termᵢ."""
+    return float(sum(weights[k] * terms[k] for k in weights))
