@@ -57,6 +57,8 @@ class Loop:
     stable: bool
     support: int = 1
     from_maximum: bool = False
+    critical: np.ndarray | None = None  # (3,) the saddle or maximum it was traced from
+    base: np.ndarray | None = None      # (3,) its base point p
     grasp: object = None          # cageloop.grasp.Grasp, set by the planner
     score: float = float("nan")   # ranking score, lower is better
     score_terms: dict = field(default_factory=dict)
@@ -104,8 +106,9 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     clock = time.perf_counter()
     # raw loops from neighbouring base points through the same saddle region
     # are near copies: merge them before any tightening
-    raw_loops = [Loop(np.asarray(pts), 2.0 * v, True, 1, bool(m))
-                 for pts, v, m in zip(raw["points"], raw["value"], raw["is_maximum"])]
+    raw_loops = [Loop(np.asarray(pts), 2.0 * v, True, 1, bool(m), np.asarray(q, float), bases[b])
+                 for pts, v, m, q, b in zip(raw["points"], raw["value"], raw["is_maximum"], raw["critical"],
+                                            raw["base"])]
     raw_loops = merge_duplicates(raw_loops, p.raw_merge_voxels * vox, samples=32)
     stats["raw_distinct"] = len(raw_loops)
     coarse = tighten(space, [l.points for l in raw_loops], p.coarse_spacing_voxels * vox, 2, p, min_length)
@@ -113,7 +116,7 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     stats["collapsed"] = sum(t["collapsed"] for t in coarse)
     stats["too_long"] = len(coarse) - stats["collapsed"] - len(ok)
     candidates = [Loop(coarse[i]["points"], coarse[i]["length"], True, raw_loops[i].support,
-                       raw_loops[i].from_maximum) for i in ok]
+                       raw_loops[i].from_maximum, raw_loops[i].critical, raw_loops[i].base) for i in ok]
     merged = merge_duplicates(candidates, 2 * p.merge_voxels * vox)
     fine = tighten(space, [l.points for l in merged], p.vertex_spacing_voxels * vox, 2, p, min_length)
     for loop, t in zip(merged, fine):
@@ -148,7 +151,7 @@ def trace(space: GraspingSpace, bases: np.ndarray, radius: float, min_value: flo
                                 p.suppress_voxels * vox, p.max_per_base)
         out["points"].extend(res["points"])
         out["base"].extend(idx[res["base"]] if len(res["base"]) else [])
-        for key in ("is_maximum", "value", "separation"):
+        for key in ("is_maximum", "value", "separation", "critical"):
             out[key].extend(res[key])
         for key, v in res["stats"].items():
             stats[key] = stats.get(key, 0) + v

@@ -114,7 +114,8 @@ class Plan:
             "space": {"shape": [int(n) for n in self.space.shape], "voxel": _num(self.space.spacing),
                       "voxels": self.space.voxel_count, "hull_planes": int(len(self.space.hull))},
             "base_points": {"candidates": self.bases.candidates, "dropped_concave": self.bases.dropped,
-                            "used": int(self.counts.get("bases_used", 0))},
+                            "used": int(self.counts.get("bases_used", 0)),
+                            "points": _round(self.bases.points)},
             "counts": {k: int(v) for k, v in self.counts.items()},
             "message": self.message,
             "loops": [_loop_dict(l, self.gripper) for l in self.loops],
@@ -151,6 +152,9 @@ def _loop_dict(loop, hand: Gripper) -> dict:
         "support": int(loop.support),
         "critical": "maximum" if loop.from_maximum else "saddle",
     }
+    if loop.critical is not None:
+        out["critical_point"] = _round(loop.critical)
+        out["base_point"] = _round(loop.base)
     if loop.grasp is not None:
         out["feasible"] = bool(loop.grasp.feasible)
         out["score"] = _num(loop.score)
