@@ -14,3 +14,17 @@ def model_path(name: str) -> Path:
     if not path.is_file():
         pytest.skip(f"needs {path} (the shared models folder beside the checkout is absent)")
     return path
+
+
+_PLANS: dict = {}
+
+
+def cached_plan(source, **options):
+    """cageloop.plan(source, **options), computed once per test session (the
+    same call is deterministic, so sharing it between tests is safe)."""
+    import cageloop
+
+    key = (str(source), repr(sorted(options.items())))
+    if key not in _PLANS:
+        _PLANS[key] = cageloop.plan(str(source), **options)
+    return _PLANS[key]

@@ -11,14 +11,14 @@ import cageloop
 from cageloop.shapes import sphere, torus
 from cageloop.topology import circle, linking_number
 
-from conftest import model_path
+from conftest import cached_plan, model_path
 
 R_BH8, H_BH8 = 0.0125, 0.13
 
 
 @pytest.fixture(scope="module")
 def torus_plan():
-    return cageloop.plan(torus(0.05, 0.02), gripper="bh8-282")
+    return cached_plan("torus", gripper="bh8-282")
 
 
 def core_circle():
@@ -78,7 +78,7 @@ def assert_valid_loops(plan, mesh_in_plan_frame):
 @pytest.mark.parametrize("name", ["fertility.obj", "kitten.obj", "yoga.obj"])
 def test_shared_models_keep_clearance_r_from_the_exact_mesh(name):
     path = model_path(name)
-    plan = cageloop.plan(str(path), size=0.20)
+    plan = cached_plan(path, size=0.20)
     mesh = trimesh.load(path, force="mesh")
     mesh.apply_scale(plan.object.scale)
     assert_valid_loops(plan, mesh)

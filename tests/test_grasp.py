@@ -1,0 +1,128 @@
+"""Issue 3 oracles: gripper configuration (§V-B), interference of the open
+hand against the exact mesh, ranking by the §III-A criteria."""
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from cageloop.gripper import HandModel
+from cageloop.ranking import DEFAULT_WEIGHTS
+
+from conftest import cached_plan, model_path
+
+CASES = [("torus", None), ("fertility.obj", 0.20), ("kitten.obj", 0.15), ("yoga.obj", 0.25), ("tweezers.obj", 0.15)]
+
+
+def planned(name, size, **options):
+    source = name if size is None else model_path(name)
+    return cached_plan(source, size=size, **options) if size else cached_plan(source, **options)
+
+
+def exact_mesh(plan):
+    """The object's mesh in the plan's frame, loaded afresh from the file."""
+    if plan.object.source in ("torus", "mug", "sphere"):
+        return plan.object.mesh
+    mesh = trimesh.load(plan.object.source, force="mesh")
+    mesh.apply_scale(plan.object.scale)
+    return mesh
+
+
+@pytest.mark.parametrize("name,size", CASES)
+def test_feasible_grasp_frames_are_proper_and_the_open_hand_is_clear(name, size):
+    plan = planned(name, size)
+    feasible = [l for l in plan.loops if l.grasp.feasible]
+    assert feasible, plan.message
+    mesh = exact_mesh(plan)
+    model = HandModel(plan.gripper)
+    r = plan.gripper.finger_radius
+    for loop in feasible:
+        g = loop.grasp
+        rot = g.pose[:3, :3]
+        assert np.allclose(rot.T @ rot, np.eye(3), atol=1e-9)
+        assert np.linalg.det(rot) == pytest.approx(1.0, abs=1e-9)
+        assert np.allclose(rot[:, 0], g.dir1) and np.allclose(rot[:, 1], g.dir2) and np.allclose(rot[:, 2], g.normal)
+        assert np.allclose(g.pose[:3, 3], g.origin) and np.allclose(g.pose[3], [0, 0, 0, 1])
+        assert np.min(np.linalg.norm(loop.points - g.origin, axis=1)) < 1e-12  # o is a loop point
+        assert abs(g.dir1 @ g.normal) < 1e-9
+        # the open hand at the pose, measured here against the exact mesh
+        axes, radii, palm = model.sample_points(g.pregrasp, g.pose, spacing=0.003)
+        _, gap, _ = trimesh.proximity.closest_point(mesh, axes)
+        assert (gap - radii).min() >= -plan.space.spacing
+        if mesh.is_watertight:
+            assert not mesh.contains(axes).any()
+            assert not mesh.contains(palm).any()
+
+
+def upright_mug_plan(**options):
+    return cached_plan("mug", **options)
+
+
+def plane_tilt_deg(points, gravity=np.array([0.0, 0.0, -1.0])):
+    n = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2][2]
+    return math.degrees(math.acos(min(1.0, abs(n @ gravity))))
+
+
+def test_on_an_upright_mug_the_best_loop_is_horizontal_round_the_centre_of_gravity():
+    plan = upright_mug_plan()
+    feasible = [l for l in plan.loops if l.grasp.feasible]
+    assert len(feasible) >= 2
+    best, worst = feasible[0], feasible[-1]
+    assert plan.loops[0] is best
+    assert plane_tilt_deg(best.points) <= 20.0
+    cog = plan.object.mesh.center_mass
+    assert np.linalg.norm(best.points.mean(0) - cog) < np.linalg.norm(worst.points.mean(0) - cog)
+
+
+def feasible_order(plan):
+    return [l for l in plan.loops if l.grasp.feasible]
+
+
+def test_raising_a_weight_puts_that_criterion_first():
+    """The docs: raising a weight makes its criterion decide more of the
+    order. With only the tilt weight, feasible loops come out by tilt; with
+    only the centre weight, by distance of their centre from the centre of
+    gravity."""
+    only = lambda name: {k: (1.0 if k == name else 0.0) for k in DEFAULT_WEIGHTS}
+    by_tilt = feasible_order(upright_mug_plan(weights=only("tilt")))
+    tilts = [l.score_terms["tilt"] for l in by_tilt]
+    assert tilts == sorted(tilts)
+    by_centre = feasible_order(upright_mug_plan(weights=only("centre")))
+    centres = [l.score_terms["centre"] for l in by_centre]
+    assert centres == sorted(centres)
+    default = feasible_order(upright_mug_plan())
+    assert [l.score for l in default] == sorted(l.score for l in default)
+
+
+def test_a_weight_change_swaps_a_horizontal_offset_loop_and_a_tilted_centred_one():
+    from cageloop.gripper import load_gripper
+    from cageloop.ranking import loop_terms, score
+    from cageloop.topology import circle
+
+    hand = load_gripper("bh8-282")
+    g = np.array([0.0, 0.0, -1.0])
+    level_off_centre = circle([0.0, 0.05, 0.0], [0, 0, 1], 0.05)   # horizontal, 5 cm off
+    tilted_centred = circle([0.0, 0.0, 0.0], [1, 0, 1], 0.05)       # 45° tilt, centred
+    terms = [loop_terms(c, 2 * np.pi * 0.05, True, hand, np.zeros(3), 0.2, g)
+             for c in (level_off_centre, tilted_centred)]
+    tilt_heavy = dict(DEFAULT_WEIGHTS, tilt=10.0)
+    centre_heavy = dict(DEFAULT_WEIGHTS, centre=10.0)
+    assert score(terms[0], tilt_heavy) < score(terms[1], tilt_heavy)
+    assert score(terms[1], centre_heavy) < score(terms[0], centre_heavy)
+    assert terms[0]["tilt"] == pytest.approx(0.0, abs=1e-9) and terms[1]["tilt"] == pytest.approx(0.5, abs=1e-6)
+    assert terms[0]["centre"] == pytest.approx(0.25, abs=1e-6) and terms[1]["centre"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_bad_weights_and_gravity_are_input_errors():
+    from cageloop.errors import CageloopInputError
+    from cageloop.ranking import parse_gravity, parse_weights
+
+    for bad in ("speed=1", "tilt=-1", "tilt=nan", "tilt"):
+        with pytest.raises(CageloopInputError):
+            parse_weights(bad)
+    for bad in ("0,0,0", "1,2", "a,b,c"):
+        with pytest.raises(CageloopInputError):
+            parse_gravity(bad)
+    assert parse_weights("tilt=3")["tilt"] == 3.0
+    assert np.allclose(parse_gravity("0,0,-9.81"), [0, 0, -1])
