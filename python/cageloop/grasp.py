@@ -189,11 +189,13 @@ def hand_frame(loop: np.ndarray, o: np.ndarray, up: np.ndarray):
 
 def loop_branches(loop: np.ndarray, index: int, pose: np.ndarray):
     """The loop in the hand frame (k, 3), as two branches leaving o: towards
-    +Dir2 and towards −Dir2, each ordered from o."""
+    +Dir2 and towards −Dir2, each ordered from o and running to the point
+    half way round (each side's fingers follow their own half)."""
     local = (loop - pose[:3, 3]) @ pose[:3, :3]
     ring = np.roll(local, -index, axis=0)
-    forward = np.vstack([ring, ring[:1]])
-    backward = np.vstack([ring[:1], ring[::-1]])
+    half = len(ring) // 2 + 1
+    forward = ring[:half]
+    backward = np.vstack([ring[:1], ring[::-1]])[:half]
     if forward[1:4, 1].mean() < backward[1:4, 1].mean():
         forward, backward = backward, forward
     return forward, backward
@@ -220,11 +222,11 @@ def place_link(start: np.ndarray, length: float, branch: np.ndarray, from_index:
 def loop_target_angle(joint: np.ndarray, length: float, branch: np.ndarray, at: int, side: float,
                       absolute: float, curl: float):
     """Absolute flexion (degrees) that puts the link's far end on the loop
-    branch, and the branch index reached (unchanged when the branch never
-    gets `length` away: then curl by `curl` degrees)."""
+    branch, and the branch index reached (None when the branch never gets
+    `length` away: then the angle curls by `curl` degrees)."""
     hit = place_link(joint, length, branch, at)
     if hit is None:
-        return absolute + curl, at
+        return absolute + curl, None
     target, at = hit
     step = target - joint
     return math.degrees(math.atan2(-step[0], side * step[1])), at
@@ -248,9 +250,15 @@ def wrap_pose(hand: Gripper, loop: np.ndarray, index: int, pose: np.ndarray, tou
         branch = (plus if finger.base[0] >= 0 else minus)[:, :2]
         side = 1.0 if finger.base[0] >= 0 else -1.0
         joint, at, absolute, angles = np.array([0.0, finger.base[0]]), 0, 0.0, []
+        beyond = False  # an earlier link already reached past the loop
         for k, length in enumerate(hand.links):
-            want, at = loop_target_angle(joint, length, branch, at, side, absolute, limits[k][1] if k else 90.0)
             lo, hi = limits[k]
+            curl = hi if k else 90.0
+            want, hit = loop_target_angle(joint, length, branch, at, side, absolute, curl)
+            if beyond or hit is None or want - absolute < lo:
+                want, beyond = absolute + curl, True  # nothing ahead to follow: curl round
+            else:
+                at = hit
             target = float(np.clip(want - absolute, lo, hi))
             rel = close_until_contact(lambda a: touches(finger, angles + [a]), lo, target)
             angles.append(rel)
@@ -260,28 +268,64 @@ def wrap_pose(hand: Gripper, loop: np.ndarray, index: int, pose: np.ndarray, tou
     return HandPose(hand.spread_limits[0], fingers)
 
 
-def close_until_contact(penetrates, lo: float, target: float, steps: int = 6) -> float:
-    """Largest angle in [lo, target] (degrees) not penetrating, by bisection
-    (assumes penetration is monotone in the angle); lo when even lo does."""
+def close_until_contact(penetrates, lo: float, target: float, step: float = 5.0, refine: int = 3) -> float:
+    """The angle in [lo, target] (degrees) nearest `target` at which the link
+    does not penetrate: scan back from target in `step` degrees (contact is
+    not monotone in the angle: a straight link may hit a far part that a
+    curled one clears), then bisect towards the penetrating side. lo when
+    every angle penetrates."""
     if not penetrates(target):
         return target
-    if penetrates(lo):
-        return lo
-    good, bad = lo, target
-    for _ in range(steps):
-        mid = 0.5 * (good + bad)
-        good, bad = (mid, bad) if not penetrates(mid) else (good, mid)
-    return good
+    bad = target
+    for k in range(1, int(math.ceil(abs(target - lo) / step)) + 1):
+        angle = max(lo, target - k * step) if target >= lo else min(lo, target + k * step)
+        if not penetrates(angle):
+            good = angle
+            for _ in range(refine):
+                mid = 0.5 * (good + bad)
+                good, bad = (mid, bad) if not penetrates(mid) else (good, mid)
+            return good
+        bad = angle
+    return lo
 
 
 def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree, distance: ObjectDistance,
               up: np.ndarray, voxel: float, clearance_tolerance: float | None = None,
-              penetration_tolerance: float | None = None) -> Grasp:
-    """The §V-B configuration of one loop (k, 3) and its interference check."""
+              penetration_tolerance: float | None = None, candidates: int = 4) -> Grasp:
+    """The §V-B configuration of one loop (k, 3) and its interference check.
+
+    o is the loop point with the widest free cone; when the hand cannot cage
+    the object from there, the next widest cones (at least an eighth of the
+    loop apart) are tried, up to `candidates` in all, and the first feasible
+    configuration is kept (else the widest-cone one, with its reasons)."""
     n = plane_normal(loop, up)
     axes = cone_axes(loop, f, n, on_surface_tol=0.5 * voxel)
     theta = cone_openings(loop, axes, samples, hand.finger_length)
-    index = int(np.argmax(theta))
+    tried = []
+    for index in origin_candidates(loop, theta, candidates):
+        grasp = configure_at(loop, index, theta[index], hand, distance, up, voxel, clearance_tolerance,
+                             penetration_tolerance)
+        if grasp.feasible:
+            return grasp
+        tried.append(grasp)
+    return tried[0]
+
+
+def origin_candidates(loop: np.ndarray, theta: np.ndarray, count: int) -> list:
+    """Loop indices by decreasing cone opening, each at least 1/8 of the loop
+    (by index) from those before."""
+    k = len(loop)
+    out = []
+    for i in np.argsort(-theta, kind="stable"):
+        if all(min(abs(i - j), k - abs(i - j)) >= k / 8 for j in out):
+            out.append(int(i))
+        if len(out) == count:
+            break
+    return out
+
+
+def configure_at(loop, index, theta, hand, distance, up, voxel, clearance_tolerance, penetration_tolerance):
+    """Frame, hand postures and checks with o = loop[index]."""
     o = loop[index]
     d1, d2, n, pose = hand_frame(loop, o, up)
     model = HandModel(hand)
@@ -291,7 +335,7 @@ def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree,
     near = distance.approximate
     touches = lambda finger, angles: finger_penetration(model, finger, angles, pose, near) > 0.5 * tol
     pre, wrapped = model.open_pose(), wrap_pose(hand, loop, index, pose, touches)
-    grasp = Grasp(o, d1, d2, n, pose, math.degrees(2 * theta[index]), index, pre, wrapped)
+    grasp = Grasp(o, d1, d2, n, pose, math.degrees(2 * theta), index, pre, wrapped)
     check_interference(grasp, model, distance, voxel if clearance_tolerance is None else clearance_tolerance, tol)
     check_enclosure(grasp, model, loop)
     return grasp
@@ -309,34 +353,49 @@ def finger_penetration(model: HandModel, finger, angles, pose: np.ndarray, dista
 
 
 def check_enclosure(grasp: Grasp, model: HandModel, loop: np.ndarray, need: float = 0.5) -> None:
-    """A cage needs the fingers round the object: the loop arc from o to the
-    loop points nearest the two sides' fingertips must cover at least
-    `need` of the loop; otherwise the grasp is marked infeasible."""
-    ring = np.roll(loop, -grasp.origin_index, axis=0)
+    """A cage needs the fingers round the object, in the loop plane:
+
+    * coverage: the loop arcs from o to the loop points nearest the two
+      sides' fingertips must cover at least `need` of the loop;
+    * closure: the free gap left between the two sides' fingertips (their
+      distance less 2r) must be narrower than the object inside the loop
+      (the loop's smallest width less 2r), so it cannot slip out between
+      them.
+    Either failing marks the grasp infeasible."""
+    r = model.g.finger_radius
+    local = (np.roll(loop, -grasp.origin_index, axis=0) - grasp.pose[:3, 3]) @ grasp.pose[:3, :3]
+    ring = local[:, :2]
     seg = np.linalg.norm(np.diff(np.vstack([ring, ring[:1]]), axis=0), axis=1)
     arc = np.concatenate([[0.0], np.cumsum(seg)])[:-1]
     total = seg.sum()
-    reach = {1.0: 0.0, -1.0: 0.0}
+    forward_is_plus = ring[1:4, 1].mean() >= 0
+    reach, tips = {1.0: 0.0, -1.0: 0.0}, {1.0: [], -1.0: []}
     for finger, angles in zip(model.g.finger_layout, grasp.wrapped.fingers):
-        tip = model.finger_points(finger, grasp.wrapped.spread, list(angles))[-1]
-        tip = grasp.pose[:3, :3] @ tip + grasp.pose[:3, 3]
-        nearest = int(np.argmin(np.linalg.norm(ring - tip, axis=1)))
+        tip = model.finger_points(finger, grasp.wrapped.spread, list(angles))[-1][:2]
         side = 1.0 if finger.base[0] >= 0 else -1.0
-        # arc travelled from o along this finger's branch
-        along = arc[nearest] if _branch_sign(ring, grasp.pose) == side else (total - arc[nearest]) % total
+        nearest = int(np.argmin(np.linalg.norm(ring - tip, axis=1)))
+        along = arc[nearest] if (side > 0) == forward_is_plus else (total - arc[nearest]) % total
         reach[side] = max(reach[side], along)
-    grasp.checks["coverage"] = float(min(1.0, (reach[1.0] + reach[-1.0]) / total))
-    if grasp.checks["coverage"] < need:
-        msg = f"the wrapped fingers cover only {100 * grasp.checks['coverage']:.0f}% of the loop"
-        grasp.reason = "; ".join(x for x in (grasp.reason, msg) if x)
+        tips[side].append(tip)
+    coverage = float(min(1.0, (reach[1.0] + reach[-1.0]) / total))
+    gap = min(np.linalg.norm(a - b) for a in tips[1.0] for b in tips[-1.0]) - 2 * r if tips[1.0] and tips[-1.0] else np.inf
+    width = smallest_width(ring) - 2 * r
+    grasp.checks.update(coverage=coverage, fingertip_gap=float(gap), object_width=float(width))
+    reasons = []
+    if coverage < need:
+        reasons.append(f"the wrapped fingers cover only {100 * coverage:.0f}% of the loop")
+    if gap >= width:
+        reasons.append(f"the fingertips leave a {gap * 1000:.0f} mm gap, wider than the object ({width * 1000:.0f} mm)")
+    if reasons:
+        grasp.reason = "; ".join([x for x in (grasp.reason,) if x] + reasons)
         grasp.feasible = False
 
 
-def _branch_sign(ring: np.ndarray, pose: np.ndarray) -> float:
-    """+1 when the ring's forward order leaves o towards +Dir2."""
-    local = (ring[1:4] - pose[:3, 3]) @ pose[:3, 1]
-    return 1.0 if local.mean() >= 0 else -1.0
-
+def smallest_width(ring: np.ndarray, directions: int = 180) -> float:
+    """Smallest caliper width of a planar point set (k, 2), metres."""
+    a = np.linspace(0.0, np.pi, directions, endpoint=False)
+    proj = ring @ np.stack([np.cos(a), np.sin(a)])
+    return float(np.ptp(proj, axis=0).min())
 
 
 def check_interference(grasp: Grasp, model: HandModel, distance: ObjectDistance, clearance_tolerance: float,

@@ -168,7 +168,7 @@ def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: L
     if not loops:
         return []
     return _core.tighten_loops(np.ascontiguousarray(space.field), np.asarray(space.origin, float),
-                               space.spacing, space.r, np.ascontiguousarray(space.hull),
+                               space.spacing, space.r, space.max_level, np.ascontiguousarray(space.hull),
                                [np.ascontiguousarray(l, dtype=np.float64) for l in loops],
                                spacing, levels, max_iterations or p.max_iterations, p.tolerance,
                                min_length)

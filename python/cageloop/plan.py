@@ -28,6 +28,12 @@ from .space import GraspingSpace, build_grasping_space
 
 SCHEMA = "cageloop.plan/1"
 SURFACE_SAMPLES = 20000
+GRASPING_SPACES = ("embedding", "surface")
+#: the surface-loop baseline: loops at this fraction of r from the surface,
+#: in a shell this many voxels thick (blind to the finger thickness, like
+#: the surface-constrained methods of the paper's Fig. 7)
+SURFACE_OFFSET_FRACTION = 0.2
+SURFACE_SHELL_VOXELS = 2.0
 
 
 @dataclass
@@ -91,6 +97,7 @@ class Plan:
     counts: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
     message: str = ""
+    grasping_space: str = "embedding"
 
     def to_dict(self, timings: bool = True) -> dict:
         """The JSON document as a dict (schema ``cageloop.plan/1``)."""
@@ -109,6 +116,7 @@ class Plan:
                 "fingers": self.gripper.fingers,
             },
             "options": self.options.to_dict(),
+            "grasping_space": self.grasping_space,
             "offset": {"centres": int(len(self.offset.centres)),
                        "accuracy": {k: _num(v) for k, v in self.offset.accuracy.items()}},
             "space": {"shape": [int(n) for n in self.space.shape], "voxel": _num(self.space.spacing),
@@ -166,7 +174,8 @@ def _loop_dict(loop, hand: Gripper) -> dict:
 def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None = None,
          finger_length: float | None = None, size: float | None = None, resolution: int = 50,
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
-         gravity=(0.0, 0.0, -1.0), weights=None, progress: bool = False) -> Plan:
+         gravity=(0.0, 0.0, -1.0), weights=None, grasping_space: str = "embedding",
+         progress: bool = False) -> Plan:
     """Plan caging loops for an object and a gripper.
 
     Parameters
@@ -195,6 +204,10 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         Direction of gravity (ranking: loops ⟂ to it are horizontal).
     weights : dict or "name=value,..." , optional
         Ranking weights over :data:`cageloop.ranking.DEFAULT_WEIGHTS`.
+    grasping_space : {"embedding", "surface"}
+        ``"embedding"``: the paper's G_r. ``"surface"``: the comparison
+        baseline of loops constrained to a thin shell on the surface
+        (offset 0.2·r, shell 2 voxels), which ignore the finger thickness.
     progress : bool
         Show progress on stderr.
 
@@ -207,14 +220,19 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     options.validate()
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     hand = hand.with_overrides(finger_radius, finger_length)
+    if grasping_space not in GRASPING_SPACES:
+        raise CageloopInputError(f"grasping space must be one of {', '.join(GRASPING_SPACES)}, got {grasping_space!r}")
+    surface_mode = grasping_space == "surface"
+    r_loops = hand.finger_radius * (SURFACE_OFFSET_FRACTION if surface_mode else 1.0)
     prog = Progress(progress)
     with prog.stage("load"):
         obj = load_surface(source, size, SURFACE_SAMPLES, seed)
         pts, nrm = obj.points, obj.normals
     with prog.stage("offset surface"):
-        f = fit_offset_field(pts, nrm, hand.finger_radius, min(rbf_centres, len(pts) // 4), seed)
+        f = fit_offset_field(pts, nrm, r_loops, min(rbf_centres, len(pts) // 4), seed)
     with prog.stage("grasping space"):
-        space = build_grasping_space(f, obj.bounds, resolution)
+        space = build_grasping_space(f, obj.bounds, resolution,
+                                     shell_voxels=SURFACE_SHELL_VOXELS if surface_mode else None)
     with prog.stage("base points"):
         bases = choose_base_points(f, pts, nrm, options.base_points, seed)
     with prog.stage("loops", total=len(bases.points)):
@@ -225,7 +243,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
-                _message(loops, search.stats, hand))
+                _message(loops, search.stats, hand), grasping_space)
 
 
 def centre_of_gravity(obj: Surface) -> np.ndarray:

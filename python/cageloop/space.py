@@ -38,6 +38,9 @@ class GraspingSpace:
         Grown hull as half-spaces [n, d], unit n, inside where n·x ≤ d.
     r : float
         The offset, metres.
+    max_level : float
+        Upper bound of f in G_r: +∞ for the paper's embedding space, r plus
+        a thin shell for the surface-loop baseline.
     """
 
     origin: np.ndarray
@@ -46,6 +49,7 @@ class GraspingSpace:
     mask: np.ndarray
     hull: np.ndarray
     r: float
+    max_level: float = float("inf")
 
     @property
     def shape(self) -> tuple:
@@ -121,7 +125,7 @@ def hull_halfspaces(points: np.ndarray, growth: float, merge: float) -> np.ndarr
 
 
 def build_grasping_space(f: OffsetField, bounds: np.ndarray, resolution: int = 50,
-                         hull_growth: float = 1.5) -> GraspingSpace:
+                         hull_growth: float = 1.5, shell_voxels: float | None = None) -> GraspingSpace:
     """Sample f on the grid and form G_r.
 
     Parameters
@@ -134,6 +138,10 @@ def build_grasping_space(f: OffsetField, bounds: np.ndarray, resolution: int = 5
         Cells along the longest axis of the box of S_r.
     hull_growth : float
         How far the hull is grown, in voxels.
+    shell_voxels : float, optional
+        Restrict G_r to r ≤ f ≤ r + shell_voxels·voxel: loops then hug the
+        surface, as the surface-constrained methods the paper compares
+        with (Fig. 7). None: the paper's grasping space.
     """
     origin, spacing, shape = grid_for(bounds, f.r, resolution)
     check_memory(shape)
@@ -143,8 +151,9 @@ def build_grasping_space(f: OffsetField, bounds: np.ndarray, resolution: int = 5
         raise CageloopInputError("the offset surface S_r was not found on the grid: the object is degenerate")
     hull = hull_halfspaces(crossings, hull_growth * spacing, merge=0.25 * spacing)
     inside = _inside_hull(_centres(origin, spacing, shape), hull).reshape(shape)
-    mask = (values >= f.r) & inside
-    return GraspingSpace(origin, spacing, values, mask, hull, f.r)
+    max_level = float("inf") if shell_voxels is None else f.r + float(shell_voxels) * spacing
+    mask = (values >= f.r) & (values <= max_level) & inside
+    return GraspingSpace(origin, spacing, values, mask, hull, f.r, max_level)
 
 
 def _centres(origin, spacing, shape) -> np.ndarray:

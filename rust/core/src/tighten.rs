@@ -22,6 +22,9 @@ pub struct Constraints<'a> {
     pub field: GridField<'a>,
     /// the offset r: points must satisfy f ≥ level
     pub level: f64,
+    /// and f ≤ level_max (+∞ in the embedding space; finite for the
+    /// surface-shell baseline)
+    pub level_max: f64,
     /// half-spaces [nx, ny, nz, d] with unit n: inside when n·x ≤ d
     pub hull: &'a [[f64; 4]],
 }
@@ -63,7 +66,12 @@ impl<'a> Constraints<'a> {
         store.extend(self.hull.iter().copied().filter(|p| {
             pts.iter().any(|x| p[0] * x[0] + p[1] * x[1] + p[2] * x[2] - p[3] > -margin)
         }));
-        Constraints { field: GridField { values: self.field.values, ..self.field }, level: self.level, hull: store }
+        Constraints {
+            field: GridField { values: self.field.values, ..self.field },
+            level: self.level,
+            level_max: self.level_max,
+            hull: store,
+        }
     }
 
     /// Move `x` into G_r: Newton onto f = level where f < level, then onto
@@ -72,10 +80,11 @@ impl<'a> Constraints<'a> {
         let h = self.field.h;
         for _ in 0..3 {
             let (v, g) = self.field.sample(x);
-            if v < self.level {
+            let goal = if v < self.level { self.level } else if v > self.level_max { self.level_max } else { v };
+            if goal != v {
                 let gg = dot(g, g);
                 if gg > 1e-18 {
-                    let mut step = (self.level - v) / gg;
+                    let mut step = (goal - v) / gg;
                     let move_len = step * gg.sqrt();
                     if move_len > h {
                         step *= h / move_len;
@@ -91,7 +100,8 @@ impl<'a> Constraints<'a> {
                     outside = true;
                 }
             }
-            if !outside && self.field.sample(x).0 >= self.level - 1e-9 * h {
+            let v = self.field.sample(x).0;
+            if !outside && v >= self.level - 1e-9 * h && v <= self.level_max + 1e-9 * h {
                 break;
             }
         }
@@ -101,7 +111,8 @@ impl<'a> Constraints<'a> {
     /// How far `x` is from satisfying the constraints (0 inside).
     pub fn violation(&self, x: V3) -> f64 {
         let (v, g) = self.field.sample(x);
-        let field_gap = if v < self.level { (self.level - v) / dot(g, g).sqrt().max(1e-12) } else { 0.0 };
+        let excess = if v < self.level { self.level - v } else { (v - self.level_max).max(0.0) };
+        let field_gap = excess / dot(g, g).sqrt().max(1e-12);
         let hull_gap = self
             .hull
             .iter()
@@ -240,7 +251,7 @@ mod tests {
         }
         let field = GridField { shape: [n, n, n], origin, h, values: &v };
         let r = 0.03;
-        let c = Constraints { field, level: r, hull: &[] };
+        let c = Constraints { field, level: r, level_max: f64::INFINITY, hull: &[] };
         let wobbly: Vec<V3> = (0..60)
             .map(|i| {
                 let t = i as f64 / 60.0 * std::f64::consts::TAU;
@@ -261,7 +272,7 @@ mod tests {
         let n = 21;
         let v = vec![1.0; n * n * n]; // f = 1 ≥ level everywhere: free space
         let field = GridField { shape: [n, n, n], origin: [0.0; 3], h: 0.01, values: &v };
-        let c = Constraints { field, level: 0.5, hull: &[] };
+        let c = Constraints { field, level: 0.5, level_max: f64::INFINITY, hull: &[] };
         let ring: Vec<V3> = (0..40)
             .map(|i| {
                 let t = i as f64 / 40.0 * std::f64::consts::TAU;
@@ -278,7 +289,7 @@ mod tests {
         let v = vec![1.0; n * n * n];
         let field = GridField { shape: [n, n, n], origin: [0.0; 3], h: 0.1, values: &v };
         let hull = [[0.0, 0.0, 1.0, 0.5]]; // z ≤ 0.5
-        let c = Constraints { field, level: 0.0, hull: &hull };
+        let c = Constraints { field, level: 0.0, level_max: f64::INFINITY, hull: &hull };
         let x = c.project([0.2, 0.3, 0.9]);
         assert!((x[2] - 0.5).abs() < 1e-12 && c.violation(x) < 1e-12);
     }

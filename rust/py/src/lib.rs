@@ -160,6 +160,7 @@ fn tighten_loops<'py>(
     origin: PyReadonlyArray1<f64>,
     spacing: f64,
     level: f64,
+    level_max: f64,
     hull: PyReadonlyArray2<f64>,
     loops: Vec<PyReadonlyArray2<f64>>,
     vertex_spacing: f64,
@@ -183,7 +184,8 @@ fn tighten_loops<'py>(
     let input: Vec<Vec<V3>> = loops.iter().map(|l| points3(l, "loop")).collect::<PyResult<_>>()?;
     let params = TightenParams { spacing: vertex_spacing, levels, max_iterations, tolerance, min_length };
     let result = py.detach(|| {
-        let c = Constraints { field: GridField { shape, origin: o, h: spacing, values: &values }, level, hull: &planes };
+        let field = GridField { shape, origin: o, h: spacing, values: &values };
+        let c = Constraints { field, level, level_max, hull: &planes };
         tighten_many(&c, &input, &params)
     });
     let out = PyList::empty(py);
