@@ -160,16 +160,19 @@ def cone_axes(loop: np.ndarray, f: OffsetField, normal: np.ndarray, on_surface_t
     return axes
 
 
-def cone_openings(loop: np.ndarray, axes: np.ndarray, samples: cKDTree, reach: float) -> np.ndarray:
+def cone_openings(loop: np.ndarray, axes: np.ndarray, samples: cKDTree, reach: float,
+                  chunk: int = 64) -> np.ndarray:
     """Half-angle θ_p (k,), radians, of the widest cone at each loop point
-    about its axis containing no object sample within `reach`."""
+    about its axis containing no object sample within `reach` (vectorised
+    over chunks of loop points × all samples)."""
+    pts = samples.data
     theta = np.full(len(loop), math.pi)
-    for i, nbrs in enumerate(samples.query_ball_point(loop, reach)):
-        if not nbrs:
-            continue
-        d = samples.data[nbrs] - loop[i]
-        d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-        theta[i] = float(np.arccos(np.clip(d @ axes[i], -1.0, 1.0)).min())
+    for s in range(0, len(loop), chunk):
+        d = pts[None, :, :] - loop[s:s + chunk, None, :]
+        dist = np.linalg.norm(d, axis=2)
+        cos = np.einsum("kij,kj->ki", d, axes[s:s + chunk]) / np.maximum(dist, 1e-300)
+        cos = np.where(dist <= reach, cos, -1.0)
+        theta[s:s + chunk] = np.arccos(np.clip(cos.max(axis=1), -1.0, 1.0))
     return theta
 
 
