@@ -1,4 +1,5 @@
-"""Command line: ``cageloop plan INPUT [options]``.
+"""Command line: ``cageloop plan INPUT [options]`` and ``cageloop view
+PLAN.json`` (:mod:`cageloop.view`).
 
 Exit status: 0 on success (also when no loop fits the hand: then ``loops``
 is empty and ``message`` says why), 2 with one line on stderr for bad input
@@ -18,6 +19,7 @@ from pathlib import Path
 from . import __version__
 from .errors import CageloopInputError
 from .gripper import builtin_names
+from .view import add_view_command
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -42,13 +44,15 @@ def add_plan_command(sub) -> None:
     p.add_argument("--gravity", default="0,0,-1", help="gravity direction x,y,z for ranking (default 0,0,-1)")
     p.add_argument("--weights", help="ranking weights, e.g. centre=1,tilt=1,length=0.5,stability=0.5")
     p.add_argument("--out", help="write the JSON here instead of standard output")
+    p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
+    p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
     p.set_defaults(run=run_plan)
 
 
 # Each subcommand is (function adding its parser, which sets ``run``). A new
 # command lives in its own module and adds one entry here.
-COMMANDS = [add_plan_command]
+COMMANDS = [add_plan_command, add_view_command]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -67,8 +71,9 @@ def compact_json(text: str) -> str:
     return pattern.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text)
 
 
-def write_atomically(path: str, text: str) -> None:
-    """Write `text` to `path` via a temporary file in the same folder."""
+def write_atomically(path: str, text: str | bytes) -> None:
+    """Write `text` (str, or bytes such as a PNG) to `path` via a temporary
+    file in the same folder."""
     target = Path(path)
     if target.is_dir():
         raise CageloopInputError(f"cannot write '{path}': it is a directory")
@@ -77,7 +82,8 @@ def write_atomically(path: str, text: str) -> None:
         raise CageloopInputError(f"cannot write '{path}': folder '{folder}' does not exist")
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w") as out:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode of a new file
+        with os.fdopen(fd, "wb" if isinstance(text, bytes) else "w") as out:
             out.write(text)
         os.replace(tmp, target)
     except OSError as exc:
@@ -88,11 +94,19 @@ def write_atomically(path: str, text: str) -> None:
         raise
 
 
+def _umask() -> int:
+    """The process's file-creation mask (read by setting and restoring it)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def run_plan(args) -> int:
     from .plan import plan  # heavy imports only when needed
 
-    if args.out:
-        write_target_check(args.out)
+    for target in (args.out, args.png, args.html):
+        if target:
+            write_target_check(target)
     result = plan(args.input, gripper=args.gripper, finger_radius=args.finger_radius,
                   finger_length=args.finger_length, size=args.size, resolution=args.resolution,
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
@@ -102,6 +116,10 @@ def run_plan(args) -> int:
         write_atomically(args.out, text)
     else:
         sys.stdout.write(text)
+    if args.png or args.html:
+        from .viz import scene_from_plan, write_pictures
+
+        write_pictures(scene_from_plan(result), png=args.png, html=args.html)
     if not args.quiet:
         print(f"cageloop: {result.message} ({result.total_seconds:.2f} s)", file=sys.stderr)
     return 0
