@@ -91,3 +91,29 @@ def test_tucano_plans_from_samples_of_an_open_multibody_mesh():
     mesh = trimesh.load(path, force="mesh")
     mesh.apply_scale(plan.object.scale)
     assert_valid_loops(plan, mesh)
+
+
+def enclosed_fraction(loop: np.ndarray, samples: np.ndarray, slab: float) -> float:
+    """Share of the object's samples within `slab` of the loop's plane whose
+    projection lies inside the loop: ~1 for a loop round the whole object,
+    less for one threading a handle."""
+    from matplotlib.path import Path as PlanarPath
+
+    c = loop.mean(axis=0)
+    e1, e2, n = np.linalg.svd(loop - c, full_matrices=False)[2]
+    near = samples[np.abs((samples - c) @ n) < slab]
+    polygon = np.c_[(loop - c) @ e1, (loop - c) @ e2]
+    return float(PlanarPath(polygon).contains_points(np.c_[(near - c) @ e1, (near - c) @ e2]).mean())
+
+
+def test_loops_adapt_to_the_hand_size_fig1():
+    """Paper Fig. 1/6: a large Fertility is grasped through one of its
+    handles, a small one with a loop round several handles (the whole
+    figure)."""
+    path = model_path("fertility.obj")
+    large = cached_plan(path, size=0.20)
+    small = cached_plan(path, size=0.08)
+    best_large, best_small = large.loops[0], small.loops[0]
+    assert best_large.grasp.feasible and best_small.grasp.feasible
+    assert enclosed_fraction(best_small.points, small.object.points, 0.01) > 0.95
+    assert enclosed_fraction(best_large.points, large.object.points, 0.01) < 0.8
