@@ -51,6 +51,23 @@ fn poly4(a: &PyReadonlyArray1<f64>) -> PyResult<[f64; 4]> {
     Ok([v[0], v[1], v[2], v[3]])
 }
 
+type RbfInputs = (Vec<V3>, Vec<f64>, [f64; 4], Vec<V3>);
+
+/// Centres, weights, polynomial and query points, checked.
+fn rbf_inputs(
+    centres: &PyReadonlyArray2<f64>,
+    weights: &PyReadonlyArray1<f64>,
+    poly: &PyReadonlyArray1<f64>,
+    points: &PyReadonlyArray2<f64>,
+) -> PyResult<RbfInputs> {
+    let c = points3(centres, "centres")?;
+    let w = weights.as_array().to_vec();
+    if w.len() != c.len() {
+        return Err(PyValueError::new_err("weights and centres differ in length"));
+    }
+    Ok((c, w, poly4(poly)?, points3(points, "points")?))
+}
+
 /// f at points (m,) for an RBF with centres (n,3), weights (n,), poly (4,).
 #[pyfunction]
 fn rbf_evaluate<'py>(
@@ -60,13 +77,7 @@ fn rbf_evaluate<'py>(
     poly: PyReadonlyArray1<f64>,
     points: PyReadonlyArray2<f64>,
 ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-    let c = points3(&centres, "centres")?;
-    let w = weights.as_array().to_vec();
-    let p = poly4(&poly)?;
-    let x = points3(&points, "points")?;
-    if w.len() != c.len() {
-        return Err(PyValueError::new_err("weights and centres differ in length"));
-    }
+    let (c, w, p, x) = rbf_inputs(&centres, &weights, &poly, &points)?;
     let f = py.detach(|| rbf::evaluate(&Rbf { centres: &c, weights: &w, poly: p }, &x));
     Ok(Array1::from(f).into_pyarray(py))
 }
@@ -80,13 +91,7 @@ fn rbf_derivatives<'py>(
     poly: PyReadonlyArray1<f64>,
     points: PyReadonlyArray2<f64>,
 ) -> PyResult<(Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray3<f64>>)> {
-    let c = points3(&centres, "centres")?;
-    let w = weights.as_array().to_vec();
-    let p = poly4(&poly)?;
-    let x = points3(&points, "points")?;
-    if w.len() != c.len() {
-        return Err(PyValueError::new_err("weights and centres differ in length"));
-    }
+    let (c, w, p, x) = rbf_inputs(&centres, &weights, &poly, &points)?;
     let (f, g, h) = py.detach(|| rbf::evaluate_derivatives(&Rbf { centres: &c, weights: &w, poly: p }, &x));
     let mut hess = Array3::zeros((h.len(), 3, 3));
     for (i, m) in h.iter().enumerate() {
