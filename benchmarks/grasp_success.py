@@ -1,0 +1,157 @@
+"""The grasp-success experiment of the paper's Table I, in MuJoCo.
+
+Usage::
+
+    python benchmarks/grasp_success.py [--objects mug kettle ...] [--trials 10] [--seed 0] [--json OUT.json]
+
+For every object: the convex decomposition (cached; its fidelity printed),
+one plan per loop method in the object's rest frame, and ``--trials``
+grasp-and-lift trials (object turned by a new angle and shifted each time,
+the plan moved with it; see :mod:`cageloop.sim`) for cageloop, the
+surface-shell loop baseline and a top-down power grasp at the centre of
+mass. Prints the table (object, size, success rates) and per object the
+seconds of planning and of simulating the trials. Objects lying flat (the
+pliers, tweezers, and the shared models in their files' orientation) are
+presented on a fixture 25 cm above the table that lets go when the hand
+lifts: on the table no hand reaches under them (``sim.prepare_object(...,
+stand=...)``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cageloop import shapes, sim
+from cageloop.decompose import mug_hole_probe
+
+MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+STAND = (0.02, 0.25)
+
+
+def kettle_probe(scale=1.0):
+    top = 0.12 + 0.15 * 0.12  # body height + lid (shapes.kettle defaults)
+    z = top - 0.004 + 0.5 * (0.055 - 0.011)
+    return (np.array([0.0, -0.03, z]) * scale, np.array([0.0, 0.03, z]) * scale)
+
+
+def lamp_probe(scale=1.0):
+    h = 0.30
+    z = 0.5 * (0.08 * h + 0.72 * h)
+    return (np.array([0.0, -0.03, z]) * scale, np.array([0.0, 0.03, z]) * scale)
+
+
+# name: (source, size (m) or None, mass (kg) or None for density 600, probes(scale), stand)
+OBJECTS = {
+    "mug": ("mug", None, 0.30, lambda s: [], None),
+    "kettle": (shapes.kettle, None, 0.80, lambda s: [kettle_probe(s)], None),
+    "thermos": (shapes.thermos, None, 0.50, lambda s: [], None),
+    "big-lamp": (shapes.desk_lamp, 0.35, 0.60, lambda s: [lamp_probe(s)], None),
+    "small-lamp": (shapes.desk_lamp, 0.22, 0.35, lambda s: [lamp_probe(s)], None),
+    "big-pliers": (shapes.pliers, 0.25, 0.30, lambda s: [], STAND),
+    "small-pliers": (shapes.pliers, 0.16, 0.15, lambda s: [], STAND),
+    "fertility": (MODELS / "fertility.obj", 0.20, None, lambda s: [], STAND),
+    "kitten": (MODELS / "kitten.obj", 0.15, None, lambda s: [], STAND),
+    "yoga": (MODELS / "yoga.obj", 0.25, None, lambda s: [], STAND),
+    "tweezers": (MODELS / "tweezers.obj", 0.15, None, lambda s: [], STAND),
+}
+
+
+def scale_of(source, size):
+    if size is None:
+        return 1.0
+    import trimesh
+
+    mesh = source if isinstance(source, trimesh.Trimesh) else trimesh.load(str(source), force="mesh")
+    return size / float(mesh.extents.max())
+
+
+def run(names, trials, seed, methods):
+    rows, details = [], {}
+    for name in names:
+        source, size, mass, probes, stand = OBJECTS[name]
+        if isinstance(source, Path) and not source.is_file():
+            print(f"{name}: skipped, {source} is absent", file=sys.stderr)
+            continue
+        if callable(source):
+            source = source()
+        t0 = time.perf_counter()
+        obj = sim.prepare_object(source, size, mass=mass, probes=probes(scale_of(source, size)), name=name,
+                                 stand=stand)
+        prep = time.perf_counter() - t0
+        row = {"object": name, "size": float(np.ptp(obj.mesh.bounds, axis=0).max()), "mass": obj.body.mass,
+               "prepare_s": prep}
+        for method in methods:
+            res = sim.simulate(None, method=method, trials=trials, seed=seed, obj=obj)
+            row[method] = res.success_rate
+            row[f"{method}_plan_s"] = res.timings["plan"]
+            row[f"{method}_sim_s"] = res.timings["simulate"]
+            fails = {}
+            for t in res.trials:
+                if not t.success:
+                    fails[t.failure] = fails.get(t.failure, 0) + 1
+            row[f"{method}_failures"] = fails
+            row[f"{method}_loop"] = res.trials[0].loop if res.trials else {}
+            details[f"{name}/{method}"] = res.to_dict()
+            print(f"{name:13s} {method:9s} {100 * res.success_rate:5.0f}%  plan {res.timings['plan']:5.1f} s  "
+                  f"{trials} trials {res.timings['simulate']:5.1f} s  {fails or ''}  loop {row[f'{method}_loop']}",
+                  file=sys.stderr, flush=True)
+        row["fidelity"] = dict(obj.fidelity)
+        rows.append(row)
+    return rows, details
+
+
+def table(rows, methods, trials) -> str:
+    head = {"cageloop": "cageloop", "surface": "surface loops", "topdown": "top-down"}
+    lines = [f"Grasp success over {trials} trials per object and method (MuJoCo, BH8-282 model)", "",
+             "| object | size (m) | mass (kg) | " + " | ".join(head[m] for m in methods)
+             + " | cageloop plan (s) | 10 trials simulated (s) |",
+             "|---|---|---|" + "---|" * len(methods) + "---|---|"]
+    for r in rows:
+        sim10 = r.get("cageloop_sim_s", float("nan")) * 10 / trials
+        lines.append(f"| {r['object']} | {r['size']:.3f} | {r['mass']:.3f} | "
+                     + " | ".join(f"{100 * r[m]:.0f}%" for m in methods)
+                     + f" | {r.get('cageloop_plan_s', float('nan')):.1f} | {sim10:.1f} |")
+    if rows:
+        lines.append("| **average** | | | " + " | ".join(f"**{100 * np.mean([r[m] for r in rows]):.0f}%**"
+                                                    for m in methods) + " | | |")
+    lines += ["", "Convex decomposition (CoACD) fidelity", "",
+              "| object | parts | volume error | symmetric volume error | Hausdorff (mm) | mean distance (mm) "
+              "| hole probes | chosen loop points inside parts |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        f = r["fidelity"]
+        probes = "convex, not decomposed" if f.get("convex") else (
+            f"{f['probes'] - len(f['probes_blocked'])} of {f['probes']} open" if f.get("probes") else "none")
+        lines.append(f"| {r['object']} | {f['parts']} | {100 * f.get('volume_error', float('nan')):+.1f}% | "
+                     f"{100 * f.get('symmetric_volume_error', float('nan')):.1f}% | {1000 * f['hausdorff']:.1f} | "
+                     f"{1000 * f['mean_distance']:.2f} | {probes} | {f.get('chosen_loop_points_inside_parts', '-')} |")
+    lines += ["", "Failures (counts over the trials)", ""]
+    for r in rows:
+        lines.append(f"- {r['object']}: " + "; ".join(f"{m}: {r[f'{m}_failures'] or 'none'}" for m in methods))
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--objects", nargs="+", default=list(OBJECTS), choices=list(OBJECTS))
+    ap.add_argument("--methods", nargs="+", default=list(sim.METHODS), choices=list(sim.METHODS))
+    ap.add_argument("--trials", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", help="also write every trial's record here")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    rows, details = run(args.objects, args.trials, args.seed, args.methods)
+    print(table(rows, args.methods, args.trials))
+    print(f"\ntotal {time.perf_counter() - t0:.0f} s")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "trials": details}, indent=1, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

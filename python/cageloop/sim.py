@@ -1,0 +1,870 @@
+"""Stage 11 (paper §V-B, §VI-C): does the grasp hold? Grasp and lift in MuJoCo.
+
+The simulated version of the paper's experiment with a Barrett WAM and a
+BH8-282 hand: an object counts as grasped if it does not escape during a
+lift of about 10 cm; ten trials per object, the object turned between
+trials (Table I).
+
+Scene (:mod:`cageloop.sim_scene`): a table plane, the object as a free body
+(convex parts from :mod:`cageloop.decompose`, mass from its volume and a
+density of :data:`DENSITY` kg/m³ unless given), the hand generated from the
+gripper profile with the interference check's kinematics, its wrist moved
+by three slide servos along a commanded path.
+
+Frames. The object's *rest frame* is its input frame moved so its lowest
+point is on the table (z = 0) and its centre of mass above the origin, then
+let settle under gravity (an object that tips over is planned for as it
+lies). An object lying flat (pliers, a statuette on its back) leaves no
+room under it for fingers on a table, so it can instead be presented on a
+*fixture* (``stand=(radius, height)``, ``--fixture HEIGHT``): its lowest
+point that high above the table, welded in place until the lift begins,
+then held by the hand alone. Plans are made once per object in the rest frame; each trial turns
+the object about the vertical axis through its centre of mass by a new
+angle (stratified: trial k in [k, k+1)·360°/N) and shifts it by up to
+:data:`SHIFT` in the table plane, and the plan is transformed by the same
+rigid motion. That is exact, not an approximation of replanning: the
+pipeline is equivariant under rotations about gravity and translations (up
+to its voxel grid, which turns with the object under this scheme), so one
+plan serves every trial and 10 trials cost one plan. The hand is commanded
+from the *perceived* pose, the true one with a small error (Gaussian,
+:data:`POSE_NOISE` metres in x and y and :data:`YAW_NOISE` degrees about z
+by default), as a depth camera would give.
+
+Which loop. A method's loops in its order (cageloop: the plan's, feasible
+grasps first; surface loops: by score alone, feasible or not, as a method
+blind to the finger thickness would); the first whose hand stays clear of
+the table along the approach and when wrapped, and whose straight
+approach does not run into the object (deeper than
+:data:`PATH_TOLERANCE`), is executed: the planner knows neither the table
+nor the approach path. With none: "collision on approach".
+
+Trial, in simulated time:
+
+1. 0.2 s at the approach pose: the grasp pose moved by ``approach``
+   (0.10 m) along +Dir1, the hand open in its pre-grasp;
+2. approach in 1.0 s (minimum-jerk) along −Dir1 to the grasp pose;
+   *collision on approach* if the object moves more than
+   :data:`APPROACH_MOVE` (5 mm) or turns more than 5°, or (held on a
+   fixture, where it cannot move away) the hand presses on it with more
+   than :data:`APPROACH_FORCE` (25 N), or the wrist lags its command by
+   more than 10 mm (blocked);
+3. close: planned grasps drive every joint linearly in 1.0 s from the
+   pre-grasp to the ``wrapped`` angles, then go on for 0.6 s as the hand's
+   own closing does (the top-down baseline closes only so, 1.2 s from the
+   open hand): one motor per finger, the distal link coupled to the
+   proximal (``distal_coupling``); when the proximal link is stopped the
+   distal goes on alone (the BH8's TorqueSwitch); every stopped joint is
+   then commanded :data:`SQUEEZE` (10°) past where it stopped, so the
+   position servos press with up to their torque limits; 0.3 s to settle.
+   *No closure* if no finger or the palm touches the object then;
+4. lift 0.10 m in 1.0 s along +z, hold 2.0 s.
+
+Success: at the end of the hold the object's centre of mass is at least
+:data:`MIN_RISE` (0.05 m) higher than before the lift (it left the table
+with the hand) and has moved at most :data:`MAX_SLIP` (0.03 m) relative to
+the palm since the fingers closed. Otherwise *dropped during lift* (it
+stayed behind or fell) or *slipped in the hand* (lifted, but moved more
+than MAX_SLIP in the hand).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering; set before mujoco is imported
+GL_ERROR = ""
+try:
+    import mujoco  # noqa: E402
+except (AttributeError, OSError, ImportError) as _exc:  # the GL backend's library is missing: no pictures
+    if os.environ.get("MUJOCO_GL", "").lower() in ("", "disable", "disabled", "off", "false", "0"):
+        raise
+    import sys as _sys
+
+    GL_ERROR = f"MUJOCO_GL={os.environ['MUJOCO_GL']}: {type(_exc).__name__}: {_exc}"
+    for _name in [n for n in _sys.modules if n.split(".")[0] in ("mujoco", "OpenGL")]:
+        del _sys.modules[_name]
+    os.environ["MUJOCO_GL"] = "disable"
+    import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import trimesh  # noqa: E402
+from scipy.spatial import cKDTree  # noqa: E402
+
+from .errors import CageloopInputError  # noqa: E402
+from .gripper import Gripper, HandModel, HandPose, load_gripper  # noqa: E402
+from .sim_scene import ObjectBody, quat_to_rotation, rotation_to_quat, scene_xml, TIMESTEP  # noqa: E402
+
+SCHEMA = "cageloop.sim/1"
+METHODS = ("cageloop", "surface", "topdown")
+DENSITY = 600.0          # kg/m³ (wood, filled plastic): the object's default density
+APPROACH = 0.10          # m along +Dir1
+LIFT = 0.10              # m along +z
+HOLD = 2.0               # s
+SQUEEZE = 10.0           # degrees past the wrapped angles
+SHIFT = 0.02             # m, largest shift of the object in the table plane per trial
+POSE_NOISE = 0.002       # m, σ of the perceived position (x, y)
+YAW_NOISE = 1.0          # degrees, σ of the perceived turn
+APPROACH_MOVE = 0.005    # m: the object pushed farther on approach is a collision
+APPROACH_TURN = 5.0      # degrees
+APPROACH_LAG = 0.010     # m: the wrist blocked on its way
+APPROACH_FORCE = 25.0    # N: the hand pressing harder on a fixture-held object on its way in (the
+#                          arm servo's 4000 N/m over ~6 mm: deeper than the planner's own one-voxel
+#                          clearance tolerance for the open hand)
+MIN_RISE = 0.05          # m
+MAX_SLIP = 0.03          # m
+TABLE_MARGIN = 0.002     # m: hand samples below table + margin hit the table
+PATH_TOLERANCE = 0.006   # m: open fingers may graze the object this deep on approach (the physics judges)
+
+
+@dataclass
+class Candidate:
+    """One grasp to execute, in the object's rest frame.
+
+    pose : (4, 4) hand frame (columns Dir1, Dir2, n, origin)
+    pregrasp, wrapped : HandPose (wrapped None: close like the BH8, coupled)
+    """
+
+    index: int
+    pose: np.ndarray
+    pregrasp: HandPose
+    wrapped: HandPose | None
+    length: float = float("nan")
+    feasible: bool = True
+    score: float = float("nan")
+    points: np.ndarray | None = None
+    label: str = ""
+
+    def describe(self) -> dict:
+        out = {"index": int(self.index), "label": self.label, "feasible": bool(self.feasible)}
+        if math.isfinite(self.length):
+            out["length"] = round(float(self.length), 6)
+        if math.isfinite(self.score):
+            out["score"] = round(float(self.score), 6)
+        return out
+
+    def moved(self, transform: np.ndarray) -> "Candidate":
+        """The same grasp after a rigid motion (4×4) of the object."""
+        pts = None if self.points is None else self.points @ transform[:3, :3].T + transform[:3, 3]
+        return Candidate(self.index, transform @ self.pose, self.pregrasp, self.wrapped, self.length,
+                         self.feasible, self.score, pts, self.label)
+
+
+@dataclass
+class SimObject:
+    """An object ready for trials: rest-frame mesh and convex parts."""
+
+    name: str
+    mesh: trimesh.Trimesh            # rest frame
+    body: ObjectBody                 # rest frame
+    rest: np.ndarray                 # 4×4, input frame → rest frame
+    fidelity: dict
+    scale: float = 1.0
+    settled: dict = field(default_factory=dict)
+    stand: tuple | None = None       # (radius, height): held on a fixture this high until the lift
+    _tree: cKDTree | None = None
+
+    @property
+    def tree(self) -> cKDTree:
+        if self._tree is None:
+            pts = trimesh.sample.sample_surface(self.mesh, 20000, seed=0)[0]
+            self._tree = cKDTree(pts)
+        return self._tree
+
+
+@dataclass
+class TrialResult:
+    angle: float
+    shift: tuple
+    loop: dict
+    success: bool
+    failure: str | None
+    detail: str
+    displacement: list
+    displacement_norm: float
+    rise: float
+    contacts: int
+    sim_seconds: float
+    wall_seconds: float
+
+    def to_dict(self) -> dict:
+        return {"angle": round(self.angle, 4), "shift": [round(float(s), 6) for s in self.shift],
+                "loop": self.loop, "success": bool(self.success), "failure": self.failure,
+                "detail": self.detail, "displacement": [round(float(v), 6) for v in self.displacement],
+                "displacement_norm": round(float(self.displacement_norm), 6), "rise": round(float(self.rise), 6),
+                "finger_contacts": int(self.contacts), "sim_seconds": round(self.sim_seconds, 3),
+                "wall_seconds": round(self.wall_seconds, 3)}
+
+
+@dataclass
+class SimResult:
+    object: SimObject
+    method: str
+    gripper: Gripper
+    trials: list
+    seed: int
+    settings: dict
+    timings: dict = field(default_factory=dict)
+    message: str = ""
+
+    @property
+    def success_rate(self) -> float:
+        return sum(t.success for t in self.trials) / len(self.trials) if self.trials else 0.0
+
+    def to_dict(self, timings: bool = True) -> dict:
+        doc = {"schema": SCHEMA, "object": {"source": self.object.name, "scale": self.object.scale,
+                                              "size": round(float(np.ptp(self.object.mesh.bounds, axis=0).max()), 6),
+                                              "mass": round(self.object.body.mass, 6),
+                                              "settled": self.object.settled},
+               "method": self.method, "gripper": self.gripper.name, "seed": int(self.seed),
+               "settings": self.settings, "decomposition": _clean(self.object.fidelity),
+               "success_rate": round(self.success_rate, 6), "successes": sum(t.success for t in self.trials),
+               "trials": [t.to_dict() for t in self.trials], "message": self.message}
+        if timings:
+            doc["timings"] = {k: round(v, 3) for k, v in self.timings.items()}
+        return doc
+
+    def to_json(self, timings: bool = True) -> str:
+        return json.dumps(self.to_dict(timings), indent=1) + "\n"
+
+
+def _clean(d):
+    if isinstance(d, dict):
+        return {k: _clean(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_clean(v) for v in d]
+    if isinstance(d, (float, np.floating)):
+        return float(f"{float(d):.6g}") if math.isfinite(d) else None
+    if isinstance(d, np.integer):
+        return int(d)
+    return d
+
+
+# ---------------------------------------------------------------- the object
+
+def rigid(rotation=None, translation=None) -> np.ndarray:
+    t = np.eye(4)
+    if rotation is not None:
+        t[:3, :3] = rotation
+    if translation is not None:
+        t[:3, 3] = translation
+    return t
+
+
+def rot_z(deg: float) -> np.ndarray:
+    a = math.radians(deg)
+    return np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+
+
+def mass_properties(mesh: trimesh.Trimesh, parts, density: float, mass: float | None):
+    """(mass, com (3,), inertia (3, 3) about the com) of the object: from the
+    mesh when it is watertight, else from the union of its parts."""
+    solid = mesh if mesh.is_watertight and mesh.volume > 0 else None
+    if solid is None:
+        from .decompose import Decomposition, union_mesh
+
+        solid = union_mesh(Decomposition(parts))
+    volume = float(solid.volume)
+    m = density * volume if mass is None else float(mass)
+    inertia = np.asarray(solid.moment_inertia, float) / max(float(solid.mass), 1e-300) * m
+    return m, np.asarray(solid.center_mass, float), inertia
+
+
+def prepare_object(source, size: float | None = None, density: float = DENSITY, mass: float | None = None,
+                   probes=(), name: str | None = None, use_cache: bool = True, stand=None) -> SimObject:
+    """Load the object, decompose it into convex parts (cached), give it a
+    mass and let it settle on the table; returns it in its rest frame.
+    ``stand=(radius, height)`` presents it instead on a fixture: its lowest
+    point `height` above the table, held in place (a weld) until the hand
+    lifts, for objects lying flat, which no hand reaches under on a table
+    (`radius` is kept for the record).
+
+    `probes` are segments in the input frame (scaled) that must stay free
+    of parts (see :func:`cageloop.decompose.decompose`); for the bundled
+    mug the handle probe is added by itself."""
+    from .decompose import decompose, mug_hole_probe
+    from .load import load_surface
+
+    if density is not None and (not math.isfinite(density) or density <= 0):
+        raise CageloopInputError(f"density must be a positive number of kg/m³, got {density!r}")
+    if mass is not None and (not math.isfinite(mass) or mass <= 0):
+        raise CageloopInputError(f"mass must be a positive number of kg, got {mass!r}")
+    surface = load_surface(source, size, 2000, 0)
+    if surface.mesh is None:
+        raise CageloopInputError("simulate needs a mesh (a point cloud has no solid to simulate)")
+    mesh = surface.mesh.copy()
+    probes = list(probes)
+    if isinstance(source, str) and source == "mug" and not Path(source).exists():
+        probes.append(mug_hole_probe(scale=surface.scale))
+    dec = decompose(mesh, probes=probes, use_cache=use_cache)
+    m, com, inertia = mass_properties(mesh, dec.parts, density, mass)
+    # placement: lowest point on the table, centre of mass above the origin
+    lift = 0.0 if stand is None else float(stand[1])
+    place = rigid(translation=[-com[0], -com[1], -mesh.bounds[0, 2] + lift])
+    body = ObjectBody([(v, f) for v, f in dec.parts], m, com, inertia)
+    if stand is None:
+        settle, info = settle_object(body, place)
+    else:
+        settle, info = np.eye(4), {"fixture_height": float(stand[1])}
+    rest = settle @ place
+    rest_mesh = mesh.copy()
+    rest_mesh.apply_transform(rest)
+    parts = [(v @ rest[:3, :3].T + rest[:3, 3], f) for v, f in dec.parts]
+    body = ObjectBody(parts, m, rest[:3, :3] @ com + rest[:3, 3], rest[:3, :3] @ inertia @ rest[:3, :3].T)
+    label = name or (surface.source if isinstance(surface.source, str) else "<mesh>")
+    fid = dict(dec.fidelity)
+    fid["probes_blocked"] = list(fid.get("probes_blocked", []))
+    return SimObject(label, rest_mesh, body, rest, fid, surface.scale, info,
+                     None if stand is None else (float(stand[0]), float(stand[1])))
+
+
+def settle_object(body: ObjectBody, place: np.ndarray, seconds: float = 1.5, extra: str = "") -> tuple:
+    """Let the placed object come to rest on the table: the extra rigid
+    motion (4×4, world) of its settling and a summary."""
+    xml = scene_xml(body, place[:3, 3], rotation_to_quat(place[:3, :3]), extra_world=extra)
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    start = pose_of(data, "object")
+    mujoco.mj_step(model, data, nstep=int(seconds / TIMESTEP))
+    end = pose_of(data, "object")
+    motion = end @ np.linalg.inv(start)
+    turn = rotation_angle(motion[:3, :3])
+    speed = float(np.linalg.norm(data.qvel[:3]))
+    return motion, {"turn_deg": round(turn, 3), "moved": round(float(np.linalg.norm(motion[:3, 3])), 6),
+                    "speed": round(speed, 6)}
+
+
+def pose_of(data, body: str) -> np.ndarray:
+    b = data.body(body)
+    return rigid(quat_to_rotation(b.xquat), b.xpos.copy())
+
+
+def rotation_angle(r: np.ndarray) -> float:
+    return math.degrees(math.acos(np.clip((np.trace(r) - 1) / 2, -1.0, 1.0)))
+
+
+# ---------------------------------------------------------------- candidates
+
+def candidates_from_plan(plan, method: str, transform: np.ndarray) -> list:
+    """Candidates (rest frame) from a cageloop.Plan made in the frame that
+    `transform` maps to the rest frame."""
+    out = []
+    for i, loop in enumerate(plan.loops):
+        g = loop.grasp
+        if g is None:
+            continue
+        out.append(Candidate(i, transform @ g.pose, g.pregrasp, g.wrapped, float(loop.length), bool(g.feasible),
+                             float(loop.score), loop.points @ transform[:3, :3].T + transform[:3, 3],
+                             f"{method} loop {i}"))
+    return order_candidates(out, method)
+
+
+def order_candidates(cands: list, method: str) -> list:
+    if method == "surface":  # blind to the finger thickness: by score alone
+        return sorted(cands, key=lambda c: (c.score if math.isfinite(c.score) else math.inf, c.length))
+    return cands
+
+
+def candidates_from_json(doc: dict, hand: Gripper, transform: np.ndarray, method: str = "cageloop") -> list:
+    """Candidates from a ``cageloop plan`` JSON document (input frame)."""
+    if not isinstance(doc, dict) or not isinstance(doc.get("loops"), list):
+        raise CageloopInputError("the plan JSON has no 'loops' list (is it the output of 'cageloop plan'?)")
+    name = (doc.get("gripper") or {}).get("name")
+    if name is not None and name != hand.name:
+        raise CageloopInputError(f"the plan was made for gripper '{name}', not '{hand.name}'")
+    out = []
+    names = [f.name for f in hand.finger_layout]
+    for i, loop in enumerate(doc["loops"]):
+        try:
+            g = loop["grasp"]
+            pose = np.asarray(g["pose"], float)
+            if pose.shape != (4, 4) or not np.isfinite(pose).all():
+                raise ValueError("pose is not a 4×4 matrix of numbers")
+            poses = []
+            for key in ("pregrasp", "wrapped"):
+                hp = g[key]
+                poses.append(HandPose(float(hp["spread"]), [tuple(float(a) for a in hp["fingers"][n]) for n in names]))
+            pts = np.asarray(loop.get("points", []), float).reshape(-1, 3)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CageloopInputError(f"loop {i} of the plan JSON is malformed: {exc}") from None
+        out.append(Candidate(i, transform @ pose, poses[0], poses[1], float(loop.get("length", math.nan)),
+                             bool(loop.get("feasible", g.get("feasible", True))), float(loop.get("score", math.nan)),
+                             pts @ transform[:3, :3].T + transform[:3, 3] if len(pts) else None, f"{method} loop {i}"))
+    if not out:
+        raise CageloopInputError("the plan JSON has no loop with a grasp to simulate")
+    return order_candidates(out, method)
+
+
+def topdown_candidate(obj: SimObject, hand: Gripper, clearance: float = 0.005) -> Candidate:
+    """Baseline (b): a plain top-down power grasp at the centre of mass.
+
+    The palm faces down (Dir1 = +z) above the centre of mass, with the open
+    fingers (which stand a finger radius out of the palm face) ``clearance``
+    above the highest point of the object within the palm's radius of the
+    vertical through it (else above the top); the fingers close across the
+    object's narrower horizontal principal axis."""
+    pts = obj.tree.data
+    c = obj.body.com
+    xy = pts[:, :2] - c[:2]
+    evals, evecs = np.linalg.eigh(np.cov(xy.T))
+    minor = np.array([evecs[0, 0], evecs[1, 0], 0.0])
+    near = np.linalg.norm(xy, axis=1) < hand.palm_radius
+    top = float(pts[near, 2].max() if near.any() else pts[:, 2].max())
+    x = np.array([0.0, 0.0, 1.0])
+    y = minor / np.linalg.norm(minor)
+    z = np.cross(x, y)
+    pose = rigid(np.column_stack([x, y, z]), [c[0], c[1], top + hand.finger_radius + clearance])
+    return Candidate(0, pose, HandModel(hand).open_pose(), None, label="top-down power grasp at the centre of mass")
+
+
+def hand_clear_of_table(model: HandModel, cand: Candidate, table_z: float = 0.0, stand=None) -> str:
+    """'' when the hand stays above the table (and off the stand: (centre
+    (3,), radius, height)) along the approach and when wrapped, else why not
+    (rest frame, table at z = table_z)."""
+    direction = cand.pose[:3, 0]
+
+    def on_stand(pts, radii):
+        if stand is None:
+            return False
+        c, rad, h = stand
+        horizontal = np.linalg.norm(pts[:, :2] - c[:2], axis=1)
+        return bool(((horizontal < rad + radii - TABLE_MARGIN) & (pts[:, 2] - radii < h - TABLE_MARGIN)).any())
+
+    for s in np.linspace(0.0, APPROACH, 6):
+        frame = cand.pose.copy()
+        frame[:3, 3] += s * direction
+        axes, radii, palm = model.sample_points(cand.pregrasp, frame)
+        low = min(float((axes[:, 2] - radii).min()), float(palm[:, 2].min()))
+        if low < table_z - TABLE_MARGIN:
+            return f"the open hand meets the table ({-(low - table_z) * 1000:.0f} mm below it)"
+        if on_stand(axes, radii) or on_stand(palm, np.zeros(len(palm))):
+            return "the open hand meets the stand"
+    if cand.wrapped is not None:
+        axes, radii, _ = model.sample_points(cand.wrapped, cand.pose)
+        low = float((axes[:, 2] - radii).min())
+        if low < table_z - TABLE_MARGIN:
+            return f"the wrapped fingers reach {-(low - table_z) * 1000:.0f} mm below the table"
+        if on_stand(axes, radii):
+            return "the wrapped fingers meet the stand"
+    return ""
+
+
+def approach_clear(model: HandModel, obj: SimObject, cand: Candidate) -> str:
+    """'' when the open hand's straight approach stays clear of the object
+    (to PATH_TOLERANCE), else why not."""
+    direction = cand.pose[:3, 0]
+    for s in np.linspace(0.0, APPROACH, 11)[1:]:
+        frame = cand.pose.copy()
+        frame[:3, 3] += s * direction
+        axes, radii, palm = model.sample_points(cand.pregrasp, frame, spacing=0.006)
+        gap = obj.tree.query(axes)[0] - radii
+        if gap.min() < -PATH_TOLERANCE:
+            return f"the open hand passes {-gap.min() * 1000:.0f} mm into the object {s * 100:.0f} cm before the grasp pose"
+    return ""
+
+
+def choose(model: HandModel, obj: SimObject, cands: list) -> tuple:
+    """(candidate, reason): the first candidate whose hand clears the table
+    and whose approach is free; when none does, the first with its reason."""
+    first_reason = ""
+    stand = None  # a fixture holds the object: only the table is in the way
+    for c in cands:
+        reason = hand_clear_of_table(model, c, stand=stand) or approach_clear(model, obj, c)
+        if not reason:
+            return c, ""
+        first_reason = first_reason or reason
+    return (cands[0] if cands else None), (first_reason or "no grasp to execute")
+
+
+# ---------------------------------------------------------------- the trial
+
+def min_jerk(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return s ** 3 * (10 - 15 * s + 6 * s * s)
+
+
+class Trial:
+    """One grasp-and-lift run in a freshly built model (world frame)."""
+
+    def __init__(self, obj: SimObject, hand: Gripper, object_pose: np.ndarray, grasp: Candidate,
+                 frames: str | None = None, frame_size=(640, 480)):
+        self.hand, self.obj, self.grasp = hand, obj, grasp
+        start = grasp.pose.copy()
+        start[:3, 3] += APPROACH * grasp.pose[:3, 0]
+        self.start = start
+        xml = scene_xml(obj.body, object_pose[:3, 3], rotation_to_quat(object_pose[:3, :3]), hand,
+                        start[:3, 3], start[:3, :3], fixture=obj.stand is not None)
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.finger_geoms = {m.geom(f"{f.name}_g{k}").id for f in hand.finger_layout for k in range(len(hand.links))}
+        self.hand_geoms = self.finger_geoms | {m.geom("palm").id}
+        self.object_geoms = {i for i in range(m.ngeom) if m.geom(i).name.startswith("object_part")}
+        self.support_geoms = {i for i in range(m.ngeom) if m.geom(i).name in ("table", "stand")}
+        self.act = {m.actuator(i).name: i for i in range(m.nu)}
+        self.joints = {f.name: [m.joint(f"{f.name}_j{k}") for k in range(len(hand.links))] for f in hand.finger_layout}
+        self.frames = frames
+        self.renderer = None
+        self.frame_count = 0
+        self.frame_size = frame_size
+        self.set_hand(grasp.pregrasp)
+        for f, ang in zip(hand.finger_layout, grasp.pregrasp.fingers):  # start in the pre-grasp posture
+            for k, a in enumerate(ang):
+                self.data.joint(f"{f.name}_j{k}").qpos = math.radians(a)
+            if f.spreads:
+                self.data.joint(f"{f.name}_spread").qpos = math.radians(grasp.pregrasp.spread) / 2
+        mujoco.mj_forward(self.model, self.data)
+
+    # commands
+    def set_wrist(self, offset: np.ndarray) -> None:
+        for i, name in enumerate("xyz"):
+            self.data.ctrl[self.act[f"arm_{name}"]] = offset[i]
+
+    def set_hand(self, pose: HandPose) -> None:
+        for f, ang in zip(self.hand.finger_layout, pose.fingers):
+            self.set_finger(f, ang)
+            if f.spreads:
+                self.data.ctrl[self.act[f"{f.name}_spread"]] = math.radians(pose.spread) / 2
+
+    def set_finger(self, finger, angles) -> None:
+        for k, a in enumerate(angles):
+            lo, hi = self.hand.proximal_limits if k == 0 else self.hand.distal_limits
+            self.data.ctrl[self.act[f"{finger.name}_j{k}"]] = math.radians(float(np.clip(a, lo, hi)))
+
+    def wrist_offset(self) -> np.ndarray:
+        return np.array([self.data.joint(f"arm_{n}").qpos[0] for n in "xyz"])
+
+    def finger_angles(self, finger) -> list:
+        return [math.degrees(float(j.qpos[0])) for j in (self.data.joint(f"{finger.name}_j{k}")
+                                                        for k in range(len(self.hand.links)))]
+
+    # observations
+    def object_pose(self) -> np.ndarray:
+        return pose_of(self.data, "object")
+
+    def palm_pose(self) -> np.ndarray:
+        return pose_of(self.data, "hand")
+
+    def com_in_palm(self) -> np.ndarray:
+        palm = self.palm_pose()
+        com = self.data.body("object").xipos.copy()
+        return palm[:3, :3].T @ (com - palm[:3, 3])
+
+    def contacts(self) -> tuple:
+        """(finger geoms touching the object, hand geoms touching the table)."""
+        fingers, table = set(), 0
+        d = self.data
+        for i in range(d.ncon):
+            c = d.contact[i]
+            a, b = int(c.geom1), int(c.geom2)
+            pair = {a, b}
+            if pair & self.object_geoms and pair & self.hand_geoms:
+                fingers |= pair & self.hand_geoms
+            elif pair & self.support_geoms and pair & self.hand_geoms:
+                table += 1
+        return fingers, table
+
+    def link_touches(self, finger, k: int) -> bool:
+        gid = self.model.geom(f"{finger.name}_g{k}").id
+        for i in range(self.data.ncon):
+            c = self.data.contact[i]
+            pair = {int(c.geom1), int(c.geom2)}
+            if gid in pair and pair & (self.object_geoms | self.support_geoms):
+                return True
+        return False
+
+    # running
+    def step(self, seconds: float, control=None, watch: bool = False) -> None:
+        n = max(1, int(round(seconds / TIMESTEP)))
+        t0 = self.data.time
+        for _ in range(n):
+            if control is not None:
+                control(min(1.0, (self.data.time - t0) / seconds))
+            mujoco.mj_step(self.model, self.data)
+            if watch:
+                self.push = max(self.push, self.hand_object_force())
+            self.maybe_render()
+
+    def hand_object_force(self) -> float:
+        """Total normal force (N) of the hand's contacts with the object."""
+        total, force = 0.0, np.zeros(6)
+        for i in range(self.data.ncon):
+            c = self.data.contact[i]
+            pair = {int(c.geom1), int(c.geom2)}
+            if pair & self.object_geoms and pair & self.hand_geoms:
+                mujoco.mj_contactForce(self.model, self.data, i, force)
+                total += abs(force[0])
+        return total
+
+    def maybe_render(self) -> None:
+        if self.frames is None:
+            return
+        every = 0.1
+        if self.data.time + 1e-9 < self.frame_count * every:
+            return
+        if self.renderer is None:
+            self.renderer = make_renderer(self.model, *self.frame_size)
+            self.camera = mujoco.MjvCamera()
+            self.camera.lookat[:] = self.data.body("object").xipos
+            self.camera.lookat[2] += 0.04
+            self.camera.distance = 0.75
+            self.camera.azimuth = 135.0
+            self.camera.elevation = -22.0
+        self.renderer.update_scene(self.data, self.camera)
+        from PIL import Image
+
+        Image.fromarray(self.renderer.render()).save(Path(self.frames) / f"frame_{self.frame_count:03d}.png")
+        self.frame_count += 1
+
+    def run(self) -> tuple:
+        """(success, failure, detail, displacement (3,), rise, finger contacts)."""
+        d, g = self.data, self.grasp
+        direction = self.start[:3, 0]
+        self.step(0.2)
+        obj0 = self.object_pose()
+        target = -APPROACH * direction
+        self.push = 0.0
+        self.step(1.0, lambda s: self.set_wrist(min_jerk(s) * target), watch=True)
+        self.step(0.1, watch=True)
+        obj1 = self.object_pose()
+        moved = float(np.linalg.norm(obj1[:3, 3] - obj0[:3, 3]))
+        turned = rotation_angle(obj1[:3, :3] @ obj0[:3, :3].T)
+        lag = float(np.linalg.norm(self.wrist_offset() - target))
+        fail = lambda why, detail: (False, why, detail, self.com_in_palm() * 0, 0.0, 0)
+        if self.obj.stand is not None and self.push > APPROACH_FORCE:
+            return fail("collision on approach", f"the hand pressed on the object with {self.push:.0f} N on its way in")
+        if moved > APPROACH_MOVE or turned > APPROACH_TURN:
+            return fail("collision on approach", f"the hand pushed the object {moved * 1000:.1f} mm, {turned:.1f}° on its way in")
+        if lag > APPROACH_LAG:
+            return fail("collision on approach", f"the wrist was blocked {lag * 1000:.0f} mm short of the grasp pose")
+        if g.wrapped is not None:
+            self.close_planned(g.pregrasp, g.wrapped)
+        else:
+            self.close_coupled()
+        self.step(0.3)
+        touching, _ = self.contacts()
+        fingers = len(touching & self.finger_geoms)
+        if not touching:
+            return (False, "no closure", "no finger touches the object after closing", np.zeros(3), 0.0, 0)
+        held = self.com_in_palm()
+        z0 = float(d.body("object").xipos[2])
+        lift = np.array([0.0, 0.0, LIFT])
+        if self.obj.stand is not None:
+            self.data.eq_active[0] = 0  # the fixture lets go
+        self.step(1.0, lambda s: self.set_wrist(target + min_jerk(s) * lift))
+        self.step(HOLD)
+        rise = float(d.body("object").xipos[2]) - z0
+        disp = self.com_in_palm() - held
+        slip = float(np.linalg.norm(disp))
+        if rise < MIN_RISE:
+            return (False, "dropped during lift", f"the object rose {rise * 1000:.0f} mm of the hand's {LIFT * 1000:.0f}",
+                    disp, rise, fingers)
+        if slip > MAX_SLIP:
+            return (False, "slipped in the hand", f"the object moved {slip * 1000:.0f} mm relative to the palm",
+                    disp, rise, fingers)
+        return (True, None, f"held: rose {rise * 1000:.0f} mm, moved {slip * 1000:.1f} mm in the hand", disp, rise,
+                fingers)
+
+    def close_planned(self, pre: HandPose, wrapped: HandPose, seconds: float = 1.0) -> None:
+        """Every joint linearly from the pre-grasp to the planned wrapped
+        angles, then on like the hand's own closing (:meth:`close_coupled`)
+        until each link is stopped by the object: the planned posture brings
+        the fingers round the object, the motors close the cage and squeeze."""
+        goal = [list(a) for a in wrapped.fingers]
+        start = [list(a) for a in pre.fingers]
+
+        def control(s):
+            for f, a0, a1 in zip(self.hand.finger_layout, start, goal):
+                self.set_finger(f, [x0 + s * (x1 - x0) for x0, x1 in zip(a0, a1)])
+        self.step(seconds, control)
+        self.close_coupled(0.6, start=goal)
+
+    def close_coupled(self, seconds: float = 1.2, start=None) -> None:
+        """BH8-282 closing: one motor per finger at a constant rate; the
+        distal link coupled to the proximal (``distal_coupling`` × the
+        proximal flexion beyond straight) while the proximal moves; once the
+        proximal link is stopped (touching, or lagging its command by 8°) it
+        is held and the motor drives the distal alone (the TorqueSwitch).
+        From the open hand, or from `start` angles (per finger)."""
+        g = self.hand
+        plo, phi = g.proximal_limits
+        dlo, dhi = g.distal_limits
+        rate = (phi - plo) / 1.2  # degrees per second of motor travel
+        fingers = g.finger_layout
+        begin = [list(a) for a in (start or [(plo, dlo)] * len(fingers))]
+        state = {f.name: None for f in fingers}  # (proximal angle held, distal at break-away, time)
+        t0 = self.data.time
+
+        def control(_s):
+            travel = rate * (self.data.time - t0)
+            for f, (p0, d0) in zip(fingers, begin):
+                name = f.name
+                cmd_p = min(phi, p0 + travel)
+                if state[name] is None:
+                    actual = self.finger_angles(f)[0]
+                    if self.link_touches(f, 0) or cmd_p - actual > 8.0 or cmd_p >= phi:
+                        state[name] = (actual, self.finger_angles(f)[1], travel)
+                if state[name] is None:
+                    coupled = g.distal_coupling * max(0.0, cmd_p - max(90.0, p0))
+                    self.set_finger(f, [cmd_p, d0 + coupled])
+                else:
+                    p_stop, d_stop, t_stop = state[name]
+                    self.set_finger(f, [p_stop + SQUEEZE, min(dhi, d_stop + (travel - t_stop))])
+        self.step(seconds, control)
+        # keep squeezing: every joint commanded SQUEEZE past where it stopped
+        for f in fingers:
+            self.set_finger(f, [a + SQUEEZE for a in self.finger_angles(f)])
+
+
+def make_renderer(model, width: int, height: int):
+    """mujoco.Renderer, or CageloopInputError with what to install."""
+    if GL_ERROR:
+        raise CageloopInputError(
+            f"--frames needs off-screen OpenGL ({GL_ERROR}); install libegl1 libegl-mesa0 libgl1-mesa-dri and "
+            "use MUJOCO_GL=egl (the default), or install libosmesa6 for MUJOCO_GL=osmesa")
+    try:
+        return mujoco.Renderer(model, height, width)
+    except Exception as exc:  # noqa: BLE001 (any GL failure means the same to the user)
+        raise CageloopInputError(
+            f"--frames needs off-screen OpenGL (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {exc}; install "
+            "libegl1 libegl-mesa0 libgl1-mesa-dri (EGL) or libosmesa6 and set MUJOCO_GL=osmesa") from None
+
+
+def check_rendering() -> None:
+    """Raise CageloopInputError (one line) when no off-screen GL works."""
+    model = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='0.1'/></worldbody></mujoco>")
+    r = make_renderer(model, 32, 32)
+    try:
+        r.update_scene(mujoco.MjData(model))
+        r.render()
+    except Exception as exc:  # noqa: BLE001
+        raise CageloopInputError(f"--frames: off-screen rendering failed: {exc}") from None
+    finally:
+        r.close()
+
+
+# ---------------------------------------------------------------- experiment
+
+def trial_motions(trials: int, seed: int) -> list:
+    """Per trial (angle degrees, shift (2,), perception error (dx, dy, yaw))."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(trials):
+        angle = (k + rng.uniform()) * 360.0 / trials
+        r, a = SHIFT * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+        noise = (rng.normal(0, POSE_NOISE), rng.normal(0, POSE_NOISE), rng.normal(0, YAW_NOISE))
+        out.append((angle, (r * math.cos(a), r * math.sin(a)), noise))
+    return out
+
+
+def run_trial(obj: SimObject, hand: Gripper, cand: Candidate | None, reason: str = "", angle: float = 0.0,
+              shift=(0.0, 0.0), noise=(0.0, 0.0, 0.0), frames: str | None = None) -> TrialResult:
+    """One trial: turn the object by `angle` about the vertical through its
+    centre of mass and shift it; the hand executes `cand` (rest frame) as
+    perceived with error `noise` (dx, dy metres, yaw degrees). A `reason`
+    means the candidate cannot be executed (collision on approach)."""
+    t0 = time.perf_counter()
+    c = obj.body.com
+    about = rigid(translation=[c[0], c[1], 0.0]) @ rigid(rot_z(angle)) @ rigid(translation=[-c[0], -c[1], 0.0])
+    true = rigid(translation=[shift[0], shift[1], 0.0]) @ about
+    err = rigid(translation=[c[0] + shift[0] + noise[0], c[1] + shift[1] + noise[1], 0.0]) @ rigid(rot_z(noise[2])) \
+        @ rigid(translation=[-c[0] - shift[0], -c[1] - shift[1], 0.0])
+    perceived = err @ true
+    loop = cand.describe() if cand is not None else {}
+    if cand is None or reason:
+        return TrialResult(angle, tuple(shift), loop, False, "collision on approach", reason or "no grasp",
+                           [0.0, 0.0, 0.0], 0.0, 0.0, 0, 0.0, time.perf_counter() - t0)
+    trial = Trial(obj, hand, true, cand.moved(perceived), frames=frames)
+    ok, why, detail, disp, rise, fingers = trial.run()
+    if trial.renderer is not None:
+        trial.renderer.close()
+    return TrialResult(angle, tuple(shift), loop, ok, why, detail, list(map(float, disp)),
+                       float(np.linalg.norm(disp)), rise, fingers, float(trial.data.time), time.perf_counter() - t0)
+
+
+def plan_candidates(obj: SimObject, hand: Gripper, method: str, seed: int = 0, plan_doc: dict | None = None,
+                    **plan_options) -> list:
+    """Candidates of a method in the object's rest frame: from a given plan
+    (JSON, input frame) or by planning the resting object."""
+    if method == "topdown":
+        return [topdown_candidate(obj, hand)]
+    if plan_doc is not None:
+        return candidates_from_json(plan_doc, hand, obj.rest, method)
+    from .plan import plan
+
+    result = plan(obj.mesh.copy(), gripper=hand, seed=seed,
+                  grasping_space="surface" if method == "surface" else "embedding", **plan_options)
+    return candidates_from_plan(result, method, np.eye(4))
+
+
+def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, size: float | None = None,
+             gripper: str | Gripper = "bh8-282", plan_doc: dict | None = None, density: float = DENSITY,
+             mass: float | None = None, frames: str | None = None, obj: SimObject | None = None,
+             candidates: list | None = None, probes=(), stand=None, progress=None, **plan_options) -> SimResult:
+    """Grasp-and-lift trials of one method on one object.
+
+    Parameters
+    ----------
+    source : str, path or trimesh.Trimesh
+        The object (as for :func:`cageloop.plan`).
+    method : {"cageloop", "surface", "topdown"}
+        The planner: cageloop's loops, the surface-shell loop baseline, or
+        the top-down power grasp at the centre of mass.
+    trials : int
+        Trials, the object turned by a new angle each time.
+    plan_doc : dict, optional
+        A ``cageloop plan`` JSON document for the object in its input frame
+        (scaled): used instead of planning.
+    density, mass : float
+        kg/m³ for the mass from the volume, or the mass in kg.
+    frames : str, optional
+        A folder for PNG renders (every 0.1 s) of the first trial.
+    obj, candidates : optional
+        A prepared object (:func:`prepare_object`) and its candidates, to
+        share between calls.
+    """
+    if method not in METHODS:
+        raise CageloopInputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if not isinstance(trials, int) or isinstance(trials, bool) or not 1 <= trials <= 1000:
+        raise CageloopInputError(f"trials must be a whole number from 1 to 1000, got {trials!r}")
+    hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
+    if frames is not None:
+        if not Path(frames).is_dir():
+            raise CageloopInputError(f"--frames: '{frames}' is not a folder")
+        check_rendering()
+    timings = {}
+    t = time.perf_counter()
+    if obj is None:
+        obj = prepare_object(source, size, density, mass, probes=probes, stand=stand)
+    timings["prepare"] = time.perf_counter() - t
+    t = time.perf_counter()
+    if candidates is None:
+        candidates = plan_candidates(obj, hand, method, seed, plan_doc, **plan_options)
+    timings["plan"] = time.perf_counter() - t
+    model = HandModel(hand)
+    cand, reason = choose(model, obj, candidates) if candidates else (None, "the planner found no grasp")
+    if cand is not None and cand.points is not None:
+        from .decompose import Decomposition
+
+        inside = Decomposition(obj.body.parts).contains(cand.points, margin=-0.5 * hand.finger_radius)
+        obj.fidelity["chosen_loop_points_inside_parts"] = int(inside.sum())
+    t = time.perf_counter()
+    results = []
+    for k, (angle, shift, noise) in enumerate(trial_motions(trials, seed)):
+        results.append(run_trial(obj, hand, cand, reason, angle, shift, noise, frames if k == 0 else None))
+        if progress:
+            progress(k + 1, trials, results[-1])
+    timings["simulate"] = time.perf_counter() - t
+    settings = {"density": density if mass is None else None, "mass": round(obj.body.mass, 6),
+                "approach": APPROACH, "lift": LIFT, "hold": HOLD, "squeeze_deg": SQUEEZE, "shift": SHIFT,
+                "pose_noise": POSE_NOISE, "yaw_noise_deg": YAW_NOISE, "timestep": TIMESTEP,
+                "thresholds": {"approach_move": APPROACH_MOVE, "approach_turn_deg": APPROACH_TURN,
+                               "approach_lag": APPROACH_LAG, "approach_force": APPROACH_FORCE, "min_rise": MIN_RISE, "max_slip": MAX_SLIP}}
+    res = SimResult(obj, method, hand, results, seed, settings, timings)
+    res.message = (f"{sum(r.success for r in results)} of {trials} trials held ({100 * res.success_rate:.0f}%) "
+                   f"with {method} grasps" + (f"; {reason}" if reason else ""))
+    return res

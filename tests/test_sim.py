@@ -1,0 +1,153 @@
+"""Stage 11: the MuJoCo grasp-and-lift simulator (cageloop.sim).
+
+The simulator must be able to say yes (the mug's best cageloop grasp
+holds) and no (the same hand placed beside the mug closes on nothing); its
+hand must be the interference check's hand (MuJoCo sites = finger_points);
+the mug's convex decomposition must keep the handle hole open."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("coacd")
+
+from cageloop import sim  # noqa: E402
+from cageloop.decompose import Decomposition, mug_hole_probe, probe_points  # noqa: E402
+from cageloop.gripper import HandModel, load_gripper  # noqa: E402
+from cageloop.sim_scene import ObjectBody, scene_xml  # noqa: E402
+
+HAND = load_gripper("bh8-282")
+
+
+@pytest.fixture(scope="module")
+def mug():
+    return sim.prepare_object("mug")
+
+
+@pytest.fixture(scope="module")
+def mug_candidates(mug):
+    return sim.plan_candidates(mug, HAND, "cageloop")
+
+
+def test_mjcf_kinematics_match_finger_points():
+    import mujoco
+    import trimesh
+
+    box = trimesh.creation.box([0.05] * 3)
+    body = ObjectBody([(box.vertices, box.faces)], 0.1, np.zeros(3), np.eye(3) * 1e-4)
+    rot = trimesh.transformations.rotation_matrix(0.7, [1, 2, 3])[:3, :3]
+    pos = np.array([0.3, 0.1, 0.5])
+    model = mujoco.MjModel.from_xml_string(scene_xml(body, [2, 0, 0.025], [1, 0, 0, 0], HAND, pos, rot))
+    data = mujoco.MjData(model)
+    hm = HandModel(HAND)
+    postures = [(0.0, [(0, 0)] * 3), (40.0, [(30, 60), (90, 10), (150, 90)]), (180.0, [(220, 100), (5, 0), (57, 76)])]
+    for spread, angles in postures:
+        for f, a in zip(HAND.finger_layout, angles):
+            if f.spreads:
+                data.joint(f"{f.name}_spread").qpos = math.radians(spread) / 2
+            for k in range(len(HAND.links)):
+                data.joint(f"{f.name}_j{k}").qpos = math.radians(a[k])
+        mujoco.mj_kinematics(model, data)
+        for f, a in zip(HAND.finger_layout, angles):
+            want = hm.finger_points(f, spread, a) @ rot.T + pos
+            got = np.array([data.site(f"{f.name}_j0").xpos, data.site(f"{f.name}_j1").xpos,
+                            data.site(f"{f.name}_tip").xpos])
+            np.testing.assert_allclose(got, want, atol=1e-9)
+
+
+def test_mug_decomposition_keeps_the_handle_hole_open(mug):
+    fid = mug.fidelity
+    assert not fid["convex"] and fid["parts"] > 3
+    assert fid["probes"] == 1 and fid["probes_blocked"] == []
+    # independently of the recorded result: no part meets the segment through the hole
+    a, b = mug_hole_probe()
+    a, b = (mug.rest[:3, :3] @ p + mug.rest[:3, 3] for p in (a, b))
+    assert not Decomposition(mug.body.parts).contains(probe_points(a, b)).any()
+    assert abs(fid["volume_error"]) < 0.25 and fid["hausdorff"] < 0.012
+
+
+def test_sensible_mug_grasp_succeeds(mug, mug_candidates):
+    cand, reason = sim.choose(HandModel(HAND), mug, mug_candidates)
+    assert reason == "" and cand.feasible
+    for angle in (0.0, 130.0):
+        result = sim.run_trial(mug, HAND, cand, angle=angle, shift=(0.01, -0.005))
+        assert result.success, result.detail
+        assert result.failure is None and result.rise > sim.MIN_RISE
+        assert result.displacement_norm < sim.MAX_SLIP
+
+
+def test_hand_beside_the_mug_fails(mug, mug_candidates):
+    cand, _ = sim.choose(HandModel(HAND), mug, mug_candidates)
+    beside = sim.Candidate(cand.index, cand.pose.copy(), cand.pregrasp, cand.wrapped, cand.length)
+    beside.pose[:3, 3] += 0.20 * cand.pose[:3, 1]  # 20 cm along Dir2: the fingers close on nothing
+    result = sim.run_trial(mug, HAND, beside, angle=40.0)
+    assert not result.success
+    assert result.failure == "no closure"
+
+
+def test_pushing_through_the_mug_is_a_collision(mug, mug_candidates):
+    cand, _ = sim.choose(HandModel(HAND), mug, mug_candidates)
+    inside = sim.Candidate(cand.index, cand.pose.copy(), cand.pregrasp, cand.wrapped, cand.length)
+    inside.pose[:3, 3] -= 0.05 * cand.pose[:3, 0]  # grasp pose 5 cm into the mug
+    result = sim.run_trial(mug, HAND, inside)
+    assert not result.success and result.failure == "collision on approach"
+
+
+def test_simulate_cli_writes_the_contracted_json(tmp_path):
+    out = tmp_path / "sim.json"
+    run = subprocess.run([sys.executable, "-m", "cageloop", "simulate", "mug", "--trials", "2", "--out", str(out),
+                          "--quiet"], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    doc = json.loads(out.read_text())
+    assert doc["schema"] == "cageloop.sim/1"
+    assert 0.0 <= doc["success_rate"] <= 1.0 and len(doc["trials"]) == 2
+    for t in doc["trials"]:
+        for key in ("angle", "loop", "success", "failure", "displacement"):
+            assert key in t
+        assert isinstance(t["success"], bool) and len(t["displacement"]) == 3
+        assert t["failure"] is None if t["success"] else t["failure"] in (
+            "collision on approach", "no closure", "dropped during lift", "slipped in the hand")
+    assert doc["trials"][0]["angle"] != doc["trials"][1]["angle"]
+    assert doc["decomposition"]["probes_blocked"] == []
+
+
+def test_simulate_a_given_plan(tmp_path, mug):
+    plan_json = tmp_path / "plan.json"
+    run = subprocess.run([sys.executable, "-m", "cageloop", "plan", "mug", "--quiet", "--out", str(plan_json)],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    doc = json.loads(plan_json.read_text())
+    res = sim.simulate("mug", trials=1, plan_doc=doc, obj=mug)
+    assert res.trials[0].success, res.trials[0].detail
+
+
+@pytest.mark.parametrize("args, words", [
+    (["/nonexistent/thing.obj"], "cannot read"),
+    (["mug", "--trials", "0"], "trials"),
+    (["mug", "--plan", "BAD"], "not JSON"),
+    (["mug", "--plan", "EMPTY"], "no loop"),
+])
+def test_simulate_bad_input_is_one_line_exit_2(tmp_path, args, words):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    empty = tmp_path / "empty.json"
+    empty.write_text('{"loops": []}')
+    args = [str(bad) if a == "BAD" else str(empty) if a == "EMPTY" else a for a in args]
+    run = subprocess.run([sys.executable, "-m", "cageloop", "simulate", *args, "--quiet"],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cageloop: error:") and words in lines[0]
+
+
+def test_trial_motions_are_seeded_and_spread():
+    a, b = sim.trial_motions(10, 3), sim.trial_motions(10, 3)
+    assert a == b
+    angles = [m[0] for m in a]
+    assert all(k * 36 <= x < (k + 1) * 36 for k, x in enumerate(angles))
+    assert all(math.hypot(*m[1]) <= sim.SHIFT for m in a)
