@@ -126,3 +126,16 @@ def test_bad_weights_and_gravity_are_input_errors():
             parse_gravity(bad)
     assert parse_weights("tilt=3")["tilt"] == 3.0
     assert np.allclose(parse_gravity("0,0,-9.81"), [0, 0, -1])
+
+
+def test_fingers_interleaving_behind_a_thin_handle_close_the_cage():
+    """The kettle's top handle is thinner than the gap between the fingers:
+    the two sides cross behind it, which closes the cage (their fingertips
+    then end far apart, which alone would read as an open gap)."""
+    from cageloop.grasp import polylines_cross
+    from cageloop.shapes import kettle
+
+    assert polylines_cross(np.array([[0.0, 0.0], [1.0, 1.0]]), np.array([[0.0, 1.0], [1.0, 0.0]]))
+    assert not polylines_cross(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[0.0, 1.0], [1.0, 1.0]]))
+    plan = cached_plan(kettle())
+    assert any(l.grasp.feasible for l in plan.loops), plan.message

@@ -360,10 +360,11 @@ def check_enclosure(grasp: Grasp, model: HandModel, loop: np.ndarray, need: floa
 
     * coverage: the loop arcs from o to the loop points nearest the two
       sides' fingertips must cover at least `need` of the loop;
-    * closure: the free gap left between the two sides' fingertips (their
-      distance less 2r) must be narrower than the object inside the loop
-      (the loop's smallest width less 2r), so it cannot slip out between
-      them.
+    * closure: the two sides' finger chains cross each other (they
+      interleave behind a thin part), or the free gap left between their
+      fingertips (distance less 2r) is narrower than the object inside the
+      loop (the loop's smallest width less 2r), so it cannot slip out
+      between them.
     Either failing marks the grasp infeasible."""
     r = model.g.finger_radius
     local = (np.roll(loop, -grasp.origin_index, axis=0) - grasp.pose[:3, 3]) @ grasp.pose[:3, :3]
@@ -372,16 +373,21 @@ def check_enclosure(grasp: Grasp, model: HandModel, loop: np.ndarray, need: floa
     arc = np.concatenate([[0.0], np.cumsum(seg)])[:-1]
     total = seg.sum()
     forward_is_plus = ring[1:4, 1].mean() >= 0
-    reach, tips = {1.0: 0.0, -1.0: 0.0}, {1.0: [], -1.0: []}
+    reach, tips, chains = {1.0: 0.0, -1.0: 0.0}, {1.0: [], -1.0: []}, {1.0: [], -1.0: []}
     for finger, angles in zip(model.g.finger_layout, grasp.wrapped.fingers):
-        tip = model.finger_points(finger, grasp.wrapped.spread, list(angles))[-1][:2]
+        chain = model.finger_points(finger, grasp.wrapped.spread, list(angles))[:, :2]
+        tip = chain[-1]
         side = 1.0 if finger.base[0] >= 0 else -1.0
         nearest = int(np.argmin(np.linalg.norm(ring - tip, axis=1)))
         along = arc[nearest] if (side > 0) == forward_is_plus else (total - arc[nearest]) % total
         reach[side] = max(reach[side], along)
         tips[side].append(tip)
+        chains[side].append(chain)
     coverage = float(min(1.0, (reach[1.0] + reach[-1.0]) / total))
+    crossed = any(polylines_cross(a, b) for a in chains[1.0] for b in chains[-1.0])
     gap = min(np.linalg.norm(a - b) for a in tips[1.0] for b in tips[-1.0]) - 2 * r if tips[1.0] and tips[-1.0] else np.inf
+    if crossed:
+        gap = min(gap, 0.0)
     width = smallest_width(ring) - 2 * r
     grasp.checks.update(coverage=coverage, fingertip_gap=float(gap), object_width=float(width))
     reasons = []
@@ -392,6 +398,18 @@ def check_enclosure(grasp: Grasp, model: HandModel, loop: np.ndarray, need: floa
     if reasons:
         grasp.reason = "; ".join([x for x in (grasp.reason,) if x] + reasons)
         grasp.feasible = False
+
+
+def polylines_cross(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two planar polylines (n, 2), (m, 2) intersect."""
+    def orient(p, q, s):
+        return np.sign((q[0] - p[0]) * (s[1] - p[1]) - (q[1] - p[1]) * (s[0] - p[0]))
+
+    for p, q in zip(a[:-1], a[1:]):
+        for s, t in zip(b[:-1], b[1:]):
+            if orient(p, q, s) * orient(p, q, t) < 0 and orient(s, t, p) * orient(s, t, q) < 0:
+                return True
+    return False
 
 
 def smallest_width(ring: np.ndarray, directions: int = 180) -> float:
