@@ -137,5 +137,7 @@ def test_fingers_interleaving_behind_a_thin_handle_close_the_cage():
 
     assert polylines_cross(np.array([[0.0, 0.0], [1.0, 1.0]]), np.array([[0.0, 1.0], [1.0, 0.0]]))
     assert not polylines_cross(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[0.0, 1.0], [1.0, 1.0]]))
-    plan = cached_plan(kettle())
+    import cageloop
+
+    plan = cageloop.plan(kettle())
     assert any(l.grasp.feasible for l in plan.loops), plan.message
