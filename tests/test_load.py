@@ -194,18 +194,29 @@ def _flat_mesh(tmp_path):
 BAD_INPUTS = {
     "missing file": (lambda tmp: tmp / "nope.obj", None, "no such file"),
     "directory": (lambda tmp: tmp, None, "is a directory"),
-    "xyz extension": (_write("points.xyz", "0 0 0\n1 0 0\n"), None, "not supported yet"),
+    "xyz extension": (_write("points.xyz", "0 0 0\n1 0 0\n"), None, "point-cloud file (.xyz) is not a mesh"),
     "foo extension": (_write("model.foo", "solid"), None, "unsupported file type '.foo'"),
     "garbage obj": (_write("garbage.obj", "hello world\nno obj here\n"), None, "not a valid OBJ"),
     "empty obj": (_write("empty.obj", ""), None, "empty"),
     "random stl": (_write("junk.stl", np.random.default_rng(0).bytes(4096)), None, "not a valid STL"),
-    "ply point cloud": (_cloud_ply, None, "no faces"),
+    "ply point cloud": (_cloud_ply, None, "no faces (a point cloud: load it with load_surface)"),
     "nan vertex": (_nan_mesh, None, "NaN"),
     "flat mesh": (_flat_mesh, None, "plane"),
     "size 0": (lambda tmp: torus(), 0, "size"),
     "size -1": (lambda tmp: torus(), -1, "size"),
     "size nan": (lambda tmp: torus(), float("nan"), "size"),
 }
+
+
+def test_load_surface_reads_a_ply_without_faces_as_a_cloud(tmp_path):
+    from cageloop.load import load_surface
+
+    path = tmp_path / "cloud.ply"
+    trimesh.PointCloud(trimesh.sample.sample_surface(torus(), 3000, seed=0)[0]).export(path)
+    surface = load_surface(path)
+    assert surface.kind == "cloud" and surface.mesh is None and len(surface.points) == 3000
+    assert surface.source == str(path) and surface.scale == 1.0
+    assert np.allclose(np.linalg.norm(surface.normals, axis=1), 1.0)
 
 
 @pytest.mark.filterwarnings("error::RuntimeWarning")

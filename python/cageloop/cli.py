@@ -32,7 +32,8 @@ class OneLineParser(argparse.ArgumentParser):
 def add_plan_command(sub) -> None:
     """``cageloop plan``."""
     p = sub.add_parser("plan", help="compute caging loops for an object and a gripper")
-    p.add_argument("input", help="mesh file (OBJ, PLY, STL, OFF, GLB) or a bundled shape: torus, sphere, mug")
+    p.add_argument("input", help="mesh file (OBJ, PLY, STL, OFF, GLB), point cloud (PLY without faces, PCD, XYZ, NPY) "
+                   "or a bundled shape: torus, sphere, mug")
     p.add_argument("--size", type=float, help="scale the object so its longest extent is SIZE metres")
     p.add_argument("--gripper", default="bh8-282", help=f"profile name ({', '.join(builtin_names())}) or .toml/.json file")
     p.add_argument("--finger-radius", type=float, help="override the finger sweep radius r (m)")
@@ -50,9 +51,89 @@ def add_plan_command(sub) -> None:
     p.set_defaults(run=run_plan)
 
 
+def add_scan_command(sub) -> None:
+    """``cageloop scan``: simulated depth cameras around a mesh (paper Fig. 5a)."""
+    p = sub.add_parser("scan", help="simulate depth cameras around a mesh and write the fused point cloud")
+    p.add_argument("input", help="mesh file (OBJ, PLY, STL, OFF, GLB) or a bundled shape: torus, sphere, mug")
+    p.add_argument("--out", required=True, help="cloud file to write: .ply (default binary), .pcd, .xyz or .npy")
+    p.add_argument("--size", type=float, help="scale the mesh first so its longest extent is SIZE metres")
+    p.add_argument("--views", type=int, default=2, help="cameras evenly spaced around the object (default 2: front and back)")
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="extra Gaussian depth noise, a fraction of the object's size (default 0; sensor noise is always on)")
+    p.add_argument("--distance", type=float, default=0.8, help="camera to object centre, metres (default 0.8)")
+    p.add_argument("--elevation", type=float, default=30.0, help="cameras above the object's centre, degrees (default 30)")
+    p.add_argument("--up", default="z", help="the world's up: x, y, z, -x, ... or X,Y,Z (default z)")
+    p.add_argument("--front", default="-y", help="side of the first camera, as --up (default -y)")
+    p.add_argument("--stride", type=int, default=1,
+                   help="cast every STRIDE-th pixel row and column of the 640x480 image (default 1: all)")
+    p.add_argument("--ascii", action="store_true", help="write PLY or PCD as text instead of binary")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the noise (default 0)")
+    p.add_argument("--quiet", action="store_true", help="no summary on stderr")
+    p.set_defaults(run=run_scan)
+
+
 # Each subcommand is (function adding its parser, which sets ``run``). A new
 # command lives in its own module and adds one entry here.
-COMMANDS = [add_plan_command, add_view_command]
+COMMANDS = [add_plan_command, add_view_command, add_scan_command]
+
+
+def add_simulate_command(sub) -> None:
+    """``cageloop simulate``: grasp-and-lift trials in MuJoCo (:mod:`cageloop.sim`)."""
+    p = sub.add_parser("simulate", help="grasp and lift the object in MuJoCo, trials with the object turned")
+    p.add_argument("input", help="mesh file or a bundled shape: torus, sphere, mug")
+    p.add_argument("--plan", help="a 'cageloop plan' JSON for INPUT (same --size) to execute instead of planning")
+    p.add_argument("--method", default="cageloop", choices=["cageloop", "surface", "topdown"],
+                   help="cageloop loops (default), surface-shell loops, or a top-down power grasp")
+    p.add_argument("--trials", type=int, default=10, help="trials, the object turned each time (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the turns and shifts (default 0)")
+    p.add_argument("--size", type=float, help="scale the object so its longest extent is SIZE metres")
+    p.add_argument("--gripper", default="bh8-282", help="gripper profile name or .toml/.json file")
+    p.add_argument("--density", type=float, default=600.0, help="object density, kg/m^3 (default 600)")
+    p.add_argument("--mass", type=float, help="object mass in kg (instead of the density)")
+    p.add_argument("--fixture", type=float, help="present the object this many metres above the table, held "
+                   "until the lift (for objects lying flat)")
+    p.add_argument("--frames", help="render the first trial into this folder (PNG every 0.1 s)")
+    p.add_argument("--out", help="write the JSON here instead of standard output")
+    p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+
+    def run(args) -> int:
+        import json
+
+        from .sim import simulate
+
+        if args.out:
+            write_target_check(args.out)
+        if args.trials is None or not 1 <= args.trials <= 1000:
+            raise CageloopInputError(f"--trials must be a whole number from 1 to 1000, got {args.trials}")
+        if args.fixture is not None and not (0.0 < args.fixture <= 2.0):
+            raise CageloopInputError(f"--fixture must be a height in metres above 0 and at most 2, got {args.fixture}")
+        doc = None
+        if args.plan:
+            try:
+                doc = json.loads(Path(args.plan).read_text())
+            except OSError as exc:
+                raise CageloopInputError(f"cannot read plan '{args.plan}': {exc.strerror}") from None
+            except (UnicodeDecodeError, ValueError) as exc:
+                raise CageloopInputError(f"plan '{args.plan}' is not JSON: {exc}") from None
+        report = None if args.quiet else (lambda k, n, r: print(
+            f"cageloop: trial {k}/{n}: {'held' if r.success else r.failure} ({r.detail})", file=sys.stderr))
+        result = simulate(args.input, method=args.method, trials=args.trials, seed=args.seed, size=args.size,
+                          gripper=args.gripper, plan_doc=doc, density=args.density, mass=args.mass,
+                          frames=args.frames, progress=report,
+                          stand=None if args.fixture is None else (0.0, args.fixture))
+        text = compact_json(result.to_json())
+        if args.out:
+            write_atomically(args.out, text)
+        else:
+            sys.stdout.write(text)
+        if not args.quiet:
+            print(f"cageloop: {result.message}", file=sys.stderr)
+        return 0
+
+    p.set_defaults(run=run)
+
+
+COMMANDS.append(add_simulate_command)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -122,6 +203,30 @@ def run_plan(args) -> int:
         write_pictures(scene_from_plan(result), png=args.png, html=args.html)
     if not args.quiet:
         print(f"cageloop: {result.message} ({result.total_seconds:.2f} s)", file=sys.stderr)
+    return 0
+
+
+def run_scan(args) -> int:
+    from .cloud import Cloud, cloud_format, write_cloud  # heavy imports only when needed
+    from .load import load_mesh
+    from .scan import parse_direction, scan_mesh
+    from .shapes import DEFAULT_OBJECTS, default_object
+
+    if cloud_format(args.out) is None:
+        raise CageloopInputError(f"cannot write '{args.out}': expected a .ply, .pcd, .xyz or .npy file")
+    write_target_check(args.out)
+    up, front = parse_direction(args.up, "up"), parse_direction(args.front, "front")
+    source = args.input
+    if source in DEFAULT_OBJECTS and not Path(source).exists():
+        source = default_object(source)
+    mesh = load_mesh(source, size=args.size).mesh
+    result = scan_mesh(mesh, views=args.views, distance=args.distance, elevation_deg=args.elevation,
+                       noise=args.noise, stride=args.stride, seed=args.seed, up=up, front=front)
+    write_cloud(args.out, result.to_cloud(), binary=not args.ascii)
+    if not args.quiet:
+        counts = ", ".join(str(int((result.view == i).sum())) for i in range(len(result.cameras)))
+        print(f"cageloop: {len(result.points)} points from {len(result.cameras)} views ({counts}) "
+              f"written to {args.out}", file=sys.stderr)
     return 0
 
 

@@ -1,7 +1,11 @@
-"""Stage 1, load and place: read a triangle mesh, clean it, scale it.
+"""Stage 1, load and place: read a triangle mesh or a point cloud, clean it,
+scale it.
 
-Point clouds are not supported yet. Everything returned is in metres and in
-the input's own frame: scaling is uniform about the origin of that frame.
+Meshes are read by :func:`load_mesh` (trimesh), point clouds (PLY without
+faces, PCD, XYZ, NPY) by :mod:`cageloop.cloud`; :func:`load_surface` takes
+either and gives the pipeline oriented surface samples. Everything returned
+is in metres and in the input's own frame: scaling is uniform about the
+origin of that frame.
 """
 
 from __future__ import annotations
@@ -19,7 +23,8 @@ from .errors import CageloopInputError
 #: Mesh file types read by load_mesh: extension -> trimesh file type.
 MESH_TYPES = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".off": "off",
               ".glb": "glb", ".gltf": "gltf"}
-#: Point-cloud-only file types (design.md stage 1), not supported yet.
+#: Point-cloud-only file types (design.md stage 1), read by load_surface; a
+#: PLY is a cloud when its header declares no faces.
 CLOUD_TYPES = (".xyz", ".pcd", ".npy")
 
 # relative to the longest extent: vertices closer than _MERGE are merged,
@@ -103,7 +108,7 @@ def _read(source, name: str) -> tuple[np.ndarray, np.ndarray]:
         return _gather(_parse_file(Path(source), name, file_type), name, file_type)
     if isinstance(source, trimesh.PointCloud):
         raise CageloopInputError(
-            "cannot use a point cloud as a mesh: point clouds are not supported yet")
+            "cannot use a point cloud as a mesh: load it with load_surface")
     raise CageloopInputError(
         f"cannot load an object of type {type(source).__name__}: "
         "expected a file path or a trimesh.Trimesh")
@@ -118,7 +123,7 @@ def _check_file(path: Path, name: str) -> str:
     ext = path.suffix.lower()
     if ext in CLOUD_TYPES:
         raise CageloopInputError(
-            f"cannot read '{name}': point-cloud files ({ext}) are not supported yet, give a mesh")
+            f"cannot read '{name}': a point-cloud file ({ext}) is not a mesh, load it with load_surface")
     if ext not in MESH_TYPES:
         known = ", ".join(MESH_TYPES)
         raise CageloopInputError(
@@ -152,8 +157,8 @@ def _gather(geometries: list, name: str, file_type: str | None = None) -> tuple[
         points = sum(len(getattr(g, "vertices", ())) for g in geometries)
         if points:
             raise CageloopInputError(
-                f"cannot use '{name}': it has {points} points but no faces "
-                "(point clouds are not supported yet)")
+                f"cannot use '{name}' as a mesh: it has {points} points but no faces "
+                "(a point cloud: load it with load_surface)")
         if file_type:
             raise CageloopInputError(
                 f"cannot read '{name}': not a valid {file_type.upper()} file (no vertices or faces found)")
@@ -232,6 +237,14 @@ class Surface:
     mesh : trimesh.Trimesh or None
         The cleaned, scaled mesh when the input was one.
     watertight : bool
+    viewpoints : (v, 3) float or None
+        Positions of the sensors that recorded a cloud, metres, scaled input
+        frame, when the input says (a scan); None otherwise.
+    constraints : tuple or None
+        For clouds, extra values of the offset field that close what no
+        sensor saw: (points (m, 3), values (m,)), metres (see
+        :func:`cageloop.cloud.far_field_constraints` and
+        :func:`cageloop.cloud.shadow_constraints`); None for meshes.
     """
 
     points: np.ndarray
@@ -242,6 +255,8 @@ class Surface:
     kind: str
     mesh: trimesh.Trimesh | None = None
     watertight: bool = False
+    viewpoints: np.ndarray | None = None
+    constraints: tuple | None = None
 
 
 def mesh_surface(loaded: LoadedObject, count: int, seed: int) -> Surface:
@@ -254,16 +269,99 @@ def mesh_surface(loaded: LoadedObject, count: int, seed: int) -> Surface:
                    loaded.watertight)
 
 
+#: Depths behind the seen surface of a scan assumed solid when no other view
+#: saw them empty, as fractions of the object's size (shadow_constraints).
+SHADOW_DEPTHS = np.array([0.03, 0.06])
+#: Seen points behind which shadow constraints are placed (each depth).
+SHADOW_COUNT = 500
+
+
+def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: int = 0) -> Surface:
+    """Surface of a point cloud (:class:`cageloop.cloud.Cloud`).
+
+    The cloud is checked (:func:`cageloop.cloud.check_cloud`: enough
+    distinct, finite points spanning three dimensions, normals of non-zero
+    length), scaled like a mesh (uniformly about the origin so that the
+    longest bounding-box extent is ``size``; view points too), denoised by
+    projection onto neighbourhood planes sized to its noise and given
+    normals when it has none (estimated from those neighbourhoods, oriented
+    toward its view points, else by propagation: :func:`cageloop.cloud.prepare`),
+    given the offset fit's ``constraints`` (far field always, shadows when
+    it says which view point saw each point), and thinned to a seeded random
+    subset of ``count`` points when larger. ``bounds`` are those of all its
+    points as read.
+    """
+    from .cloud import check_cloud, far_field_constraints, prepare, shadow_constraints
+
+    _check_size(size)
+    cloud = check_cloud(cloud)
+    scale = 1.0 if size is None else float(size) / float(np.ptp(cloud.points, axis=0).max())
+    if scale != 1.0:
+        cloud.points = cloud.points * scale
+        if cloud.viewpoints is not None:
+            cloud.viewpoints = cloud.viewpoints * scale
+    bounds = np.array([cloud.points.min(axis=0), cloud.points.max(axis=0)])
+    ready = prepare(cloud, seed=seed)
+    points, normals = ready.points, ready.normals
+    constraints = [far_field_constraints(points)]
+    if cloud.viewpoints is not None and cloud.view is not None:
+        extent = float(np.ptp(points, axis=0).max())
+        constraints.append(shadow_constraints(points, cloud.view, cloud.viewpoints,
+                                              SHADOW_DEPTHS * extent, SHADOW_COUNT, seed))
+    constraints = (np.vstack([c[0] for c in constraints]), np.concatenate([c[1] for c in constraints]))
+    if len(points) > count:
+        pick = np.sort(np.random.default_rng(seed).choice(len(points), count, replace=False))
+        points, normals = points[pick], normals[pick]
+    return Surface(points, normals, bounds, scale, cloud.source, "cloud", None, False,
+                   cloud.viewpoints, constraints)
+
+
+def is_cloud_file(source) -> bool:
+    """Whether ``source`` is a path to a point-cloud file: ``.xyz``, ``.pcd``,
+    ``.npy``, or a ``.ply`` whose header declares no faces. Raises
+    CageloopInputError for a ``.ply`` whose header cannot be read."""
+    from .cloud import ply_has_faces
+
+    if not isinstance(source, (str, os.PathLike)):
+        return False
+    path = Path(source)
+    ext = path.suffix.lower()
+    if ext in CLOUD_TYPES:
+        return True
+    if ext == ".ply" and path.is_file():
+        return not ply_has_faces(path)
+    return False
+
+
 def load_surface(source, size: float | None = None, count: int = 20000, seed: int = 0) -> Surface:
-    """The object of any supported input as a :class:`Surface`: a path, a
-    ``trimesh.Trimesh``, or the name of a bundled shape (torus, sphere, mug)
-    when no file of that name exists."""
+    """The object of any supported input as a :class:`Surface`.
+
+    ``source`` is a mesh file, a point-cloud file (PLY without faces, PCD,
+    XYZ, NPY; see :mod:`cageloop.cloud`), a ``trimesh.Trimesh``, a
+    :class:`cageloop.cloud.Cloud`, a ``trimesh.PointCloud``, an array of
+    points (n, 3) or points and normals (n, 6), or the name of a bundled
+    shape (torus, sphere, mug) when no file of that name exists. Meshes give
+    ``count`` area-uniform samples (``kind="mesh"``), clouds their own points
+    (``kind="cloud"``, at most ``count`` of them, ``mesh=None``).
+    """
+    from .cloud import Cloud, read_cloud
     from .shapes import DEFAULT_OBJECTS, default_object
 
     if isinstance(source, str) and source in DEFAULT_OBJECTS and not Path(source).exists():
         loaded = load_mesh(default_object(source), size=size)
         loaded.source = source
-    else:
-        loaded = load_mesh(source, size=size)
-    return mesh_surface(loaded, count, seed)
-
+        return mesh_surface(loaded, count, seed)
+    if isinstance(source, Cloud):
+        return cloud_surface(source, size, count, seed)
+    if isinstance(source, trimesh.PointCloud):
+        return cloud_surface(Cloud(np.asarray(source.vertices, dtype=np.float64)), size, count, seed)
+    if isinstance(source, np.ndarray):
+        if source.ndim != 2 or source.shape[1] not in (3, 6):
+            raise CageloopInputError(f"cannot use an array of shape {source.shape}: expected N×3 or N×6")
+        array = np.asarray(source, dtype=np.float64)
+        return cloud_surface(Cloud(array[:, :3], array[:, 3:] if array.shape[1] == 6 else None),
+                             size, count, seed)
+    if is_cloud_file(source):
+        _check_size(size)
+        return cloud_surface(read_cloud(source), size, count, seed)
+    return mesh_surface(load_mesh(source, size=size), count, seed)

@@ -15,6 +15,32 @@ and off the surface: 2×centres RBF terms), because the dense solve is cubic.
 The fit's accuracy on held-out samples is measured on every fit and stored
 in :attr:`OffsetField.accuracy`; `tests/test_offset.py` checks it on a torus
 against the exact offset distance.
+
+Point clouds (issue 4) use the same fit, with the same reduced centre set
+(1000 farthest-point samples, 2000 terms, plus 300 far-field and, for
+scans, about 1000 shadow constraints: a dense solve of about a second for
+clouds of any size; a 100,000-point torus cloud, thinned to 20,000 samples,
+fits the exact torus to 0.07 mm and its exact offset to 0.05 mm, p95).
+Noise is removed before the fit, by projecting every point onto the plane
+of a neighbourhood
+sized to the cloud's own noise (:func:`cageloop.cloud.prepare`); clouds
+also bring extra ``constraints`` that close S_r where no sensor saw the
+surface (:func:`cageloop.cloud.far_field_constraints`,
+:func:`cageloop.cloud.shadow_constraints`). For clouds the held-out accuracy
+is measured against the cloud's own (denoised) samples, not the unknown
+true surface; `benchmarks/noise.py` measures against the true mesh.
+
+Smoothing (λ of :func:`solve_rbf`): meshes interpolate exactly (λ = 0);
+clouds use λ = :data:`CLOUD_SMOOTHING` × their size, chosen by
+``benchmarks/noise.py --smoothing`` on Kitten at 0.20 m (r = 12.5 mm): with
+noise 0.01 and 0.03 of the size, λ = 0, 0.001, 0.003, 0.01, 0.03 m moved the
+best loop 0.0051, 0.0050, 0.0050, 0.0065, 0.093 (0.01) and 0.036, 0.036,
+0.038, 0.041, 0.052 (0.03) of the size from the clean mesh's loop, while the
+smallest clearance of any reported loop from the true mesh went from 5.4 mm
+(λ = 0, below r − one voxel = 7.4 mm) to 7.1, 10.7, 10.6, 11.7 mm at 0.03:
+λ = 0.003 m removes the loops that noise lets too close for little shift.
+On two-view scans it kept every reported loop of Torus, Kitten and
+Fertility (seeds 0–2) 8.8 mm or more from the true mesh (r − voxel = 8.0).
 """
 
 from __future__ import annotations
@@ -29,6 +55,11 @@ from threadpoolctl import threadpool_limits
 
 from . import _core
 from .errors import CageloopInputError
+
+
+#: Default smoothing λ for point clouds, as a fraction of the object's size
+#: (longest bounding-box extent): 0.003 m at 0.20 m. Meshes use 0.
+CLOUD_SMOOTHING = 0.015
 
 
 @dataclass
@@ -147,7 +178,7 @@ def solve_rbf(centres: np.ndarray, values: np.ndarray, smoothing: float = 0.0):
 
 
 def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres: int = 1000,
-                     seed: int = 0, smoothing: float = 0.0) -> OffsetField:
+                     seed: int = 0, smoothing: float = 0.0, constraints=None) -> OffsetField:
     """Fit f from dense oriented samples of the object's surface.
 
     Parameters
@@ -164,6 +195,10 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
         offset centre).
     smoothing : float
         λ of :func:`solve_rbf`, metres; 0 (default) interpolates exactly.
+    constraints : (points (m, 3), values (m,)) or None
+        Extra centres with prescribed values of f, metres, e.g. where a
+        scan saw nothing (:attr:`cageloop.load.Surface.constraints`); they
+        are not used for clearance or accuracy. None (default) adds none.
     """
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
@@ -176,6 +211,9 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
     keep = d > 0.05 * r  # an offset point squeezed onto the surface adds nothing
     all_centres = np.vstack([x, x[keep] + d[keep, None] * n[keep]])
     values = np.concatenate([np.zeros(len(x)), d[keep]])
+    if constraints is not None and len(constraints[0]):
+        all_centres = np.vstack([all_centres, np.asarray(constraints[0], dtype=np.float64).reshape(-1, 3)])
+        values = np.concatenate([values, np.asarray(constraints[1], dtype=np.float64).reshape(-1)])
     weights, poly = solve_rbf(all_centres, values, smoothing)
     fitted = OffsetField(all_centres, weights, poly, float(r))
     fitted.accuracy = held_out_accuracy(fitted, points, normals, chosen, r, surface, spacing, seed)

@@ -19,7 +19,7 @@ from .grasp import ObjectDistance, configure
 from .gripper import Gripper, load_gripper
 from .load import Surface, load_surface
 from .loops import LoopParams, find_loops
-from .offset import OffsetField, fit_offset_field
+from .offset import CLOUD_SMOOTHING, OffsetField, fit_offset_field
 from .progress import Progress
 from .ranking import DEFAULT_WEIGHTS, loop_terms, parse_gravity, parse_weights, score
 from .sampling import BasePoints
@@ -229,7 +229,9 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         obj = load_surface(source, size, SURFACE_SAMPLES, seed)
         pts, nrm = obj.points, obj.normals
     with prog.stage("offset surface"):
-        f = fit_offset_field(pts, nrm, r_loops, min(rbf_centres, len(pts) // 4), seed)
+        smoothing = CLOUD_SMOOTHING * float(np.ptp(obj.bounds, axis=0).max()) if obj.kind == "cloud" else 0.0
+        f = fit_offset_field(pts, nrm, r_loops, min(rbf_centres, len(pts) // 4), seed,
+                             smoothing=smoothing, constraints=obj.constraints)
     with prog.stage("grasping space"):
         space = build_grasping_space(f, obj.bounds, resolution,
                                      shell_voxels=SURFACE_SHELL_VOXELS if surface_mode else None)

@@ -1,0 +1,244 @@
+"""The paper's noise experiment (Fig. 8, top row) on point clouds.
+
+Usage::
+
+    python benchmarks/noise.py [--models torus fertility ...] [--levels 0.01 0.03 ...]
+                               [--figure out/noise.png] [--markdown] [--smoothing L ...]
+
+For every model (the torus, core radius 0.05 m and tube 0.02 m, and the
+shared models at 0.20 m) the pipeline runs on
+
+- the clean mesh (the reference),
+- clouds of 20,000 area-uniform samples of the mesh with isotropic Gaussian
+  noise of σ = level × the object's size (its longest bounding-box extent),
+  without normals (cageloop estimates and orients them),
+- a two-view scan (``cageloop scan``'s defaults: front and back cameras at
+  0.8 m, 30° above the object, structured-light depth noise; shared models
+  with y up and their front toward +z, as OBJ files have them),
+
+and prints one row per run: points, loops found, the best loop's length,
+its clearance from the true mesh (smallest distance, mm, against r − one
+voxel), and its distance to the clean mesh's best loop: the symmetric mean
+closest-point distance between the two polylines over the object's size
+(``Δ best``), and the same to the nearest of the clean mesh's loops
+(``Δ nearest``: a noisy plan may rank another loop of the clean set first),
+and the distance of the clean best loop to the nearest loop of the noisy
+plan (``Δ found``: whether the loop survives the noise, whatever the ranking).
+On the torus every meridian is the same loop, so there the distances are
+taken after turning the loop about the z-axis onto the reference's azimuth.
+
+The figure shows each run's cloud (grey) with its best loop (red) and the
+clean mesh's best loop (blue). Progress goes to stderr, the table to stdout.
+``--smoothing`` repeats the cloud runs with RBF smoothing λ (metres, see
+:func:`cageloop.offset.solve_rbf`) to measure its effect.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from unittest import mock
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+import cageloop
+from cageloop.cloud import Cloud
+from cageloop.load import load_mesh
+from cageloop.scan import scan_mesh
+from cageloop.shapes import torus
+
+MODELS_DIR = Path(__file__).resolve().parents[2] / "shared" / "models"
+SHARED = ["fertility", "kitten", "yoga", "tweezers", "tucano"]
+LEVELS = [0.01, 0.03, 0.05, 0.07]
+SAMPLES = 20000
+OBJ_UP, OBJ_FRONT = (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    """Command-line options."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--models", nargs="+", default=["torus"] + SHARED, help="torus and/or shared model names")
+    p.add_argument("--levels", nargs="+", type=float, default=LEVELS, help="noise as fractions of the size")
+    p.add_argument("--figure", default=str(Path(__file__).resolve().parents[1] / "out" / "noise.png"),
+                   help="PNG to write (default out/noise.png in the checkout; '' for none)")
+    p.add_argument("--smoothing", nargs="*", type=float, default=[], help="also run clouds with these λ (m)")
+    p.add_argument("--markdown", action="store_true", help="print a GitHub markdown table")
+    p.add_argument("--seed", type=int, default=0, help="seed of the samples, noise and plans")
+    return p.parse_args(argv)
+
+
+def model(name: str):
+    """(mesh in metres, size option used, up, front) of a benchmark model."""
+    if name == "torus":
+        return torus(0.05, 0.02), None, (0.0, 0.0, 1.0), (0.0, -1.0, 0.0)
+    path = MODELS_DIR / f"{name}.obj"
+    if not path.is_file():
+        print(f"benchmarks/noise.py: model not found: {path}", file=sys.stderr)
+        sys.exit(2)
+    size = 0.25 if name == "tucano" else 0.20
+    return load_mesh(path, size=size).mesh, size, OBJ_UP, OBJ_FRONT
+
+
+def noisy_cloud(mesh, level: float, seed: int) -> np.ndarray:
+    """SAMPLES area-uniform samples (n, 3) of the mesh with isotropic
+    Gaussian noise of σ = level × the longest extent."""
+    points, _ = trimesh.sample.sample_surface(mesh, SAMPLES, seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    return points + rng.normal(scale=level * float(mesh.extents.max()), size=points.shape)
+
+
+def polyline_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Symmetric mean closest-point distance (m) between closed polylines
+    a (n, 3) and b (m, 3): the vertices of each against the other's
+    densified segments."""
+    def dense(p):
+        q = np.roll(p, -1, axis=0)
+        t = np.linspace(0, 1, 8, endpoint=False)[None, :, None]
+        return (p[:, None, :] + t * (q - p)[:, None, :]).reshape(-1, 3)
+
+    return 0.5 * (cKDTree(dense(b)).query(a)[0].mean() + cKDTree(dense(a)).query(b)[0].mean())
+
+
+def turned_onto(loop: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """The loop (n, 3) turned about the z-axis so its centroid's azimuth is the reference's."""
+    ang = lambda p: np.arctan2(p[:, 1].mean(), p[:, 0].mean())
+    a = ang(reference) - ang(loop)
+    rot = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    return loop @ rot.T
+
+
+def measure(name, label, mesh, plan, reference, cloud_points, seconds) -> dict:
+    """One table row."""
+    size = float(mesh.extents.max())
+    need = plan.gripper.finger_radius - plan.space.spacing
+    row = dict(model=name, input=label, points=len(cloud_points), loops=len(plan.loops),
+               length=float("nan"), clearance=float("nan"), need=need, d_best=float("nan"),
+               d_near=float("nan"), d_found=float("nan"), seconds=seconds, best=None, cloud=cloud_points, all_clear=float("nan"))
+    if plan.loops:
+        best = plan.loops[0].points
+        row["best"] = best
+        row["length"] = plan.loops[0].length
+        row["clearance"] = float(trimesh.proximity.closest_point(mesh, best)[1].min())
+        row["all_clear"] = min(float(trimesh.proximity.closest_point(mesh, l.points)[1].min()) for l in plan.loops)
+        if reference:
+            align = (lambda l, ref: turned_onto(l, ref)) if name == "torus" else (lambda l, ref: l)
+            row["d_best"] = polyline_distance(align(best, reference[0].points), reference[0].points) / size
+            row["d_near"] = min(polyline_distance(align(best, r.points), r.points) for r in reference) / size
+            row["d_found"] = min(polyline_distance(align(l.points, reference[0].points), reference[0].points)
+                                 for l in plan.loops) / size
+    return row
+
+
+def run_model(name: str, levels, smoothing, seed: int) -> list:
+    """All runs of one model."""
+    mesh, size, up, front = model(name)
+    rows = []
+    t = time.perf_counter()
+    clean = cageloop.plan(mesh, seed=seed)
+    rows.append(measure(name, "mesh", mesh, clean, clean.loops, mesh.vertices, time.perf_counter() - t))
+    print(f"{name}: mesh, {len(clean.loops)} loops", file=sys.stderr, flush=True)
+    for level in levels:
+        cloud = noisy_cloud(mesh, level, seed)
+        for lam in [None, *smoothing]:
+            t = time.perf_counter()
+            if lam is None:
+                plan = cageloop.plan(Cloud(cloud), seed=seed)
+                label = f"noise {level:.2f}"
+            else:  # measurement hook: the same plan with a smoothing RBF
+                from cageloop import offset
+
+                fit = offset.fit_offset_field
+                with mock.patch.object(sys.modules["cageloop.plan"], "fit_offset_field",
+                                       lambda *a, **k: fit(*a, **{**k, "smoothing": lam})):
+                    plan = cageloop.plan(Cloud(cloud), seed=seed)
+                label = f"noise {level:.2f} λ={lam:g}"
+            rows.append(measure(name, label, mesh, plan, clean.loops, cloud, time.perf_counter() - t))
+            print(f"{name}: {label}, {len(plan.loops)} loops", file=sys.stderr, flush=True)
+    scan = scan_mesh(mesh, views=2, seed=seed, up=up, front=front)
+    t = time.perf_counter()
+    plan = cageloop.plan(scan.to_cloud(), seed=seed)
+    rows.append(measure(name, "scan, 2 views", mesh, plan, clean.loops, scan.points, time.perf_counter() - t))
+    print(f"{name}: two-view scan, {len(plan.loops)} loops", file=sys.stderr, flush=True)
+    return rows
+
+
+COLUMNS = ["model", "input", "points", "loops", "best length (m)", "clearance (mm)", "r − voxel (mm)",
+           "min clearance all (mm)", "Δ best / size", "Δ nearest / size", "Δ found / size", "time (s)"]
+
+
+def cells(row) -> list:
+    """Formatted cells of one row."""
+    f = lambda v, fmt: "–" if v != v else format(v, fmt)
+    return [row["model"], row["input"], str(row["points"]), str(row["loops"]), f(row["length"], ".4f"),
+            f(row["clearance"] * 1000, ".1f"), f(row["need"] * 1000, ".1f"), f(row["all_clear"] * 1000, ".1f"),
+            f(row["d_best"], ".4f"), f(row["d_near"], ".4f"), f(row["d_found"], ".4f"), f(row["seconds"], ".1f")]
+
+
+def print_table(rows, markdown: bool) -> None:
+    """The table on stdout."""
+    table = [COLUMNS] + [cells(r) for r in rows]
+    if markdown:
+        print("| " + " | ".join(COLUMNS) + " |")
+        print("|" + "|".join("---" for _ in COLUMNS) + "|")
+        for r in table[1:]:
+            print("| " + " | ".join(r) + " |")
+        return
+    widths = [max(len(r[i]) for r in table) for i in range(len(COLUMNS))]
+    for r in table:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+
+
+def draw(rows, path: str) -> None:
+    """Fig. 8-like grid: a row per model, a column per input."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    models = list(dict.fromkeys(r["model"] for r in rows))
+    inputs = list(dict.fromkeys(r["input"] for r in rows if "λ" not in r["input"]))
+    fig = plt.figure(figsize=(2.6 * len(inputs), 2.6 * len(models)))
+    ref = {r["model"]: r["best"] for r in rows if r["input"] == "mesh"}
+    for i, m in enumerate(models):
+        for j, label in enumerate(inputs):
+            row = next((r for r in rows if r["model"] == m and r["input"] == label), None)
+            ax = fig.add_subplot(len(models), len(inputs), i * len(inputs) + j + 1, projection="3d")
+            ax.set_axis_off()
+            if row is None:
+                continue
+            pts = np.asarray(row["cloud"])
+            pts = pts[np.random.default_rng(0).permutation(len(pts))[:2500]]
+            ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=1.5, c="0.3", alpha=0.35, linewidths=0)
+            for loop, colour in ((ref.get(m), "tab:blue"), (row["best"], "tab:red")):
+                if loop is not None:
+                    closed = np.vstack([loop, loop[:1]])
+                    ax.plot(closed[:, 0], closed[:, 1], closed[:, 2], color=colour, lw=1.2)
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            c, h = (lo + hi) / 2, (hi - lo).max() / 2
+            ax.set_xlim(c[0] - h, c[0] + h), ax.set_ylim(c[1] - h, c[1] + h), ax.set_zlim(c[2] - h, c[2] + h)
+            ax.view_init(elev=20, azim=-60)
+            ax.set_title(f"{m}: {label}\n{row['loops']} loops", fontsize=7)
+    fig.suptitle("cageloop: best loop on noisy clouds (red) and on the clean mesh (blue)", fontsize=9)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"benchmarks/noise.py: figure written to {path}", file=sys.stderr)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    rows = []
+    for name in args.models:
+        rows += run_model(name, args.levels, args.smoothing, args.seed)
+    print_table(rows, args.markdown)
+    if args.figure:
+        draw(rows, args.figure)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

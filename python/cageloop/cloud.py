@@ -1,0 +1,914 @@
+"""Point clouds: reading, writing, checking, normal estimation and orientation.
+
+File formats (chosen by the extension, checked against the content):
+
+- PLY (``.ply``), ascii, binary_little_endian or binary_big_endian, with or
+  without normals (``nx ny nz``). A PLY whose header declares faces is a
+  mesh and is read by :func:`cageloop.load.load_mesh` instead
+  (:func:`ply_has_faces` tells which). View points are stored in an extra
+  element ``viewpoint`` (``x y z``), and which view point saw each point in
+  the vertex property ``view``; other programs ignore both. MeshLab's
+  ``camera`` element (``view_px view_py view_pz``) is read as a view point.
+- PCD (``.pcd``, the Point Cloud Library's format), ``DATA ascii`` or
+  ``binary`` (``binary_compressed`` is refused), fields ``x y z`` and
+  optionally ``normal_x normal_y normal_z`` and ``view``. The header's
+  ``VIEWPOINT`` translation is a view point when it is not the default
+  ``0 0 0 1 0 0 0`` (with the default, the origin is usually not where a
+  sensor stood: the cloud was made some other way); cageloop writes its
+  view points as ``# viewpoint X Y Z`` comment lines, which PCL ignores.
+  An organised cloud (``HEIGHT`` > 1) marks missing pixels with NaN: those
+  points are dropped; anywhere else NaN is an error.
+- XYZ (``.xyz``), text, one point a line: ``x y z`` or ``x y z nx ny nz``,
+  separated by spaces, tabs or commas, ``#`` starts a comment.
+- NPY (``.npy``), a numeric N×3 (points) or N×6 (points, normals) array.
+
+XYZ and NPY cannot hold view points.
+
+Normals. When a cloud has none, they are estimated here with numpy and
+scipy only: principal component analysis of the ``k`` nearest neighbours of
+every point (the normal is the eigenvector of the smallest eigenvalue of the
+neighbourhood's covariance, Hoppe et al. 1992), then a sign per point:
+
+- toward the view point that recorded it when the cloud came from a scan
+  and says which view point saw each point, as PCL's
+  ``flipNormalTowardsViewpoint`` does;
+- otherwise by Hoppe et al.'s global method: the sign is propagated over
+  the minimum spanning tree of the k-nearest-neighbour graph weighted by
+  1 − |nᵢ·nⱼ| (``scipy.sparse.csgraph``), from the point of each connected
+  part farthest from the cloud's centre, whose normal is turned away from it.
+  Like every propagation method it can fail across parts thinner than the
+  neighbourhood (both sides look like one sheet); scans do not need it.
+  When a file lists view points but not which saw each point, their
+  majority vote settles the overall sign.
+
+Why not a library: Open3D does the same (its ``estimate_normals`` and
+``orient_normals_consistent_tangent_plane``) but is a large binary
+dependency for about a hundred lines of numpy; trimesh has no normal
+estimation for clouds; scipy's k-d tree and sparse graph routines are
+already required.
+
+Noise. :func:`prepare` (used by :func:`cageloop.load.load_surface`) picks
+the neighbourhood size from the cloud's own noise (:func:`neighbourhood_size`:
+30 points on a clean cloud, up to 240 on a noisy one) and projects every
+point onto its neighbourhood's plane (:func:`project_to_planes`), which
+divides the noise by several times before the offset surface is fitted.
+
+Unseen parts. A scan from two sensors misses undersides and grazing
+parts; :func:`far_field_constraints` and :func:`shadow_constraints` give the
+offset fit extra values there so that S_r closes, and closes outside
+rather than inside the true surface.
+
+Units are those of the file (metres in the pipeline); arrays are float64.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+from scipy.spatial import cKDTree
+
+from .errors import CageloopInputError
+
+#: Point-cloud file types: extension -> format name.
+CLOUD_FORMATS = {".ply": "PLY", ".pcd": "PCD", ".xyz": "XYZ", ".npy": "NPY"}
+
+#: Fewest points accepted: normal estimation needs a neighbourhood of
+#: NORMAL_NEIGHBOURS, and the offset surface of fewer points has no detail
+#: at any size where a loop could be found.
+MIN_POINTS = 100
+
+#: Default neighbourhood size for normal estimation (points, self included).
+NORMAL_NEIGHBOURS = 30
+
+# relative to the longest extent: a cloud thinner than _FLAT is flat; float32
+# files round coordinates at about 6e-8 of the extent
+_FLAT = 1e-6
+
+
+@dataclass
+class Cloud:
+    """Oriented or unoriented samples of a surface.
+
+    Attributes
+    ----------
+    points : (n, 3) float
+        Positions (metres in the pipeline).
+    normals : (n, 3) float or None
+        Unit normals, outward (toward the view points for a scan); None when
+        the file had none.
+    viewpoints : (v, 3) float or None
+        Positions of the sensors that recorded the cloud, if known.
+    view : (n,) int or None
+        Index into ``viewpoints`` of the sensor that recorded each point.
+    source : str
+        The path as given, or ``"<cloud>"``.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray | None = None
+    viewpoints: np.ndarray | None = None
+    view: np.ndarray | None = None
+    source: str = "<cloud>"
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+
+# ---------------------------------------------------------------- dispatch
+
+def cloud_format(path) -> str | None:
+    """Format name (``"PLY"``, ``"PCD"``, ``"XYZ"``, ``"NPY"``) of a cloud
+    path by its extension, or None."""
+    return CLOUD_FORMATS.get(Path(path).suffix.lower())
+
+
+def read_cloud(path) -> Cloud:
+    """Read a point cloud file; the format follows the extension.
+
+    Raises CageloopInputError (one line naming the file) when the file is
+    missing, empty, not of the format its extension says, a PLY mesh, or
+    holds no points. The values are not checked here: see :func:`check_cloud`.
+    """
+    name = str(path)
+    path = Path(path)
+    fmt = cloud_format(path)
+    if fmt is None:
+        raise CageloopInputError(
+            f"cannot read '{name}': not a point-cloud file (expected {', '.join(CLOUD_FORMATS)})")
+    data = _read_bytes(path, name)
+    reader = {"PLY": _parse_ply, "PCD": _parse_pcd, "XYZ": _parse_xyz, "NPY": _parse_npy}[fmt]
+    try:
+        cloud = reader(data, name)
+    except CageloopInputError:
+        raise
+    except Exception as exc:  # struct, unicode, reshape errors of a damaged file
+        detail = str(exc).strip() or type(exc).__name__
+        raise CageloopInputError(f"cannot read '{name}': not a valid {fmt} file ({detail[:160]})") from None
+    cloud.source = name
+    return cloud
+
+
+def write_cloud(path, cloud: Cloud, binary: bool = True) -> None:
+    """Write a cloud; the format follows the extension.
+
+    PLY and PCD keep points, normals, view points and per-point views; with
+    ``binary`` (default) coordinates are stored as float64, so reading the
+    file back gives the same numbers bit for bit; ascii files print 17
+    significant digits, which also round-trips exactly. XYZ and NPY keep
+    points and normals only. The file is written whole or not at all.
+    """
+    name = str(path)
+    fmt = cloud_format(path)
+    if fmt is None:
+        raise CageloopInputError(
+            f"cannot write '{name}': unknown point-cloud type (expected {', '.join(CLOUD_FORMATS)})")
+    writer = {"PLY": _format_ply, "PCD": _format_pcd, "XYZ": _format_xyz, "NPY": _format_npy}[fmt]
+    data = writer(cloud, binary)
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if target.is_dir():
+        raise CageloopInputError(f"cannot write '{name}': it is a directory")
+    if not folder.is_dir():
+        raise CageloopInputError(f"cannot write '{name}': folder '{folder}' does not exist")
+    tmp = folder / f".{target.name}.{os.getpid()}.tmp"
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, target)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise CageloopInputError(f"cannot write '{name}': {(exc.strerror or str(exc)).lower()}") from None
+
+
+def _read_bytes(path: Path, name: str, limit: int = -1) -> bytes:
+    """The file's bytes (the first ``limit`` only, if given); raises
+    CageloopInputError when it is missing, a directory, unreadable or empty."""
+    if not path.exists():
+        raise CageloopInputError(f"cannot read '{name}': no such file")
+    if path.is_dir():
+        raise CageloopInputError(f"cannot read '{name}': is a directory")
+    try:
+        with open(path, "rb") as handle:
+            data = handle.read(limit)
+    except OSError as exc:
+        raise CageloopInputError(f"cannot read '{name}': {(exc.strerror or str(exc)).lower()}") from None
+    if not data:
+        raise CageloopInputError(f"cannot read '{name}': the file is empty")
+    return data
+
+
+# ---------------------------------------------------------------- PLY
+
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+_MESH_ELEMENTS = ("face", "tristrips")
+
+
+@dataclass
+class _PlyElement:
+    name: str
+    count: int
+    properties: list  # (name, dtype) or (name, (count dtype, item dtype)) for lists
+
+
+def _ply_header(data: bytes, name: str):
+    """(format, elements, offset of the body) of PLY bytes."""
+    def bad(why):
+        return CageloopInputError(f"cannot read '{name}': not a valid PLY file ({why})")
+
+    if not data.startswith(b"ply"):
+        raise bad("it does not start with 'ply'")
+    end = re.search(rb"end_header[ \t]*\r?\n", data[:1 << 20])
+    if end is None:
+        raise bad("no end_header line")
+    try:
+        lines = data[:end.start()].decode("ascii").splitlines()
+    except UnicodeDecodeError:
+        raise bad("the header is not ascii text") from None
+    fmt, elements = None, []
+    for line in lines[1:]:
+        words = line.split()
+        if not words or words[0] in ("comment", "obj_info"):
+            continue
+        if words[0] == "format" and len(words) >= 2:
+            fmt = words[1]
+        elif words[0] == "element" and len(words) == 3 and words[2].isdigit():
+            elements.append(_PlyElement(words[1], int(words[2]), []))
+        elif words[0] == "property" and elements:
+            if len(words) == 5 and words[1] == "list" and words[2] in _PLY_TYPES and words[3] in _PLY_TYPES:
+                elements[-1].properties.append((words[4], (_PLY_TYPES[words[2]], _PLY_TYPES[words[3]])))
+            elif len(words) == 3 and words[1] in _PLY_TYPES:
+                elements[-1].properties.append((words[2], _PLY_TYPES[words[1]]))
+            else:
+                raise bad(f"cannot parse header line '{line.strip()[:60]}'")
+        else:
+            raise bad(f"cannot parse header line '{line.strip()[:60]}'")
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        raise bad(f"unknown format {fmt!r}")
+    return fmt, elements, end.end()
+
+
+def ply_has_faces(path) -> bool:
+    """Whether the PLY file at ``path`` declares at least one face (a mesh).
+
+    Reads the header only; raises CageloopInputError if it is not a PLY file.
+    """
+    name = str(path)
+    path = Path(path)
+    _read_bytes(path, name, limit=1)  # missing, directory, unreadable or empty
+    with open(path, "rb") as handle:
+        head = handle.read(1 << 20)
+    _, elements, _ = _ply_header(head, name)
+    return any(e.name in _MESH_ELEMENTS and e.count > 0 for e in elements)
+
+
+def _parse_ply(data: bytes, name: str) -> Cloud:
+    fmt, elements, start = _ply_header(data, name)
+    if any(e.name in _MESH_ELEMENTS and e.count > 0 for e in elements):
+        raise CageloopInputError(f"cannot read '{name}' as a point cloud: it has faces, it is a mesh")
+    values = (_ply_ascii_body if fmt == "ascii" else _ply_binary_body)(data, start, elements, fmt, name)
+    if "vertex" not in values:
+        raise CageloopInputError(f"cannot read '{name}': not a valid PLY file (no vertex element)")
+    vertex = values["vertex"]
+    missing = [c for c in "xyz" if c not in vertex]
+    if missing:
+        raise CageloopInputError(f"cannot read '{name}': the PLY vertices have no {', '.join(missing)} property")
+    points = np.column_stack([vertex[c] for c in "xyz"]).astype(np.float64)
+    normals = None
+    for names in (("nx", "ny", "nz"), ("normal_x", "normal_y", "normal_z")):
+        if all(c in vertex for c in names):
+            normals = np.column_stack([vertex[c] for c in names]).astype(np.float64)
+            break
+    viewpoints = None
+    if "viewpoint" in values and all(c in values["viewpoint"] for c in "xyz"):
+        viewpoints = np.column_stack([values["viewpoint"][c] for c in "xyz"]).astype(np.float64)
+    elif "camera" in values and all(f"view_p{c}" in values["camera"] for c in "xyz"):
+        viewpoints = np.column_stack([values["camera"][f"view_p{c}"] for c in "xyz"]).astype(np.float64)
+    view = vertex.get("view")
+    return Cloud(points, normals, viewpoints, None if view is None else np.asarray(view, np.int64))
+
+
+def _ply_ascii_body(data, start, elements, fmt, name) -> dict:
+    lines = data[start:].decode("ascii", errors="strict").splitlines()
+    lines = [l for l in lines if l.strip()]
+    out, row = {}, 0
+    for e in elements:
+        rows = lines[row:row + e.count]
+        if len(rows) < e.count:
+            raise CageloopInputError(
+                f"cannot read '{name}': not a valid PLY file (element {e.name} has {len(rows)} of {e.count} rows)")
+        row += e.count
+        if any(isinstance(t, tuple) for _, t in e.properties):
+            continue  # list elements (faces, of count 0 here) are skipped
+        width = len(e.properties)
+        table = np.array(" ".join(rows).split(), dtype=np.float64) if rows else np.zeros(0)
+        if table.size != width * e.count:
+            raise CageloopInputError(
+                f"cannot read '{name}': not a valid PLY file (element {e.name} rows do not have {width} values)")
+        table = table.reshape(e.count, width)
+        out[e.name] = {p: table[:, i] for i, (p, _) in enumerate(e.properties)}
+    return out
+
+
+def _ply_binary_body(data, start, elements, fmt, name) -> dict:
+    order = "<" if fmt == "binary_little_endian" else ">"
+    out, offset = {}, start
+    for e in elements:
+        if any(isinstance(t, tuple) for _, t in e.properties):
+            if e.count:  # only reached for non-face list elements: walk them row by row
+                offset = _skip_list_rows(data, offset, e, order, name)
+            continue
+        dtype = np.dtype([(p, order + t) for p, t in e.properties])
+        need = dtype.itemsize * e.count
+        if offset + need > len(data):
+            raise CageloopInputError(
+                f"cannot read '{name}': not a valid PLY file (the file ends inside element {e.name})")
+        table = np.frombuffer(data, dtype=dtype, count=e.count, offset=offset)
+        offset += need
+        out[e.name] = {p: table[p].astype(np.float64) for p, _ in e.properties}
+    return out
+
+
+def _skip_list_rows(data, offset, e, order, name) -> int:
+    for _ in range(e.count):
+        for _, t in e.properties:
+            if isinstance(t, tuple):
+                count_t, item_t = np.dtype(order + t[0]), np.dtype(order + t[1])
+                n = int(np.frombuffer(data, count_t, 1, offset)[0])
+                offset += count_t.itemsize + n * item_t.itemsize
+            else:
+                offset += np.dtype(t).itemsize
+    if offset > len(data):
+        raise CageloopInputError(f"cannot read '{name}': not a valid PLY file (the file ends inside element {e.name})")
+    return offset
+
+
+def _format_ply(cloud: Cloud, binary: bool) -> bytes:
+    pts, nrm, vps, view = _columns(cloud)
+    fields = [("x", "f8"), ("y", "f8"), ("z", "f8")]
+    if nrm is not None:
+        fields += [("nx", "f8"), ("ny", "f8"), ("nz", "f8")]
+    if view is not None:
+        fields += [("view", "i4")]
+    ply_type = {"f8": "double", "i4": "int"}
+    header = ["ply", f"format {'binary_little_endian' if binary else 'ascii'} 1.0",
+              "comment written by cageloop", f"element vertex {len(pts)}"]
+    header += [f"property {ply_type[t]} {p}" for p, t in fields]
+    if vps is not None:
+        header += [f"element viewpoint {len(vps)}", "property double x", "property double y",
+                   "property double z"]
+    header.append("end_header")
+    head = ("\n".join(header) + "\n").encode("ascii")
+    vertex = _table(pts, nrm, view, fields)
+    if binary:
+        body = vertex.astype([(p, "<" + t) for p, t in fields]).tobytes()
+        if vps is not None:
+            body += np.ascontiguousarray(vps, dtype="<f8").tobytes()
+        return head + body
+    text = _ascii_rows(vertex, fields)
+    if vps is not None:
+        text += "".join(" ".join(repr(float(v)) for v in row) + "\n" for row in vps)
+    return head + text.encode("ascii")
+
+
+def _columns(cloud: Cloud):
+    pts = np.asarray(cloud.points, dtype=np.float64).reshape(-1, 3)
+    nrm = None if cloud.normals is None else np.asarray(cloud.normals, dtype=np.float64).reshape(-1, 3)
+    vps = None if cloud.viewpoints is None else np.asarray(cloud.viewpoints, dtype=np.float64).reshape(-1, 3)
+    view = None if cloud.view is None else np.asarray(cloud.view, dtype=np.int64).reshape(-1)
+    for what, a in (("normals", nrm), ("view", view)):
+        if a is not None and len(a) != len(pts):
+            raise CageloopInputError(f"cannot write a cloud of {len(pts)} points with {len(a)} {what}")
+    return pts, nrm, vps, view
+
+
+def _table(pts, nrm, view, fields) -> np.ndarray:
+    table = np.empty(len(pts), dtype=[(p, t) for p, t in fields])
+    for i, c in enumerate("xyz"):
+        table[c] = pts[:, i]
+    if nrm is not None:
+        for i, c in enumerate(("nx", "ny", "nz")):
+            table[c] = nrm[:, i]
+    if view is not None:
+        table["view"] = view
+    return table
+
+
+def _ascii_rows(table: np.ndarray, fields) -> str:
+    cols = [table[p] for p, _ in fields]
+    fmt = " ".join("%d" if t.startswith("i") else "%.17g" for _, t in fields)
+    if not len(table):
+        return ""
+    stacked = np.column_stack([c.astype(np.float64) for c in cols])
+    lines = [fmt % tuple(row) for row in stacked.tolist()]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------- PCD
+
+_PCD_KEYS = ("VERSION", "FIELDS", "SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS", "DATA")
+
+
+def _parse_pcd(data: bytes, name: str) -> Cloud:
+    def bad(why):
+        return CageloopInputError(f"cannot read '{name}': not a valid PCD file ({why})")
+
+    header, viewpoints, offset = {}, [], 0
+    while "DATA" not in header:
+        end = data.find(b"\n", offset)
+        if end < 0 or offset > 1 << 20:
+            raise bad("no DATA line in the header")
+        try:
+            line = data[offset:end].decode("ascii").strip()
+        except UnicodeDecodeError:
+            raise bad("the header is not ascii text") from None
+        offset = end + 1
+        if not line:
+            continue
+        if line.startswith("#"):
+            words = line[1:].split()
+            if len(words) == 4 and words[0] == "viewpoint":
+                viewpoints.append([float(w) for w in words[1:]])
+            continue
+        key, _, rest = line.partition(" ")
+        if key not in _PCD_KEYS:
+            raise bad(f"unknown header line '{line[:60]}'")
+        header[key] = rest.split()
+    for key in ("FIELDS", "POINTS", "DATA"):
+        if key not in header:
+            raise bad(f"no {key} line in the header")
+    fields = header["FIELDS"]
+    size = [int(s) for s in header.get("SIZE", ["4"] * len(fields))]
+    kind = header.get("TYPE", ["F"] * len(fields))
+    count = [int(c) for c in header.get("COUNT", ["1"] * len(fields))]
+    if not (len(size) == len(kind) == len(count) == len(fields)):
+        raise bad("FIELDS, SIZE, TYPE and COUNT differ in length")
+    npts = int(header["POINTS"][0])
+    height = int(header.get("HEIGHT", ["1"])[0])
+    mode = header["DATA"][0].lower()
+    dtypes = []
+    for f, s, k, c in zip(fields, size, kind, count):
+        code = {"F": "f", "I": "i", "U": "u"}.get(k.upper())
+        if code is None or s not in (1, 2, 4, 8) or (code == "f" and s not in (4, 8)):
+            raise bad(f"field {f} has type {k}{s}")
+        dtypes.append((f, f"<{code}{s}", c))
+    if mode == "ascii":
+        words = data[offset:].decode("ascii").split()
+        width = sum(count)
+        if len(words) < width * npts:
+            raise bad(f"DATA has {len(words) // max(width, 1)} of {npts} points")
+        table = np.array(words[: width * npts], dtype=np.float64).reshape(npts, width)
+        columns, at = {}, 0
+        for f, _, c in dtypes:
+            columns[f] = table[:, at]
+            at += c
+    elif mode == "binary":
+        dtype = np.dtype([(f, t) if c == 1 else (f, t, (c,)) for f, t, c in dtypes])
+        if offset + dtype.itemsize * npts > len(data):
+            raise bad(f"the file ends before its {npts} points")
+        table = np.frombuffer(data, dtype=dtype, count=npts, offset=offset)
+        columns = {f: (table[f] if c == 1 else table[f][:, 0]).astype(np.float64) for f, _, c in dtypes}
+    else:
+        raise CageloopInputError(
+            f"cannot read '{name}': PCD 'DATA {mode}' is not supported, convert it to ascii or binary")
+    if not all(c in columns for c in "xyz"):
+        raise bad("no x, y, z fields")
+    points = np.column_stack([columns[c] for c in "xyz"])
+    normals = None
+    if all(c in columns for c in ("normal_x", "normal_y", "normal_z")):
+        normals = np.column_stack([columns[c] for c in ("normal_x", "normal_y", "normal_z")])
+    view = columns.get("view")
+    view = None if view is None else view.astype(np.int64)
+    if height > 1:  # organised cloud: NaN marks pixels without a return
+        valid = np.isfinite(points).all(axis=1)
+        points = points[valid]
+        normals = None if normals is None else normals[valid]
+        view = None if view is None else view[valid]
+    vps = np.asarray(viewpoints, dtype=np.float64) if viewpoints else None
+    if vps is None and "VIEWPOINT" in header:
+        vp = [float(v) for v in header["VIEWPOINT"]]
+        if len(vp) == 7 and vp != [0, 0, 0, 1, 0, 0, 0]:
+            vps = np.asarray([vp[:3]])
+    return Cloud(points, normals, vps, view)
+
+
+def _format_pcd(cloud: Cloud, binary: bool) -> bytes:
+    pts, nrm, vps, view = _columns(cloud)
+    fields = [("x", "f8"), ("y", "f8"), ("z", "f8")]
+    if nrm is not None:
+        fields += [("normal_x", "f8"), ("normal_y", "f8"), ("normal_z", "f8")]
+    if view is not None:
+        fields += [("view", "i4")]
+    lines = ["# .PCD v0.7 - Point Cloud Data file format, written by cageloop"]
+    if vps is not None:
+        lines += ["# viewpoint " + " ".join(repr(float(v)) for v in row) for row in vps]
+    lines += ["VERSION 0.7", "FIELDS " + " ".join(p for p, _ in fields),
+              "SIZE " + " ".join(t[1] for _, t in fields),
+              "TYPE " + " ".join("F" if t[0] == "f" else "I" for _, t in fields),
+              "COUNT " + " ".join("1" for _ in fields), f"WIDTH {len(pts)}", "HEIGHT 1"]
+    lines += ["VIEWPOINT " + (" ".join(repr(float(v)) for v in vps[0]) + " 1 0 0 0"
+                              if vps is not None and len(vps) == 1 else "0 0 0 1 0 0 0")]
+    lines += [f"POINTS {len(pts)}", f"DATA {'binary' if binary else 'ascii'}"]
+    head = ("\n".join(lines) + "\n").encode("ascii")
+    table = np.empty(len(pts), dtype=[(p, "<" + t) for p, t in fields])
+    for i, c in enumerate("xyz"):
+        table[c] = pts[:, i]
+    if nrm is not None:
+        for i, c in enumerate(("normal_x", "normal_y", "normal_z")):
+            table[c] = nrm[:, i]
+    if view is not None:
+        table["view"] = view
+    if binary:
+        return head + table.tobytes()
+    return head + _ascii_rows(table, fields).encode("ascii")
+
+
+# ---------------------------------------------------------------- XYZ and NPY
+
+def _parse_xyz(data: bytes, name: str) -> Cloud:
+    def bad(why):
+        return CageloopInputError(f"cannot read '{name}': not a valid XYZ file ({why})")
+
+    if b"\0" in data[:4096]:
+        raise bad("it is binary, not text")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise bad("it is not text") from None
+    rows = []
+    for number, line in enumerate(text.splitlines(), 1):
+        line = line.split("#", 1)[0].replace(",", " ").strip()
+        if line:
+            rows.append((number, line.split()))
+    if not rows:
+        raise bad("no points in it")
+    width = len(rows[0][1])
+    for number, words in rows:
+        if len(words) != width:
+            raise bad(f"line {number} has {len(words)} values, line {rows[0][0]} has {width}")
+    if width not in (3, 6):
+        raise bad(f"lines have {width} values, expected 3 (x y z) or 6 (x y z nx ny nz)")
+    try:
+        table = np.array([w for _, words in rows for w in words], dtype=np.float64).reshape(len(rows), width)
+    except ValueError as exc:
+        raise bad(str(exc).split(":")[-1].strip() + " is not a number") from None
+    return Cloud(table[:, :3].copy(), table[:, 3:6].copy() if width == 6 else None)
+
+
+def _parse_npy(data: bytes, name: str) -> Cloud:
+    import io
+
+    if not data.startswith(b"\x93NUMPY"):
+        raise CageloopInputError(f"cannot read '{name}': not a valid NPY file (no NPY header)")
+    array = np.load(io.BytesIO(data), allow_pickle=False)
+    if array.dtype.kind not in "fiu" or array.ndim != 2 or array.shape[1] not in (3, 6):
+        raise CageloopInputError(
+            f"cannot read '{name}': expected a numeric N×3 or N×6 array, got {array.dtype} of shape {array.shape}")
+    array = array.astype(np.float64)
+    return Cloud(array[:, :3].copy(), array[:, 3:].copy() if array.shape[1] == 6 else None)
+
+
+def _format_xyz(cloud: Cloud, binary: bool) -> bytes:
+    pts, nrm, _, _ = _columns(cloud)
+    table = pts if nrm is None else np.hstack([pts, nrm])
+    lines = [" ".join("%.17g" % v for v in row) for row in table.tolist()]
+    return ("\n".join(lines) + "\n").encode("ascii")
+
+
+def _format_npy(cloud: Cloud, binary: bool) -> bytes:
+    import io
+
+    pts, nrm, _, _ = _columns(cloud)
+    out = io.BytesIO()
+    np.save(out, pts if nrm is None else np.hstack([pts, nrm]), allow_pickle=False)
+    return out.getvalue()
+
+
+# ---------------------------------------------------------------- checks
+
+def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
+    """Validate a cloud and return a clean copy; raise CageloopInputError.
+
+    Checks: at least :data:`MIN_POINTS` points after dropping exact
+    duplicates (the first of each is kept, order preserved); finite
+    coordinates; points spanning three dimensions (not a line or a plane);
+    finite normals of non-zero length when there are normals (returned
+    unit length); finite view points and per-point views that index them.
+    """
+    name = name or cloud.source
+    pts = np.asarray(cloud.points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise CageloopInputError(f"invalid cloud '{name}': points must be an N×3 array, got shape {pts.shape}")
+    bad = int((~np.isfinite(pts)).any(axis=1).sum())
+    if bad:
+        raise CageloopInputError(
+            f"invalid cloud '{name}': NaN or infinite coordinates in {bad} of {len(pts)} points")
+    nrm = None if cloud.normals is None else np.asarray(cloud.normals, dtype=np.float64)
+    view = None if cloud.view is None else np.asarray(cloud.view).astype(np.int64)
+    vps = None if cloud.viewpoints is None else np.asarray(cloud.viewpoints, dtype=np.float64).reshape(-1, 3)
+    _, first = np.unique(pts, axis=0, return_index=True)
+    keep = np.sort(first)
+    pts = pts[keep]
+    nrm = None if nrm is None else nrm[keep]
+    view = None if view is None else view[keep]
+    if len(pts) < MIN_POINTS:
+        raise CageloopInputError(
+            f"invalid cloud '{name}': {len(pts)} distinct points, at least {MIN_POINTS} are needed")
+    _check_spans(pts, name)
+    if nrm is not None:
+        length = np.linalg.norm(nrm, axis=1)
+        bad = int((~np.isfinite(length)).sum())
+        if bad:
+            raise CageloopInputError(f"invalid cloud '{name}': NaN or infinite normals at {bad} of {len(pts)} points")
+        zero = int((length < 1e-12).sum())
+        if zero:
+            raise CageloopInputError(f"invalid cloud '{name}': {zero} of {len(pts)} normals have zero length")
+        nrm = nrm / length[:, None]
+    if vps is not None and (len(vps) == 0 or not np.isfinite(vps).all()):
+        raise CageloopInputError(f"invalid cloud '{name}': view points must be finite")
+    if view is not None and (vps is None or view.min() < 0 or view.max() >= len(vps)):
+        view = None  # views that name no view point carry no information
+    return Cloud(pts, nrm, vps, view, name)
+
+
+def _check_spans(pts: np.ndarray, name: str) -> None:
+    """Raise unless points (n, 3) span three dimensions."""
+    extent = float(np.ptp(pts, axis=0).max())
+    centred = pts - pts.mean(axis=0)
+    axes = np.linalg.svd(centred, full_matrices=False)[2]
+    spans = np.ptp(centred @ axes.T, axis=0)
+    if spans[1] <= _FLAT * extent:
+        raise CageloopInputError(f"invalid cloud '{name}': all points lie on a line, it has no volume")
+    if spans[2] <= _FLAT * extent:
+        raise CageloopInputError(f"invalid cloud '{name}': all points lie on a plane, it has no volume")
+
+
+# ---------------------------------------------------------------- normals
+
+#: Neighbourhood sizes tried by :func:`neighbourhood_size`, points.
+NEIGHBOURHOODS = (30, 60, 120, 240)
+
+
+def _neighbourhoods(points: np.ndarray, k: int, query: np.ndarray | None = None, chunk: int = 20000):
+    """Yield (start, centroids (m, 3), normals (m, 3), thickness (m,),
+    radius (m,)) of the k-nearest-neighbour sets of the query points (all
+    points by default), ``chunk`` queries at a time. ``thickness`` is the RMS
+    distance of the neighbours from their best-fit plane, ``radius`` the
+    distance to the farthest of them; the normal is unoriented."""
+    tree = cKDTree(points)
+    query = points if query is None else query
+    for s in range(0, len(query), chunk):
+        dist, idx = tree.query(query[s:s + chunk], k=k, workers=-1)
+        nb = points[idx]
+        centroid = nb.mean(axis=1)
+        nb = nb - centroid[:, None, :]
+        vals, vecs = np.linalg.eigh(np.matmul(nb.transpose(0, 2, 1), nb) / k)
+        yield s, centroid, vecs[:, :, 0], np.sqrt(np.maximum(vals[:, 0], 0.0)), dist[:, -1]
+
+
+def neighbourhood_size(points: np.ndarray, sizes=NEIGHBOURHOODS, ratio: float = 4.0,
+                       sample: int = 2000, seed: int = 0) -> int:
+    """The smallest k in ``sizes`` whose neighbourhoods are at least
+    ``ratio`` times wider (median distance to the k-th neighbour) than they
+    are thick (median RMS distance from their best-fit plane), measured on
+    ``sample`` seeded random points; the largest size when none is.
+
+    On a clean cloud the thickness is the sag of the curved surface and the
+    first size passes; noise of standard deviation σ makes every
+    neighbourhood about σ thick, so k grows until the normal averages over a
+    disc several σ wide (for a scan with 1.5 mm noise and 1.4 mm spacing:
+    k = 60, about 6 mm across). Sizes above the number of points are not
+    tried.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    sizes = [k for k in sizes if k <= len(points)] or [len(points)]
+    rng = np.random.default_rng(seed)
+    query = points[rng.choice(len(points), size=min(sample, len(points)), replace=False)]
+    for k in sizes:
+        _, _, _, thick, radius = next(_neighbourhoods(points, k, query, chunk=len(query)))
+        if np.median(radius) >= ratio * np.median(thick):
+            return int(k)
+    return int(sizes[-1])
+
+
+def estimate_normals(points: np.ndarray, k: int = NORMAL_NEIGHBOURS) -> np.ndarray:
+    """Unoriented unit normals (n, 3) of points (n, 3) by PCA of the k
+    nearest neighbours of each point (itself included): the eigenvector of
+    the smallest eigenvalue of the neighbourhood covariance. The sign is
+    arbitrary; see :func:`orient_toward_viewpoints` and
+    :func:`orient_by_propagation`."""
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.empty_like(points)
+    for s, _, n, _, _ in _neighbourhoods(points, int(min(k, len(points)))):
+        normals[s:s + len(n)] = n
+    return normals
+
+
+def project_to_planes(points: np.ndarray, k: int) -> tuple:
+    """Denoised points (n, 3) and unoriented normals (n, 3): every point
+    moved along the normal onto the best-fit plane of its k nearest
+    neighbours (one step of a moving-least-squares projection, which
+    divides Gaussian noise by about √k and flattens curvature below the
+    neighbourhood's width)."""
+    points = np.asarray(points, dtype=np.float64)
+    out, normals = np.empty_like(points), np.empty_like(points)
+    for s, centroid, n, _, _ in _neighbourhoods(points, int(min(k, len(points)))):
+        p = points[s:s + len(n)]
+        out[s:s + len(n)] = p - np.einsum("ij,ij->i", p - centroid, n)[:, None] * n
+        normals[s:s + len(n)] = n
+    return out, normals
+
+
+def orient_toward_viewpoints(points: np.ndarray, normals: np.ndarray, viewpoints: np.ndarray,
+                             view: np.ndarray | None = None) -> np.ndarray:
+    """Normals (n, 3) flipped so each faces its view point.
+
+    ``view`` (n,) gives the index into ``viewpoints`` (v, 3) of the sensor
+    that recorded each point; without it each point uses the nearest view
+    point (right for most points of a scan, not for all: :func:`prepare`
+    then prefers propagation)."""
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    vps = np.asarray(viewpoints, dtype=np.float64).reshape(-1, 3)
+    if view is None:
+        view = np.argmin(np.linalg.norm(points[:, None, :] - vps[None, :, :], axis=2), axis=1)
+    facing = np.einsum("ni,ni->n", vps[np.asarray(view)] - points, normals)
+    return np.where((facing < 0)[:, None], -normals, normals)
+
+
+def orient_by_propagation(points: np.ndarray, normals: np.ndarray, k: int = 10) -> np.ndarray:
+    """Consistently oriented normals (n, 3), outward, by Hoppe et al.'s
+    minimum-spanning-tree propagation (1992) over the k-nearest-neighbour
+    graph with weights 1 − |nᵢ·nⱼ|.
+
+    In every connected part of the graph the point farthest from the
+    cloud's centre gets the normal pointing away from the centre, and the
+    sign travels along the tree from there (flip where nᵢ·nⱼ < 0)."""
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64).copy()
+    n = len(points)
+    k = int(min(k + 1, n))
+    _, idx = cKDTree(points).query(points, k=k)
+    rows = np.repeat(np.arange(n), k - 1)
+    cols = idx[:, 1:].ravel()
+    weight = 1.0 - np.abs(np.einsum("ij,ij->i", normals[rows], normals[cols])) + 1e-6
+    graph = coo_matrix((weight, (rows, cols)), shape=(n, n)).tocsr()
+    graph = graph.maximum(graph.T)  # symmetric: an edge if either is a neighbour of the other
+    tree = minimum_spanning_tree(graph)
+    tree = tree + tree.T
+    parts, label = connected_components(tree, directed=False)
+    centre = points.mean(axis=0)
+    far = np.linalg.norm(points - centre, axis=1)
+    flip = np.zeros(n, dtype=bool)
+    for part in range(parts):
+        members = np.nonzero(label == part)[0]
+        seed = members[np.argmax(far[members])]
+        flip[seed] = np.dot(normals[seed], points[seed] - centre) < 0
+        order, pred = breadth_first_order(tree, seed, directed=False, return_predecessors=True)
+        agree = np.einsum("ij,ij->i", normals[order[1:]], normals[pred[order[1:]]]) >= 0
+        for i, p, same in zip(order[1:].tolist(), pred[order[1:]].tolist(), agree.tolist()):
+            flip[i] = flip[p] if same else not flip[p]
+    return np.where(flip[:, None], -normals, normals)
+
+
+@dataclass
+class Prepared:
+    """A cloud made ready for the offset fit (:func:`prepare`).
+
+    Attributes
+    ----------
+    points : (n, 3) float
+        Denoised points (projected onto their neighbourhood planes).
+    normals : (n, 3) float
+        Unit normals, outward / toward the view points.
+    neighbours : int
+        Neighbourhood size used, points.
+    normals_from : str
+        ``"file"``, ``"viewpoints"`` or ``"propagation"``.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    neighbours: int
+    normals_from: str
+
+
+def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0) -> Prepared:
+    """Denoise a checked cloud and give it oriented normals.
+
+    The neighbourhood size is ``neighbours`` or chosen from the cloud's own
+    noise (:func:`neighbourhood_size`); every point is projected onto its
+    neighbourhood plane (:func:`project_to_planes`). Normals are the
+    cloud's own when it has them, otherwise the planes' normals oriented
+    toward the view points when known, else by propagation.
+    """
+    k = neighbours or neighbourhood_size(cloud.points, seed=seed)
+    points, normals = project_to_planes(cloud.points, k)
+    if cloud.normals is not None:
+        return Prepared(points, np.asarray(cloud.normals, dtype=np.float64), k, "file")
+    if cloud.viewpoints is not None and cloud.view is not None:
+        return Prepared(points, orient_toward_viewpoints(cloud.points, normals, cloud.viewpoints, cloud.view),
+                        k, "viewpoints")
+    normals = orient_by_propagation(points, normals)
+    if cloud.viewpoints is not None:  # view points without per-point views: they settle the overall sign
+        toward = orient_toward_viewpoints(points, normals, cloud.viewpoints)
+        if np.einsum("ij,ij->i", toward, normals).mean() < 0:
+            normals = -normals
+    return Prepared(points, normals, k, "propagation")
+
+
+# ---------------------------------------------------------------- closing what no sensor saw
+
+def far_field_constraints(points: np.ndarray, count: int = 300, factor: float = 1.5,
+                          fraction: float = 0.7) -> tuple:
+    """Extra values of the offset field (:func:`cageloop.offset.fit_offset_field`,
+    ``constraints``) far outside a cloud, so that S_r closes where no sensor
+    saw the surface.
+
+    Without them the RBF's linear part decides the sign of f far away: under
+    a torus scanned from above, f stays below r down to the grid's edge and
+    no loop can pass under the tube (measured). ``count`` points on a sphere
+    ``factor`` times the bounding sphere of the points (n, 3), centred on
+    their box, each with ``fraction`` of its distance to the nearest point:
+    less than the distance itself, so where samples are missing the fit
+    closes the surface outside them rather than inside (with 1.0 the unseen
+    underside of a two-view torus closed 5 mm inside the true surface).
+
+    Returns (points (count, 3), values (count,)), metres.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre, radius = (lo + hi) / 2, factor * np.linalg.norm(hi - lo) / 2
+    i = np.arange(count) + 0.5
+    polar = np.arccos(1 - 2 * i / count)
+    azimuth = np.pi * (1 + 5**0.5) * i
+    far = centre + radius * np.column_stack([np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar),
+                                             np.cos(polar)])
+    return far, fraction * cKDTree(points).query(far)[0]
+
+
+def shadow_constraints(points: np.ndarray, view: np.ndarray, viewpoints: np.ndarray, depths,
+                       count: int = 2000, seed: int = 0) -> tuple:
+    """Extra values of the offset field just behind the surfaces a scan saw,
+    where no other sensor saw empty space: the unseen side of an object is
+    assumed solid to those depths rather than guessed by the fit.
+
+    A two-camera scan from above never sees undersides; the RBF then closes
+    them with a flatter surface that lies inside the true one by several
+    millimetres (measured on Kitten's tail: loops 6 mm from the true mesh
+    for r = 12.5 mm). For ``count`` evenly spread points x of view c, points
+    x + t·u (u the unit ray from c's view point through x, t in ``depths``,
+    metres) get f = −t·cos θ (θ between u and the surface's normal,
+    estimated from the local plane), unless another view saw them as empty:
+    its own returns in that direction (within three times its angular
+    point spacing) lie farther away, or it has none there (the point is
+    outside its silhouette).
+
+    Returns (points (m, 3), values (m,)), metres; empty arrays without views.
+    """
+    from .offset import spread_subset
+
+    points = np.asarray(points, dtype=np.float64)
+    view = np.asarray(view, dtype=np.int64)
+    vps = np.asarray(viewpoints, dtype=np.float64).reshape(-1, 3)
+    chosen = spread_subset(points, min(count, len(points)), seed)
+    normals = estimate_normals(points, NORMAL_NEIGHBOURS)[chosen]
+    trees, ranges, pitch = [], [], []
+    for c in range(len(vps)):
+        own = points[view == c] - vps[c]
+        rng_c = np.linalg.norm(own, axis=1)
+        dirs = own / np.maximum(rng_c, 1e-300)[:, None]
+        tree = cKDTree(dirs) if len(dirs) > 1 else None
+        trees.append(tree)
+        ranges.append(rng_c)
+        pitch.append(float(np.median(tree.query(dirs, k=2)[0][:, 1])) if tree is not None else 0.0)
+    out_p, out_v = [], []
+    x, c_of = points[chosen], view[chosen]
+    ray = x - vps[c_of]
+    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
+    cos = np.abs(np.einsum("ij,ij->i", ray, normals))
+    for t in depths:
+        s = x + t * ray
+        keep = np.ones(len(s), dtype=bool)
+        for c, tree in enumerate(trees):
+            other = c_of != c
+            if tree is None or not other.any():
+                continue
+            to = s[other] - vps[c]
+            dist = np.linalg.norm(to, axis=1)
+            gap, nearest = tree.query(to / dist[:, None], distance_upper_bound=3 * pitch[c])
+            hit = np.isfinite(gap)
+            empty = ~hit
+            empty[hit] = ranges[c][nearest[hit]] > dist[hit] + t
+            keep[np.nonzero(other)[0][empty]] = False
+        out_p.append(s[keep])
+        out_v.append(-t * cos[keep])
+    if not out_p:
+        return np.zeros((0, 3)), np.zeros(0)
+    return np.vstack(out_p), np.concatenate(out_v)

@@ -1,0 +1,311 @@
+"""Point clouds (issue 4): file formats, normal estimation and orientation,
+loading through load_surface, planning on clouds, and bad input."""
+
+import json
+import struct
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from cageloop.cli import main
+from cageloop.cloud import (MIN_POINTS, Cloud, check_cloud, estimate_normals, neighbourhood_size,
+                            orient_by_propagation, orient_toward_viewpoints, ply_has_faces,
+                            project_to_planes, read_cloud, write_cloud)
+from cageloop.errors import CageloopInputError
+from cageloop.load import load_surface
+from cageloop.shapes import sphere, torus
+
+
+def torus_cloud(count=4000, seed=0, noise=0.0):
+    """Area-uniform samples of the default torus (R 0.05, a 0.02) with their
+    exact outward normals, optionally with isotropic Gaussian noise (m)."""
+    rng = np.random.default_rng(seed)
+    # rejection sampling of the torus parametrisation for uniform area
+    u, v = rng.uniform(0, 2 * np.pi, (2, 4 * count))
+    keep = rng.uniform(0, 1, 4 * count) < (0.05 + 0.02 * np.cos(v)) / 0.07
+    u, v = u[keep][:count], v[keep][:count]
+    normals = np.column_stack([np.cos(v) * np.cos(u), np.cos(v) * np.sin(u), np.sin(v)])
+    points = np.column_stack([np.cos(u) * 0.05, np.sin(u) * 0.05, np.zeros_like(u)]) + 0.02 * normals
+    return points + noise * rng.standard_normal(points.shape), normals
+
+
+def sample_cloud(with_views=True):
+    points, normals = torus_cloud(500)
+    view = (points[:, 1] > 0).astype(int) if with_views else None
+    vps = np.array([[0.0, -0.8, 0.4], [0.0, 0.8, 0.4]]) if with_views else None
+    return Cloud(points, normals, vps, view)
+
+
+# ---------------------------------------------------------------- files
+
+@pytest.mark.parametrize("name,binary", [("c.ply", True), ("c.ply", False), ("c.pcd", True),
+                                         ("c.pcd", False), ("c.xyz", False), ("c.npy", True)])
+def test_round_trip_keeps_points_and_normals_exactly(tmp_path, name, binary):
+    cloud = sample_cloud()
+    write_cloud(tmp_path / name, cloud, binary=binary)
+    back = read_cloud(tmp_path / name)
+    assert back.source == str(tmp_path / name)
+    assert np.array_equal(back.points, cloud.points)
+    assert np.array_equal(back.normals, cloud.normals)
+    if name.endswith((".ply", ".pcd")):  # XYZ and NPY cannot hold view points
+        assert np.array_equal(back.viewpoints, cloud.viewpoints)
+        assert np.array_equal(back.view, cloud.view)
+
+
+def test_cloud_without_normals_round_trips_without_normals(tmp_path):
+    points, _ = torus_cloud(300)
+    for name in ("a.ply", "a.pcd", "a.xyz", "a.npy"):
+        write_cloud(tmp_path / name, Cloud(points))
+        back = read_cloud(tmp_path / name)
+        assert back.normals is None and back.viewpoints is None
+        assert np.array_equal(back.points, points)
+
+
+def test_our_ply_is_standard_and_foreign_plys_are_read(tmp_path):
+    cloud = sample_cloud()
+    write_cloud(tmp_path / "ours.ply", cloud)
+    other = trimesh.load(tmp_path / "ours.ply")  # another reader skips the viewpoint element
+    assert np.allclose(other.vertices, cloud.points)
+    # a float32 cloud written by trimesh, and a big-endian one written by hand
+    trimesh.PointCloud(cloud.points).export(tmp_path / "trimesh.ply")
+    back = read_cloud(tmp_path / "trimesh.ply")
+    assert np.allclose(back.points, cloud.points, atol=1e-8) and back.normals is None
+    head = (b"ply\nformat binary_big_endian 1.0\ncomment made by hand\nelement vertex 3\n"
+            b"property float x\nproperty float y\nproperty float z\nproperty float nx\n"
+            b"property float ny\nproperty float nz\nproperty uchar red\nelement face 0\n"
+            b"property list uchar int vertex_indices\nend_header\n")
+    rows = [(1, 2, 3, 0, 0, 1, 7), (4, 5, 6, 0, 1, 0, 8), (7, 8, 9.5, 1, 0, 0, 9)]
+    body = b"".join(struct.pack(">6fB", *row) for row in rows)
+    (tmp_path / "be.ply").write_bytes(head + body)
+    assert not ply_has_faces(tmp_path / "be.ply")
+    back = read_cloud(tmp_path / "be.ply")
+    assert np.array_equal(back.points, [[1, 2, 3], [4, 5, 6], [7, 8, 9.5]])
+    assert np.array_equal(back.normals, [[0, 0, 1], [0, 1, 0], [1, 0, 0]])
+
+
+def test_foreign_pcd_xyz_and_npy_are_read(tmp_path):
+    pcd = ("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z rgb normal_x normal_y normal_z curvature\n"
+           "SIZE 4 4 4 4 4 4 4 4\nTYPE F F F F F F F F\nCOUNT 1 1 1 1 1 1 1 1\nWIDTH 2\nHEIGHT 1\n"
+           "VIEWPOINT 0.1 0.2 0.3 1 0 0 0\nPOINTS 2\nDATA ascii\n"
+           "1 2 3 4.2e+06 0 0 1 0.01\n4 5 6 4.2e+06 0 1 0 0.02\n")
+    (tmp_path / "a.pcd").write_text(pcd)
+    back = read_cloud(tmp_path / "a.pcd")
+    assert np.array_equal(back.points, [[1, 2, 3], [4, 5, 6]])
+    assert np.array_equal(back.normals, [[0, 0, 1], [0, 1, 0]])
+    assert np.array_equal(back.viewpoints, [[0.1, 0.2, 0.3]])  # a VIEWPOINT that is not the default
+    # an organised binary cloud: NaN marks pixels without a return
+    data = np.array([[0, 0, 1], [np.nan] * 3, [1, 1, 2], [np.nan] * 3], dtype="<f4")
+    head = ("VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 2\n"
+            "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 4\nDATA binary\n").encode()
+    (tmp_path / "org.pcd").write_bytes(head + data.tobytes())
+    back = read_cloud(tmp_path / "org.pcd")
+    assert np.array_equal(back.points, [[0, 0, 1], [1, 1, 2]]) and back.viewpoints is None
+    (tmp_path / "a.xyz").write_text("# x y z\n1, 2, 3\n4\t5 6  # a comment\n\n7 8 9\n")
+    assert np.array_equal(read_cloud(tmp_path / "a.xyz").points, [[1, 2, 3], [4, 5, 6], [7, 8, 9]])
+    np.save(tmp_path / "a.npy", np.arange(12, dtype=np.float32).reshape(4, 3))
+    assert np.array_equal(read_cloud(tmp_path / "a.npy").points, np.arange(12).reshape(4, 3))
+
+
+def test_a_ply_with_faces_is_a_mesh_and_without_faces_a_cloud(tmp_path):
+    torus().export(tmp_path / "mesh.ply")
+    trimesh.PointCloud(torus_cloud(2000)[0]).export(tmp_path / "cloud.ply")
+    assert ply_has_faces(tmp_path / "mesh.ply") and not ply_has_faces(tmp_path / "cloud.ply")
+    mesh = load_surface(tmp_path / "mesh.ply", count=3000)
+    cloud = load_surface(tmp_path / "cloud.ply", count=3000)
+    assert mesh.kind == "mesh" and mesh.mesh is not None
+    assert cloud.kind == "cloud" and cloud.mesh is None and len(cloud.points) == 2000
+
+
+# ---------------------------------------------------------------- normals
+
+def test_estimated_normals_match_the_exact_ones_up_to_sign():
+    points, exact = torus_cloud(6000)
+    normals = estimate_normals(points, k=30)
+    cos = np.abs(np.einsum("ij,ij->i", normals, exact))
+    assert np.median(cos) > 0.999 and np.percentile(cos, 5) > 0.99
+
+
+def test_propagation_orients_every_normal_outward():
+    points, exact = torus_cloud(6000)
+    normals = orient_by_propagation(points, estimate_normals(points, k=30))
+    assert (np.einsum("ij,ij->i", normals, exact) > 0).all()
+    ball = trimesh.sample.sample_surface(sphere(0.05), 3000, seed=1)[0]
+    normals = orient_by_propagation(ball, estimate_normals(ball))
+    assert (np.einsum("ij,ij->i", normals, ball) > 0).all()
+
+
+def test_viewpoints_orient_normals_toward_the_sensor():
+    points, exact = torus_cloud(3000)
+    flipped = estimate_normals(points) * np.where(np.arange(len(points)) % 2, 1, -1)[:, None]
+    vps = np.array([[0.0, -0.8, 0.4], [0.0, 0.8, 0.4]])
+    # each point seen by the camera on its side, from above, at most 75° off its normal
+    view = (points[:, 1] > 0).astype(int)
+    to = vps[view] - points
+    seen = np.einsum("ij,ij->i", exact, to / np.linalg.norm(to, axis=1, keepdims=True)) > np.cos(np.radians(75))
+    out = orient_toward_viewpoints(points, flipped, vps, view)
+    assert (np.einsum("ij,ij->i", out, exact)[seen] > 0).all()
+    out = orient_toward_viewpoints(points, flipped, vps)  # no per-point views: the nearest one
+    assert (np.einsum("ij,ij->i", out, exact)[seen] > 0).all()
+
+
+def test_neighbourhood_grows_with_noise_and_projection_removes_most_of_it():
+    clean, _ = torus_cloud(20000)
+    noisy, _ = torus_cloud(20000, noise=0.004)
+    assert neighbourhood_size(clean) == 30
+    k = neighbourhood_size(noisy)
+    assert k > 30
+    denoised, _ = project_to_planes(noisy, k)
+
+    def error(p):  # distance to the exact torus
+        return np.abs(np.hypot(np.hypot(p[:, 0], p[:, 1]) - 0.05, p[:, 2]) - 0.02)
+
+    assert np.median(error(denoised)) < 0.5 * np.median(error(noisy))
+
+
+# ---------------------------------------------------------------- load_surface
+
+def test_load_surface_scales_a_cloud_and_its_viewpoints(tmp_path):
+    cloud = sample_cloud()
+    write_cloud(tmp_path / "c.ply", cloud)
+    plain = load_surface(tmp_path / "c.ply")
+    scaled = load_surface(tmp_path / "c.ply", size=0.28)
+    assert plain.scale == 1.0 and plain.kind == "cloud" and plain.source == str(tmp_path / "c.ply")
+    factor = 0.28 / np.ptp(cloud.points, axis=0).max()
+    assert scaled.scale == pytest.approx(factor, rel=1e-12)
+    assert np.allclose(scaled.bounds, plain.bounds * factor)
+    assert np.allclose(scaled.viewpoints, cloud.viewpoints * factor)
+    assert np.allclose(np.linalg.norm(scaled.normals, axis=1), 1.0)
+
+
+def test_load_surface_thins_large_clouds_deterministically():
+    points, normals = torus_cloud(8000)
+    a = load_surface(np.hstack([points, normals]), count=3000, seed=4)
+    b = load_surface(np.hstack([points, normals]), count=3000, seed=4)
+    assert len(a.points) == 3000 and np.array_equal(a.points, b.points)
+    assert np.allclose(a.bounds, [points.min(axis=0), points.max(axis=0)])
+
+
+def test_large_cloud_uses_the_reduced_centre_set_and_fits_the_true_offset():
+    from cageloop.offset import fit_offset_field
+
+    points, _ = torus_cloud(100000, seed=3)  # no normals: estimated
+    surface = load_surface(points)
+    assert len(surface.points) == 20000
+    r = 0.0125
+    f = fit_offset_field(surface.points, surface.normals, r, 1000, constraints=surface.constraints)
+    assert len(f.centres) <= 2000 + len(surface.constraints[0])
+    exact, normals = torus_cloud(2000, seed=9)  # other points of the exact torus
+    assert np.percentile(np.abs(f(exact)), 95) < 5e-4
+    assert np.percentile(np.abs(f(exact + r * normals) - r), 95) < 1e-3
+    assert f.accuracy["surface_p95"] < 5e-4
+
+
+def test_plan_on_a_cloud_file_through_the_cli(tmp_path):
+    points, _ = torus_cloud(20000, seed=2)
+    path = tmp_path / "torus.xyz"
+    write_cloud(path, Cloud(points))  # no normals: estimated, oriented by propagation
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(path), "--resolution", "30", "--base-points", "150", "--quiet",
+                 "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["input"]["kind"] == "cloud" and doc["object"]["watertight"] is False
+    assert doc["loops"]
+    from cageloop.topology import circle, linking_number
+    best = np.asarray(doc["loops"][0]["points"])
+    assert round(abs(linking_number(best, circle([0, 0, 0], [0, 0, 1], 0.05, 400)))) == 1
+
+
+# ---------------------------------------------------------------- bad input
+
+def _points(n=500, seed=0):
+    return torus_cloud(n, seed)[0]
+
+
+def _file(name, content):
+    def make(tmp):
+        path = tmp / name
+        path.write_bytes(content if isinstance(content, bytes) else content.encode())
+        return path
+    return make
+
+
+def _cloud_file(name, cloud):
+    def make(tmp):
+        write_cloud(tmp / name, cloud)
+        return tmp / name
+    return make
+
+
+def _with(points=None, normals=None):
+    p = _points() if points is None else points
+    return Cloud(p, normals)
+
+
+_nan = _points()
+_nan[7, 1] = np.nan
+_inf = _points()
+_inf[3, 0] = np.inf
+_zero_normals = torus_cloud(500)[1]
+_zero_normals[10] = 0.0
+_plane = _points() * [1, 1, 0]
+_line = np.outer(np.linspace(0, 1, 500), [1, 2, 3])
+
+BAD = {
+    "too few points": (_cloud_file("few.ply", _with(_points()[: MIN_POINTS - 1])), f"at least {MIN_POINTS}"),
+    "duplicates only": (_cloud_file("dup.xyz", _with(np.repeat(_points()[:20], 10, axis=0))), "distinct points"),
+    "plane": (_cloud_file("plane.npy", _with(_plane)), "plane"),
+    "line": (_cloud_file("line.pcd", _with(_line)), "line"),
+    "nan": (_cloud_file("nan.ply", _with(_nan)), "NaN or infinite coordinates"),
+    "inf": (_cloud_file("inf.xyz", _with(_inf)), "NaN or infinite coordinates"),
+    "zero normals": (_cloud_file("zero.ply", _with(normals=_zero_normals)), "zero length"),
+    "obj text as ply": (_file("fake.ply", "v 0 0 0\nv 1 0 0\n"), "not a valid PLY"),
+    "ply as pcd": (lambda tmp: (write_cloud(tmp / "x.ply", _with()), (tmp / "x.ply").rename(tmp / "x.pcd"))[1],
+                   "not a valid PCD"),
+    "text as npy": (_file("fake.npy", "1 2 3\n4 5 6\n"), "not a valid NPY"),
+    "binary as xyz": (_file("fake.xyz", np.random.default_rng(0).bytes(2048)), "not a valid XYZ"),
+    "xyz four columns": (_file("four.xyz", "1 2 3 4\n5 6 7 8\n"), "expected 3"),
+    "xyz words": (_file("words.xyz", "1 2 3\n4 five 6\n"), "not a number"),
+    "npy wrong shape": (lambda tmp: (np.save(tmp / "w.npy", np.zeros((10, 4))), tmp / "w.npy")[1], "N×3"),
+    "truncated ply": (lambda tmp: (write_cloud(tmp / "t.ply", _with()),
+                                   (tmp / "t.ply").write_bytes((tmp / "t.ply").read_bytes()[:-100]),
+                                   tmp / "t.ply")[2], "ends inside"),
+    "compressed pcd": (_file("c.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+                                      "WIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary_compressed\n"), "not supported"),
+    "empty xyz": (_file("empty.xyz", ""), "empty"),
+}
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_cloud_raises_one_line_naming_the_file(tmp_path, case):
+    make, expected = BAD[case]
+    path = make(tmp_path)
+    with pytest.raises(CageloopInputError) as info:
+        load_surface(path)
+    message = str(info.value)
+    assert "\n" not in message and message[:1].islower()
+    assert expected in message and str(path) in message
+
+
+def test_bad_cloud_in_memory_is_refused():
+    with pytest.raises(CageloopInputError, match="plane"):
+        check_cloud(Cloud(_plane))
+    with pytest.raises(CageloopInputError, match="N×3 or N×6"):
+        load_surface(np.zeros((100, 5)))
+
+
+def test_bad_clouds_end_in_one_line_and_exit_2_on_the_command_line(tmp_path, capsys):
+    for case in sorted(BAD):
+        path = BAD[case][0](tmp_path)
+        assert main(["plan", str(path), "--quiet", "--out", str(tmp_path / "x.json")]) == 2, case
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("cageloop: error:"), (case, err)
+        assert not (tmp_path / "x.json").exists()
+    # and in a real process: no traceback
+    proc = subprocess.run([sys.executable, "-m", "cageloop", "plan", str(BAD["nan"][0](tmp_path))],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1

@@ -1,0 +1,232 @@
+"""Simulated depth cameras and planning on their scans (issue 4): camera
+geometry, the noise model, determinism, round trips through `cageloop scan`,
+the issue's done-means oracles on two-view scans, and the pillar test of
+the paper's Fig. 8 (bottom row)."""
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+import cageloop
+from cageloop.cli import main
+from cageloop.cloud import read_cloud
+from cageloop.load import load_mesh
+from cageloop.scan import NoiseModel, camera_ring, look_at, render, scan_mesh
+from cageloop.shapes import sphere, torus
+from cageloop.topology import circle, linking_number
+
+from conftest import model_path
+
+#: OBJ models have y up and their front toward +z
+OBJ_UP, OBJ_FRONT = (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+
+
+def clearance(mesh, points):
+    """Distance (n,) from points (n, 3) to the exact mesh."""
+    return trimesh.proximity.closest_point(mesh, points)[1]
+
+
+# ---------------------------------------------------------------- cameras
+
+def test_cameras_look_at_the_object_with_an_xtion_like_image():
+    cams = camera_ring([0, 0, 0], views=2, distance=0.8, elevation_deg=30)
+    front, back = cams
+    assert np.allclose(front.position, [0, -0.8 * math.cos(math.radians(30)), 0.4])
+    assert np.allclose(back.position * [1, -1, 1], front.position)
+    for cam in cams:
+        assert np.allclose(cam.rotation.T @ cam.rotation, np.eye(3))
+        assert np.allclose(cam.forward, -cam.position / 0.8)
+        assert cam.rotation[2, 0] == pytest.approx(0, abs=1e-12)  # image rows stay horizontal
+        assert (cam.width, cam.height) == (640, 480)
+        assert cam.fx == pytest.approx(577.3, abs=0.1) and cam.fy == pytest.approx(579.4, abs=0.1)
+    rays = front.rays()
+    assert rays.shape == (640 * 480, 3)
+    corner = np.degrees(np.arccos(rays @ front.forward)).max()
+    assert corner == pytest.approx(math.degrees(math.atan(math.hypot(math.tan(math.radians(29)),
+                                                                     math.tan(math.radians(22.5))))), abs=0.1)
+
+
+def test_noiseless_returns_lie_on_the_mesh_and_grazing_ones_are_dropped():
+    ball = sphere(0.05)
+    cam = look_at([0, -0.8, 0], [0, 0, 0])
+    pts, depth, incidence, dirs, normals = render(ball, cam)
+    assert len(pts) > 1000
+    assert np.abs(np.linalg.norm(pts, axis=1) - 0.05).max() < 2e-4  # faceting only
+    assert np.degrees(incidence).max() <= 75.0
+    assert np.allclose(depth, (pts - cam.position) @ cam.forward)
+    # the visible cap ends at 75° incidence: its rim is below the silhouette
+    assert np.degrees(np.arccos(-pts[:, 1] / 0.05)).max() < 80
+    near = look_at([0, -0.3, 0], [0, 0, 0])  # closer than the 0.5 m minimum range
+    assert len(render(ball, near)[0]) == 0
+
+
+def test_depth_noise_follows_the_structured_light_model():
+    plane = trimesh.creation.box([0.4, 0.01, 0.3])  # its face toward the camera, 1 m away
+    cam = look_at([0, -1.005, 0], [0, 0, 0])
+    exact, depth, incidence, _, _ = render(plane, cam, stride=2)
+    scan = scan_mesh(plane, cameras=[cam], stride=2, seed=1)
+    error = (scan.points - exact) @ cam.forward
+    expected = NoiseModel().sigma(depth, incidence)
+    assert np.std(error) == pytest.approx(np.sqrt(np.mean(expected**2)), rel=0.05)
+    assert np.sqrt(np.mean(expected**2)) == pytest.approx(0.0012 + 0.0019 * 0.6**2, rel=0.05)
+    # --noise adds σ = noise × size (0.4 m) in quadrature
+    noisy = scan_mesh(plane, cameras=[cam], stride=2, seed=1, noise=0.01)
+    assert np.std((noisy.points - exact) @ cam.forward) == pytest.approx(
+        np.sqrt(np.mean(expected**2) + 0.004**2), rel=0.05)
+    # points move along their rays only: depth noise, no lateral noise
+    rays = exact - cam.position
+    lateral = np.cross(noisy.points - cam.position, rays / np.linalg.norm(rays, axis=1, keepdims=True))
+    assert np.abs(lateral).max() < 1e-9
+
+
+def test_scans_are_deterministic_for_a_seed():
+    a = scan_mesh(torus(), seed=3)
+    b = scan_mesh(torus(), seed=3)
+    c = scan_mesh(torus(), seed=4)
+    assert np.array_equal(a.points, b.points) and np.array_equal(a.normals, b.normals)
+    assert not np.array_equal(a.points, c.points)
+    assert set(np.unique(a.view)) == {0, 1}
+    # estimated normals face their camera and agree with the mesh's
+    to_camera = a.viewpoints[a.view] - a.points
+    assert (np.einsum("ij,ij->i", a.normals, to_camera) > 0).all()
+    assert np.median(np.einsum("ij,ij->i", a.normals, a.true_normals)) > 0.99
+
+
+def test_scan_command_round_trip(tmp_path):
+    out = tmp_path / "torus-scan.ply"
+    assert main(["scan", "torus", "--views", "2", "--noise", "0.01", "--seed", "5", "--quiet",
+                 "--out", str(out)]) == 0
+    back = read_cloud(out)
+    direct = scan_mesh(torus(), views=2, noise=0.01, seed=5)
+    assert np.array_equal(back.points, direct.points)
+    assert np.array_equal(back.normals, direct.normals)
+    assert np.array_equal(back.viewpoints, direct.viewpoints) and np.array_equal(back.view, direct.view)
+    ascii_out = tmp_path / "torus-scan.pcd"
+    assert main(["scan", "torus", "--noise", "0.01", "--seed", "5", "--ascii", "--quiet",
+                 "--out", str(ascii_out)]) == 0
+    again = read_cloud(ascii_out)
+    assert np.array_equal(again.points, direct.points) and np.array_equal(again.normals, direct.normals)
+
+
+@pytest.mark.parametrize("args,expected", [
+    (["--views", "0"], "views"), (["--noise", "-0.1"], "noise"), (["--distance", "0"], "distance"),
+    (["--elevation", "95"], "elevation"), (["--up", "sideways"], "up"), (["--front", "z"], "front"),
+    (["--stride", "0"], "stride"), (["--distance", "20"], "no camera sees"),
+])
+def test_bad_scan_options_end_in_one_line_and_exit_2(tmp_path, capsys, args, expected):
+    out = tmp_path / "x.ply"
+    assert main(["scan", "torus", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("cageloop: error:") and expected in err[0]
+    assert not out.exists()
+
+
+def test_scan_refuses_an_output_that_is_not_a_cloud(tmp_path, capsys):
+    assert main(["scan", "torus", "--out", str(tmp_path / "x.obj")]) == 2
+    assert "expected a .ply" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- done means (issue 4)
+
+def test_torus_two_view_scan_best_loop_threads_the_hole_with_clearance():
+    mesh = torus(0.05, 0.02)
+    scan = scan_mesh(mesh, views=2, seed=0)
+    plan = cageloop.plan(scan.to_cloud())
+    assert plan.object.kind == "cloud" and plan.loops, plan.message
+    best = plan.loops[0]
+    assert round(abs(linking_number(best.points, circle([0, 0, 0], [0, 0, 1], 0.05, 400)))) == 1
+    need = plan.gripper.finger_radius - plan.space.spacing
+    assert clearance(mesh, best.points).min() >= need
+
+
+@pytest.mark.parametrize("name", ["kitten.obj", "fertility.obj"])
+def test_shared_models_two_view_scans_keep_clearance_from_the_true_mesh(name):
+    mesh = load_mesh(model_path(name), size=0.20).mesh
+    scan = scan_mesh(mesh, views=2, seed=0, up=OBJ_UP, front=OBJ_FRONT)
+    plan = cageloop.plan(scan.to_cloud())
+    assert plan.loops, plan.message
+    need = plan.gripper.finger_radius - plan.space.spacing
+    for loop in plan.loops:
+        assert clearance(mesh, loop.points).min() >= need
+
+
+# ---------------------------------------------------------------- pillar (paper Fig. 8, bottom row)
+
+def pillar(amplitude=0.0, detail="grooves", sections=128, rings=96):
+    """A column 0.16 m tall around the z-axis: base and capital of radius
+    0.04 m, a shaft of radius 0.02 m (0.032 m at its ends, so the loop
+    round it has one place, the middle), and on the shaft surface detail of
+    ``amplitude`` metres: 16 vertical flutes (``"grooves"``, cut inward,
+    about 10 mm wide, narrower than a finger) or bumps (``"bumps"``,
+    outward) in a chequer of 12 around by rows 12 mm apart. Watertight,
+    outward normals."""
+    theta = np.linspace(0, 2 * np.pi, sections, endpoint=False)
+    z = np.linspace(-0.08, 0.08, rings)
+    shaft = 0.02 + 0.012 * (z / 0.055) ** 2
+    blend = np.clip((np.abs(z) - 0.055) / 0.01, 0, 1)
+    radius = shaft * (1 - blend) + 0.04 * blend
+    t, zz = np.meshgrid(theta, z)
+    on_shaft = (np.abs(zz) < 0.05)
+    if detail == "grooves":
+        relief = -amplitude * np.cos(8 * t) ** 8
+    else:
+        relief = amplitude * np.clip(np.cos(12 * t) * np.cos(2 * np.pi * zz / 0.012), 0, None) ** 2
+    rr = radius[:, None] + relief * on_shaft
+    vertices = np.column_stack([(rr * np.cos(t)).ravel(), (rr * np.sin(t)).ravel(), zz.ravel()])
+    vertices = np.vstack([vertices, [[0, 0, -0.08], [0, 0, 0.08]]])
+    faces = []
+    idx = np.arange(rings * sections).reshape(rings, sections)
+    nxt = np.roll(idx, -1, axis=1)
+    quads_a, quads_b, quads_c, quads_d = idx[:-1], nxt[:-1], nxt[1:], idx[1:]
+    faces.append(np.column_stack([quads_a.ravel(), quads_b.ravel(), quads_c.ravel()]))
+    faces.append(np.column_stack([quads_a.ravel(), quads_c.ravel(), quads_d.ravel()]))
+    bottom, top = len(vertices) - 2, len(vertices) - 1
+    faces.append(np.column_stack([np.full(sections, bottom), nxt[0], idx[0]]))
+    faces.append(np.column_stack([np.full(sections, top), idx[-1], nxt[-1]]))
+    mesh = trimesh.Trimesh(vertices, np.vstack(faces), process=True)
+    trimesh.repair.fix_normals(mesh)
+    return mesh
+
+
+def winding_about_z(points):
+    """Turns of the closed polyline (n, 3) about the z-axis."""
+    angle = np.arctan2(points[:, 1], points[:, 0])
+    return np.diff(np.unwrap(np.append(angle, angle[0]))).sum() / (2 * np.pi)
+
+
+def mean_distance(a, b):
+    """Symmetric mean closest-point distance of two point sets, metres."""
+    from scipy.spatial import cKDTree
+    return 0.5 * (cKDTree(a).query(b)[0].mean() + cKDTree(b).query(a)[0].mean())
+
+
+FAST = dict(resolution=40, base_points=200)  # the oracle compares like with like
+
+
+@pytest.fixture(scope="module")
+def smooth_pillar_loop():
+    mesh = pillar()
+    assert mesh.is_watertight and mesh.volume > 0
+    plan = cageloop.plan(mesh, **FAST)
+    assert plan.loops, plan.message
+    loop = plan.loops[0]
+    assert round(winding_about_z(loop.points)) in (-1, 1)
+    assert abs(loop.points[:, 2].mean()) < 0.01  # round the waist
+    return loop
+
+
+@pytest.mark.parametrize("detail,amplitude", [("grooves", 0.002), ("grooves", 0.005), ("grooves", 0.008),
+                                              ("bumps", 0.002), ("bumps", 0.004), ("bumps", 0.006)])
+def test_pillar_loops_ignore_surface_detail(smooth_pillar_loop, detail, amplitude):
+    mesh = pillar(amplitude, detail)
+    plan = cageloop.plan(mesh, **FAST)
+    assert plan.loops, plan.message
+    loop = plan.loops[0]
+    assert round(winding_about_z(loop.points)) in (-1, 1)
+    size = 0.16
+    assert mean_distance(loop.points, smooth_pillar_loop.points) < 0.05 * size
+    assert abs(loop.length - smooth_pillar_loop.length) < 0.05 * smooth_pillar_loop.length + 2 * np.pi * amplitude
+    need = plan.gripper.finger_radius - plan.space.spacing
+    assert clearance(mesh, loop.points).min() >= need
