@@ -35,7 +35,11 @@ CASES = {
 COMMON = dict(gripper="bh8-282", base_points=500, seed=0)
 
 STAGES = ["load", "offset surface", "grasping space", "base points", "loops",
-          "loops: trace", "loops: tighten and merge", "loops: stability"]
+          "loops: trace", "loops: tighten and merge", "loops: stability", "grasps"]
+# the paper's loop computation (design stages 1-8), which the reference
+# figures time; "grasps" (stages 9-10, ranking and gripper configuration)
+# comes on top of it
+LOOP_STAGES = ["load", "offset surface", "grasping space", "base points", "loops"]
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -89,12 +93,14 @@ def run_case(name: str, repeats: int | None) -> dict:
 def summarise(name: str, plans: list) -> dict:
     """Median stage times, end-to-end median and range, and the counts of the last run."""
     totals = [p.total_seconds for p in plans]
+    loop_totals = [sum(p.timings.get(s, 0.0) for s in LOOP_STAGES) for p in plans]
     last = plans[-1]
     return {
         "case": name,
         "runs": len(plans),
         "stages": {s: statistics.median(p.timings.get(s, float("nan")) for p in plans) for s in STAGES},
         "total": statistics.median(totals),
+        "loops_total": statistics.median(loop_totals),
         "range": (min(totals), max(totals)),
         "voxels": last.space.voxel_count,
         "bases_used": last.counts.get("bases_used"),
@@ -107,7 +113,8 @@ def table_rows(results: list) -> tuple[list, list]:
     """Header and rows of the table: one row per measure, one column per case."""
     header = ["measure"] + [f"{r['case']} (n={r['runs']})" for r in results]
     rows = [[f"{s} (s)"] + [f"{r['stages'][s]:.3f}" for r in results] for s in STAGES]
-    rows.append(["end to end, median (s)"] + [f"{r['total']:.3f}" for r in results])
+    rows.append(["stages 1–8 (loops), median (s)"] + [f"{r['loops_total']:.3f}" for r in results])
+    rows.append(["end to end with grasps, median (s)"] + [f"{r['total']:.3f}" for r in results])
     rows.append(["end to end, min–max (s)"] + [f"{r['range'][0]:.2f}–{r['range'][1]:.2f}" for r in results])
     for key, label in (("voxels", "voxels in G_r"), ("bases_used", "base points used"),
                        ("raw_loops", "raw loops"), ("loops", "final loops")):
@@ -143,9 +150,10 @@ def comparison_line(results: list) -> str:
     r = next((r for r in results if r["case"] == "fertility-50"), None)
     if r is None:
         return "Comparison: fertility-50 not run, no comparison with the reference figures."
-    return (f"Fertility 50³ median end to end {r['total']:.2f} s: "
-            f"{ratio_phrase(SCIPY_PORT_SECONDS, r['total'], 'the scipy port')}; "
-            f"{ratio_phrase(PAPER_SECONDS, r['total'], 'the paper')}.")
+    return (f"Fertility 50³ median, loops (stages 1–8) {r['loops_total']:.2f} s: "
+            f"{ratio_phrase(SCIPY_PORT_SECONDS, r['loops_total'], 'the scipy port')}; "
+            f"{ratio_phrase(PAPER_SECONDS, r['loops_total'], 'the paper')}; "
+            f"with ranking and gripper configuration {r['total']:.2f} s.")
 
 
 def env_flag(name: str) -> str:
