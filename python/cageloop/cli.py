@@ -13,11 +13,11 @@ import argparse
 import os
 import re
 import sys
-import tempfile
 from pathlib import Path
 
 from . import __version__
 from .errors import CageloopInputError
+from .files import write_atomically, write_target_check
 from .gripper import builtin_names
 from .view import add_view_command
 
@@ -152,36 +152,6 @@ def compact_json(text: str) -> str:
     return pattern.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text)
 
 
-def write_atomically(path: str, text: str | bytes) -> None:
-    """Write `text` (str, or bytes such as a PNG) to `path` via a temporary
-    file in the same folder."""
-    target = Path(path)
-    if target.is_dir():
-        raise CageloopInputError(f"cannot write '{path}': it is a directory")
-    folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise CageloopInputError(f"cannot write '{path}': folder '{folder}' does not exist")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode of a new file
-        with os.fdopen(fd, "wb" if isinstance(text, bytes) else "w") as out:
-            out.write(text)
-        os.replace(tmp, target)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise CageloopInputError(f"cannot write '{path}': {exc.strerror}") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _umask() -> int:
-    """The process's file-creation mask (read by setting and restoring it)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
 def run_plan(args) -> int:
     from .plan import plan  # heavy imports only when needed
 
@@ -207,7 +177,7 @@ def run_plan(args) -> int:
 
 
 def run_scan(args) -> int:
-    from .cloud import Cloud, cloud_format, write_cloud  # heavy imports only when needed
+    from .cloud import cloud_format, write_cloud  # heavy imports only when needed
     from .load import load_mesh
     from .scan import parse_direction, scan_mesh
     from .shapes import DEFAULT_OBJECTS, default_object
@@ -228,18 +198,6 @@ def run_scan(args) -> int:
         print(f"cageloop: {len(result.points)} points from {len(result.cameras)} views ({counts}) "
               f"written to {args.out}", file=sys.stderr)
     return 0
-
-
-def write_target_check(path: str) -> None:
-    """Fail early, before any work, when `path` cannot be written."""
-    target = Path(path)
-    folder = target.parent if str(target.parent) else Path(".")
-    if target.is_dir():
-        raise CageloopInputError(f"cannot write '{path}': it is a directory")
-    if not folder.is_dir():
-        raise CageloopInputError(f"cannot write '{path}': folder '{folder}' does not exist")
-    if not os.access(folder, os.W_OK):
-        raise CageloopInputError(f"cannot write '{path}': folder '{folder}' is not writable")
 
 
 def main(argv=None) -> int:

@@ -63,7 +63,6 @@ Units are those of the file (metres in the pipeline); arrays are float64.
 
 from __future__ import annotations
 
-import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,6 +73,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, mini
 from scipy.spatial import cKDTree
 
 from .errors import CageloopInputError
+from .files import write_atomically
 
 #: Point-cloud file types: extension -> format name.
 CLOUD_FORMATS = {".ply": "PLY", ".pcd": "PCD", ".xyz": "XYZ", ".npy": "NPY"}
@@ -169,20 +169,7 @@ def write_cloud(path, cloud: Cloud, binary: bool = True) -> None:
         raise CageloopInputError(
             f"cannot write '{name}': unknown point-cloud type (expected {', '.join(CLOUD_FORMATS)})")
     writer = {"PLY": _format_ply, "PCD": _format_pcd, "XYZ": _format_xyz, "NPY": _format_npy}[fmt]
-    data = writer(cloud, binary)
-    target = Path(path)
-    folder = target.parent if str(target.parent) else Path(".")
-    if target.is_dir():
-        raise CageloopInputError(f"cannot write '{name}': it is a directory")
-    if not folder.is_dir():
-        raise CageloopInputError(f"cannot write '{name}': folder '{folder}' does not exist")
-    tmp = folder / f".{target.name}.{os.getpid()}.tmp"
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, target)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise CageloopInputError(f"cannot write '{name}': {(exc.strerror or str(exc)).lower()}") from None
+    write_atomically(name, writer(cloud, binary))
 
 
 def _read_bytes(path: Path, name: str, limit: int = -1) -> bytes:
@@ -620,7 +607,9 @@ def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
     if len(pts) < MIN_POINTS:
         raise CageloopInputError(
             f"invalid cloud '{name}': {len(pts)} distinct points, at least {MIN_POINTS} are needed")
-    _check_spans(pts, name)
+    from .load import check_spans  # load imports this module lazily too
+
+    check_spans(pts, name, "cloud", "points", flat=_FLAT)
     if nrm is not None:
         length = np.linalg.norm(nrm, axis=1)
         bad = int((~np.isfinite(length)).sum())
@@ -635,18 +624,6 @@ def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
     if view is not None and (vps is None or view.min() < 0 or view.max() >= len(vps)):
         view = None  # views that name no view point carry no information
     return Cloud(pts, nrm, vps, view, name)
-
-
-def _check_spans(pts: np.ndarray, name: str) -> None:
-    """Raise unless points (n, 3) span three dimensions."""
-    extent = float(np.ptp(pts, axis=0).max())
-    centred = pts - pts.mean(axis=0)
-    axes = np.linalg.svd(centred, full_matrices=False)[2]
-    spans = np.ptp(centred @ axes.T, axis=0)
-    if spans[1] <= _FLAT * extent:
-        raise CageloopInputError(f"invalid cloud '{name}': all points lie on a line, it has no volume")
-    if spans[2] <= _FLAT * extent:
-        raise CageloopInputError(f"invalid cloud '{name}': all points lie on a plane, it has no volume")
 
 
 # ---------------------------------------------------------------- normals

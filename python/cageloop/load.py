@@ -197,23 +197,26 @@ def _clean(vertices: np.ndarray, faces: np.ndarray, name: str) -> trimesh.Trimes
     mesh.remove_unreferenced_vertices()
     if len(mesh.faces) == 0:
         raise CageloopInputError(f"invalid mesh '{name}': all its faces have zero area")
-    _check_solid(mesh.vertices, name)
+    check_spans(mesh.vertices, name)
     trimesh.repair.fix_winding(mesh)  # per body; needs networkx
     with np.errstate(divide="ignore", invalid="ignore"):  # bodies of zero volume
         trimesh.repair.fix_inversion(mesh, multibody=True)
     return mesh
 
 
-def _check_solid(vertices: np.ndarray, name: str) -> None:
-    """Raise unless the vertices span three dimensions (not a point, line or plane)."""
+def check_spans(vertices: np.ndarray, name: str, kind: str = "mesh", items: str = "vertices",
+                flat: float = _FLAT) -> None:
+    """Raise unless the points (n, 3) span three dimensions (not a point,
+    line or plane): thinner than `flat` of the extent counts as flat;
+    `kind` and `items` word the message."""
     extent = float(np.ptp(vertices, axis=0).max())
     centred = vertices - vertices.mean(axis=0)
     axes = np.linalg.svd(centred, full_matrices=False)[2]
     spans = np.ptp(centred @ axes.T, axis=0)
-    if spans[1] <= _FLAT * extent:
-        raise CageloopInputError(f"invalid mesh '{name}': all vertices lie on a line, it has no volume")
-    if spans[2] <= _FLAT * extent:
-        raise CageloopInputError(f"invalid mesh '{name}': all vertices lie on a plane, it has no volume")
+    if spans[1] <= flat * extent:
+        raise CageloopInputError(f"invalid {kind} '{name}': all {items} lie on a line, it has no volume")
+    if spans[2] <= flat * extent:
+        raise CageloopInputError(f"invalid {kind} '{name}': all {items} lie on a plane, it has no volume")
 
 
 @dataclass

@@ -41,7 +41,7 @@ def add_view_command(sub) -> None:
 
 def run_view(args) -> int:
     """Read the plan, rebuild its scene, write the pictures."""
-    from .cli import write_target_check
+    from .files import write_target_check
 
     if not args.png and not args.html:
         raise CageloopInputError("nothing to draw: give --png FILE and/or --html FILE")

@@ -664,7 +664,7 @@ def render_html(scene: Scene) -> str:
 
 def write_pictures(scene: Scene, png: str | None = None, html: str | None = None) -> None:
     """Render and write the requested files, each whole or not at all."""
-    from .cli import write_atomically
+    from .files import write_atomically
 
     outputs = []
     if png:
