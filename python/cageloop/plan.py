@@ -7,11 +7,13 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
+from threadpoolctl import threadpool_limits
 
 from .errors import CageloopInputError
 from .grasp import ObjectDistance, configure
@@ -170,6 +172,18 @@ def _loop_dict(loop, hand: Gripper) -> dict:
     return out
 
 
+def single_blas_thread(func):
+    """Run `func` with one BLAS thread. The work that matters is Rust's
+    (rayon, all cores); OpenBLAS threads left spinning after a numpy call
+    take cores from it (measured: Fertility at 50³, 2.2 s → 1.7 s)."""
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        with threadpool_limits(1, user_api="blas"):
+            return func(*args, **kwargs)
+    return wrapper
+
+
+@single_blas_thread
 def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None = None,
          finger_length: float | None = None, size: float | None = None, resolution: int = 50,
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
