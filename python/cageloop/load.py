@@ -125,9 +125,9 @@ def _check_file(path: Path, name: str) -> str:
         raise CageloopInputError(
             f"cannot read '{name}': a point-cloud file ({ext}) is not a mesh, load it with load_surface")
     if ext not in MESH_TYPES:
-        known = ", ".join(MESH_TYPES)
-        raise CageloopInputError(
-            f"cannot read '{name}': unsupported file type '{ext or path.name}' (expected {known})")
+        meshes, clouds = ", ".join(MESH_TYPES), ", ".join(CLOUD_TYPES)
+        raise CageloopInputError(f"cannot read '{name}': unsupported file type '{ext or path.name}' "
+                                 f"(expected a mesh: {meshes}, or a point cloud: .ply, {clouds})")
     try:
         with open(path, "rb") as handle:
             empty = not handle.read(1)
