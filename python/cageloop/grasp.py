@@ -39,6 +39,7 @@ from scipy.spatial import cKDTree
 
 from .gripper import Gripper, HandModel, HandPose
 from .offset import OffsetField
+from .topology import plane_normal
 
 
 @dataclass
@@ -134,10 +135,10 @@ class ObjectDistance:
         return self.tree.query(points)[0] < 0.5 * self.spacing
 
 
-def plane_normal(points: np.ndarray, up: np.ndarray) -> np.ndarray:
+def oriented_plane_normal(points: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Unit normal (3,) of the least-squares plane of points (k, 3), on the
     side of `up` (ties: towards +x, then +y, +z)."""
-    n = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2][2]
+    n = plane_normal(points)
     s = float(n @ up)
     if abs(s) < 1e-9:
         s = next((float(v) for v in n if abs(v) > 1e-9), 1.0)
@@ -178,7 +179,7 @@ def cone_openings(loop: np.ndarray, axes: np.ndarray, samples: cKDTree, reach: f
 
 def hand_frame(loop: np.ndarray, o: np.ndarray, up: np.ndarray):
     """(Dir1, Dir2, n, pose 4×4) of §V-B for origin o on the loop."""
-    n = plane_normal(loop, up)
+    n = oriented_plane_normal(loop, up)
     c = loop.mean(axis=0)
     d1 = (o - c) - ((o - c) @ n) * n
     if np.linalg.norm(d1) < 1e-12:  # o at the centre: any in-plane direction
@@ -301,7 +302,7 @@ def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree,
     the object from there, the next widest cones (at least an eighth of the
     loop apart) are tried, up to `candidates` in all, and the first feasible
     configuration is kept (else the widest-cone one, with its reasons)."""
-    n = plane_normal(loop, up)
+    n = oriented_plane_normal(loop, up)
     axes = cone_axes(loop, f, n, on_surface_tol=0.5 * voxel)
     theta = cone_openings(loop, axes, samples, hand.finger_length)
     tried = []

@@ -32,6 +32,7 @@ import numpy as np
 
 from . import _core
 from .space import GraspingSpace
+from .topology import plane_normal
 
 
 @dataclass
@@ -174,14 +175,6 @@ def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: L
                                min_length)
 
 
-def resample_closed(points: np.ndarray, count: int) -> np.ndarray:
-    """Closed polyline (k, 3) resampled to `count` points evenly spaced by arc length."""
-    ring = np.vstack([points, points[:1]])
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
-    t = np.linspace(0.0, arc[-1], count, endpoint=False)
-    return np.stack([np.interp(t, arc, ring[:, a]) for a in range(3)], axis=1)
-
-
 def merge_duplicates(loops: list, tolerance: float, samples: int = 48) -> list:
     """Greedy merge, shortest first (Rust): a loop within `tolerance`
     (symmetric mean closest-point distance, metres) of a kept one adds to
@@ -201,12 +194,6 @@ def merge_duplicates(loops: list, tolerance: float, samples: int = 48) -> list:
             twin.support += loop.support
             twin.from_maximum &= loop.from_maximum
     return list(kept.values())
-
-
-def plane_normal(points: np.ndarray) -> np.ndarray:
-    """Unit normal (3,) of the least-squares plane through points (k, 3)."""
-    centred = points - points.mean(axis=0)
-    return np.linalg.svd(centred, full_matrices=False)[2][2]
 
 
 def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float) -> bool:

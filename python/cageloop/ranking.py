@@ -30,6 +30,7 @@ import numpy as np
 
 from .errors import CageloopInputError
 from .gripper import Gripper
+from .topology import plane_normal
 
 DEFAULT_WEIGHTS = {"centre": 1.0, "tilt": 1.0, "length": 0.5, "stability": 0.5}
 
@@ -77,7 +78,7 @@ def loop_terms(points: np.ndarray, length: float, stable: bool, hand: Gripper, c
                size: float, gravity: np.ndarray) -> dict:
     """The four ranking terms of one loop (see the module docstring)."""
     centre = points.mean(axis=0)
-    normal = np.linalg.svd(points - centre, full_matrices=False)[2][2]
+    normal = plane_normal(points)
     tilt = math.degrees(math.acos(min(1.0, abs(float(normal @ gravity)))))
     target = ideal_length(hand)
     return {

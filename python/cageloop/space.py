@@ -61,8 +61,7 @@ class GraspingSpace:
 
     def cell_centres(self) -> np.ndarray:
         """Centres of all cells, (nx·ny·nz, 3), C order."""
-        axes = [self.origin[a] + self.spacing * np.arange(n) for a, n in enumerate(self.shape)]
-        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        return _centres(self.origin, self.spacing, self.shape)
 
 
 def grid_for(bounds: np.ndarray, r: float, resolution: int, margin_cells: int = 3):

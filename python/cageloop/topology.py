@@ -34,3 +34,9 @@ def circle(centre, normal, radius: float, count: int = 256) -> np.ndarray:
     v = np.cross(normal, u)
     t = np.linspace(0.0, 2 * np.pi, count, endpoint=False)
     return np.asarray(centre, float) + radius * (np.cos(t)[:, None] * u + np.sin(t)[:, None] * v)
+
+
+def plane_normal(points: np.ndarray) -> np.ndarray:
+    """Unit normal (3,) of the least-squares plane through points (k, 3)
+    (sign arbitrary)."""
+    return np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2][2]
