@@ -115,3 +115,12 @@ def test_a_grid_too_large_for_memory_is_refused_before_any_work(tmp_path):
     with pytest.raises(CageloopInputError, match="lower --resolution"):
         check_memory((2000, 2000, 2000), limit_bytes=8 << 30)
     check_memory((50, 50, 50), limit_bytes=8 << 30)
+
+
+def test_the_api_to_json_is_exactly_the_cli_output(tmp_path):
+    import cageloop
+
+    out = tmp_path / "plan.json"
+    assert main(["plan", "torus", *FAST, "--out", str(out)]) == 0
+    api = cageloop.plan("torus", resolution=30, base_points=150).to_json()
+    assert api.split('"timings"')[0] == out.read_text().split('"timings"')[0]

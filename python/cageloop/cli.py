@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import sys
 from pathlib import Path
 
@@ -121,7 +120,7 @@ def add_simulate_command(sub) -> None:
                           gripper=args.gripper, plan_doc=doc, density=args.density, mass=args.mass,
                           frames=args.frames, progress=report,
                           stand=None if args.fixture is None else (0.0, args.fixture))
-        text = compact_json(result.to_json())
+        text = result.to_json()
         if args.out:
             write_atomically(args.out, text)
         else:
@@ -145,13 +144,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def compact_json(text: str) -> str:
-    """Put innermost lists of numbers (points, bounds) on one line."""
-    number = r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?"
-    pattern = re.compile(r"\[\s*(" + number + r"(?:,\s*" + number + r")*)\s*\]")
-    return pattern.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text)
-
-
 def run_plan(args) -> int:
     from .plan import plan  # heavy imports only when needed
 
@@ -162,7 +154,7 @@ def run_plan(args) -> int:
                   finger_length=args.finger_length, size=args.size, resolution=args.resolution,
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
                   gravity=args.gravity, weights=args.weights, progress=not args.quiet)
-    text = compact_json(result.to_json())
+    text = result.to_json()
     if args.out:
         write_atomically(args.out, text)
     else:

@@ -16,6 +16,7 @@ from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
 from .errors import CageloopInputError
+from .files import compact_json
 from .grasp import ObjectDistance, configure
 from .gripper import Gripper, load_gripper
 from .load import Surface, load_surface
@@ -140,8 +141,8 @@ class Plan:
         return sum(v for k, v in self.timings.items() if ":" not in k)
 
     def to_json(self, timings: bool = True) -> str:
-        """The CLI's JSON output."""
-        return json.dumps(self.to_dict(timings), indent=1) + "\n"
+        """Exactly the CLI's JSON output (points on one line each)."""
+        return compact_json(json.dumps(self.to_dict(timings), indent=1) + "\n")
 
 
 def _num(x: float) -> float:

@@ -94,6 +94,7 @@ import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
+from .files import compact_json
 from .errors import CageloopInputError  # noqa: E402
 from .gripper import Gripper, HandModel, HandPose, load_gripper  # noqa: E402
 from .sim_scene import ObjectBody, quat_to_rotation, rotation_to_quat, scene_xml, TIMESTEP  # noqa: E402
@@ -228,7 +229,8 @@ class SimResult:
         return doc
 
     def to_json(self, timings: bool = True) -> str:
-        return json.dumps(self.to_dict(timings), indent=1) + "\n"
+        """Exactly the CLI's JSON output."""
+        return compact_json(json.dumps(self.to_dict(timings), indent=1) + "\n")
 
 
 def _clean(d):
