@@ -336,13 +336,20 @@ def _skip_list_rows(data, offset, e, order, name) -> int:
     return offset
 
 
-def _format_ply(cloud: Cloud, binary: bool) -> bytes:
-    pts, nrm, vps, view = _columns(cloud)
+def _fields(normals, view, normal_names) -> list:
+    """(name, numpy type) of the columns a PLY or PCD file stores: x, y, z,
+    the normals under the format's names when present, the view index."""
     fields = [("x", "f8"), ("y", "f8"), ("z", "f8")]
-    if nrm is not None:
-        fields += [("nx", "f8"), ("ny", "f8"), ("nz", "f8")]
+    if normals is not None:
+        fields += [(n, "f8") for n in normal_names]
     if view is not None:
         fields += [("view", "i4")]
+    return fields
+
+
+def _format_ply(cloud: Cloud, binary: bool) -> bytes:
+    pts, nrm, vps, view = _columns(cloud)
+    fields = _fields(nrm, view, ("nx", "ny", "nz"))
     ply_type = {"f8": "double", "i4": "int"}
     header = ["ply", f"format {'binary_little_endian' if binary else 'ascii'} 1.0",
               "comment written by cageloop", f"element vertex {len(pts)}"]
@@ -487,11 +494,7 @@ def _parse_pcd(data: bytes, name: str) -> Cloud:
 
 def _format_pcd(cloud: Cloud, binary: bool) -> bytes:
     pts, nrm, vps, view = _columns(cloud)
-    fields = [("x", "f8"), ("y", "f8"), ("z", "f8")]
-    if nrm is not None:
-        fields += [("normal_x", "f8"), ("normal_y", "f8"), ("normal_z", "f8")]
-    if view is not None:
-        fields += [("view", "i4")]
+    fields = _fields(nrm, view, ("normal_x", "normal_y", "normal_z"))
     lines = ["# .PCD v0.7 - Point Cloud Data file format, written by cageloop"]
     if vps is not None:
         lines += ["# viewpoint " + " ".join(repr(float(v)) for v in row) for row in vps]
