@@ -148,12 +148,10 @@ def run_model(name: str, levels, smoothing, seed: int) -> list:
             if lam is None:
                 plan = cageloop.plan(Cloud(cloud), seed=seed)
                 label = f"noise {level:.2f}"
-            else:  # measurement hook: the same plan with a smoothing RBF
+            else:  # measurement hook: the same plan with another smoothing λ (metres)
                 from cageloop import offset
 
-                fit = offset.fit_offset_field
-                with mock.patch.object(sys.modules["cageloop.plan"], "fit_offset_field",
-                                       lambda *a, **k: fit(*a, **{**k, "smoothing": lam})):
+                with mock.patch.object(offset, "CLOUD_SMOOTHING", lam / float(np.ptp(cloud, axis=0).max())):
                     plan = cageloop.plan(Cloud(cloud), seed=seed)
                 label = f"noise {level:.2f} λ={lam:g}"
             rows.append(measure(name, label, mesh, plan, clean.loops, cloud, time.perf_counter() - t))

@@ -37,9 +37,15 @@ neighbourhood's covariance, Hoppe et al. 1992), then a sign per point:
   1 − |nᵢ·nⱼ| (``scipy.sparse.csgraph``), from the point of each connected
   part farthest from the cloud's centre, whose normal is turned away from it.
   Like every propagation method it can fail across parts thinner than the
-  neighbourhood (both sides look like one sheet); scans do not need it.
-  When a file lists view points but not which saw each point, their
-  majority vote settles the overall sign.
+  neighbourhood (both sides look like one sheet), and one wrong seed turns
+  a whole part inside out; so the result is checked against the empty
+  space around the cloud (:mod:`cageloop.outside`, a flood fill on a voxel
+  grid): each part takes the sign most of its points ask for, every point
+  that sees the inside behind it and the outside ahead its own, and points
+  with empty space on both sides and no far face (sheets thinner than the
+  noise) become two-sided (:attr:`Prepared.two_sided`: the offset surface
+  lies on both sides). When a file lists view points but not which saw
+  each point, their majority vote settles the overall sign instead.
 
 Why not a library: Open3D does the same (its ``estimate_normals`` and
 ``orient_normals_consistent_tangent_plane``) but is a large binary
@@ -722,14 +728,15 @@ def orient_toward_viewpoints(points: np.ndarray, normals: np.ndarray, viewpoints
     return np.where((facing < 0)[:, None], -normals, normals)
 
 
-def orient_by_propagation(points: np.ndarray, normals: np.ndarray, k: int = 10) -> np.ndarray:
+def orient_by_propagation(points: np.ndarray, normals: np.ndarray, k: int = 10, with_parts: bool = False):
     """Consistently oriented normals (n, 3), outward, by Hoppe et al.'s
     minimum-spanning-tree propagation (1992) over the k-nearest-neighbour
     graph with weights 1 − |nᵢ·nⱼ|.
 
     In every connected part of the graph the point farthest from the
     cloud's centre gets the normal pointing away from the centre, and the
-    sign travels along the tree from there (flip where nᵢ·nⱼ < 0)."""
+    sign travels along the tree from there (flip where nᵢ·nⱼ < 0). With
+    ``with_parts`` it also returns the label (n,) of each point's part."""
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64).copy()
     n = len(points)
@@ -754,7 +761,8 @@ def orient_by_propagation(points: np.ndarray, normals: np.ndarray, k: int = 10) 
         agree = np.einsum("ij,ij->i", normals[order[1:]], normals[pred[order[1:]]]) >= 0
         for i, p, same in zip(order[1:].tolist(), pred[order[1:]].tolist(), agree.tolist()):
             flip[i] = flip[p] if same else not flip[p]
-    return np.where(flip[:, None], -normals, normals)
+    oriented = np.where(flip[:, None], -normals, normals)
+    return (oriented, label) if with_parts else oriented
 
 
 @dataclass
@@ -770,13 +778,19 @@ class Prepared:
     neighbours : int
         Neighbourhood size used, points.
     normals_from : str
-        ``"file"``, ``"viewpoints"`` or ``"propagation"``.
+        ``"file"``, ``"viewpoints"``, ``"outside"`` (propagation, then
+        checked point by point against the empty space outside the cloud:
+        :mod:`cageloop.outside`) or ``"propagation"``.
+    two_sided : (n,) bool
+        Points on sheets with empty space on both sides (thin parts of a
+        cloud without view points); the offset surface lies on both sides.
     """
 
     points: np.ndarray
     normals: np.ndarray
     neighbours: int
     normals_from: str
+    two_sided: np.ndarray | None = None
 
 
 def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0) -> Prepared:
@@ -786,7 +800,8 @@ def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0) -> Prepa
     noise (:func:`neighbourhood_size`); every point is projected onto its
     neighbourhood plane (:func:`project_to_planes`). Normals are the
     cloud's own when it has them, otherwise the planes' normals oriented
-    toward the view points when known, else by propagation.
+    toward the view points when known, else by propagation corrected by
+    the empty space outside the cloud (:func:`orient_without_views`).
     """
     k = neighbours or neighbourhood_size(cloud.points, seed=seed)
     points, normals = project_to_planes(cloud.points, k)
@@ -795,12 +810,53 @@ def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0) -> Prepa
     if cloud.viewpoints is not None and cloud.view is not None:
         return Prepared(points, orient_toward_viewpoints(cloud.points, normals, cloud.viewpoints, cloud.view),
                         k, "viewpoints")
-    normals = orient_by_propagation(points, normals)
     if cloud.viewpoints is not None:  # view points without per-point views: they settle the overall sign
+        normals = orient_by_propagation(points, normals)
         toward = orient_toward_viewpoints(points, normals, cloud.viewpoints)
         if np.einsum("ij,ij->i", toward, normals).mean() < 0:
             normals = -normals
-    return Prepared(points, normals, k, "propagation")
+        return Prepared(points, normals, k, "propagation")
+    normals, part = orient_by_propagation(points, normals, with_parts=True)
+    normals, two_sided, how = orient_without_views(points, normals, part)
+    return Prepared(points, normals, k, how, two_sided)
+
+
+#: A cloud without an inside is read as a sheet (two-sided) when at least
+#: this fraction of its points have empty space on both sides.
+SHEET_FRACTION = 0.5
+
+
+def orient_without_views(points: np.ndarray, propagated: np.ndarray, part: np.ndarray | None = None) -> tuple:
+    """Normals (n, 3), two-sided mask (n,) and how they were found, for a
+    cloud (n, 3) that says nothing of its sensors, from normals (n, 3)
+    oriented by propagation (:func:`orient_by_propagation`; ``part`` (n,)
+    labels its parts, None: one part), checked against the empty space
+    around the cloud (:mod:`cageloop.outside`).
+
+    When the cloud encloses an inside, each part of the propagation takes
+    the sign most of its decided points ask for (the propagation alone
+    turned Tucano inside out from one wrong seed: 93% of its normals
+    flipped at noise 0.01; after this 8%, all on its open rims), and then
+    every decided point its own sign. Points on sheets with empty space on
+    both sides are two-sided. A cloud that encloses nothing but is a sheet
+    at most of its points (a thin object such as tweezers under noise) has
+    those points two-sided and keeps the propagated signs. Otherwise (a
+    partial cloud) the propagated normals stand.
+    """
+    from .outside import classify_sides
+
+    part = np.zeros(len(points), dtype=np.int64) if part is None else np.asarray(part, dtype=np.int64)
+    sides = classify_sides(points, propagated)
+    if not sides.enclosed:
+        if sides.both_outside.mean() >= SHEET_FRACTION:
+            return propagated, sides.two_sided, "outside"
+        return propagated, np.zeros(len(points), dtype=bool), "propagation"
+    one_sided = sides.decided & ~sides.two_sided
+    votes = np.bincount(part[one_sided], weights=np.where(sides.flip[one_sided], 1.0, -1.0),
+                        minlength=part.max() + 1)
+    flip = (votes > 0)[part]  # the part's majority wants the other sign
+    flip[one_sided] = sides.flip[one_sided]
+    return np.where(flip[:, None], -propagated, propagated), sides.two_sided, "outside"
 
 
 # ---------------------------------------------------------------- closing what no sensor saw

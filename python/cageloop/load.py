@@ -248,6 +248,10 @@ class Surface:
         sensor saw: (points (m, 3), values (m,)), metres (see
         :func:`cageloop.cloud.far_field_constraints` and
         :func:`cageloop.cloud.shadow_constraints`); None for meshes.
+    two_sided : (n,) bool or None
+        Samples on sheets with empty space on both sides (a cloud's thin
+        parts, :func:`cageloop.cloud.orient_without_views`): the offset
+        surface lies on both sides of them. None: every sample one-sided.
     """
 
     points: np.ndarray
@@ -260,6 +264,7 @@ class Surface:
     watertight: bool = False
     viewpoints: np.ndarray | None = None
     constraints: tuple | None = None
+    two_sided: np.ndarray | None = None
 
 
 def mesh_surface(loaded: LoadedObject, count: int, seed: int) -> Surface:
@@ -305,7 +310,7 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
             cloud.viewpoints = cloud.viewpoints * scale
     bounds = np.array([cloud.points.min(axis=0), cloud.points.max(axis=0)])
     ready = prepare(cloud, seed=seed)
-    points, normals = ready.points, ready.normals
+    points, normals, two_sided = ready.points, ready.normals, ready.two_sided
     constraints = [far_field_constraints(points)]
     if cloud.viewpoints is not None and cloud.view is not None:
         extent = float(np.ptp(points, axis=0).max())
@@ -315,8 +320,11 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     if len(points) > count:
         pick = np.sort(np.random.default_rng(seed).choice(len(points), count, replace=False))
         points, normals = points[pick], normals[pick]
+        two_sided = None if two_sided is None else two_sided[pick]
+    if two_sided is not None and not two_sided.any():
+        two_sided = None
     return Surface(points, normals, bounds, scale, cloud.source, "cloud", None, False,
-                   cloud.viewpoints, constraints)
+                   cloud.viewpoints, constraints, two_sided)
 
 
 def is_cloud_file(source) -> bool:

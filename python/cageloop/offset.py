@@ -62,6 +62,11 @@ from .errors import CageloopInputError
 CLOUD_SMOOTHING = 0.015
 
 
+#: A two-sided sample's back offset is used only when at least this
+#: fraction of r is free behind it (a sheet, not a thin part with two sides).
+BACK_OFFSET_MIN = 0.5
+
+
 @dataclass
 class OffsetField:
     """A fitted offset RBF.
@@ -178,7 +183,8 @@ def solve_rbf(centres: np.ndarray, values: np.ndarray, smoothing: float = 0.0):
 
 
 def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres: int = 1000,
-                     seed: int = 0, smoothing: float = 0.0, constraints=None) -> OffsetField:
+                     seed: int = 0, smoothing: float = 0.0, constraints=None,
+                     two_sided: np.ndarray | None = None) -> OffsetField:
     """Fit f from dense oriented samples of the object's surface.
 
     Parameters
@@ -199,6 +205,9 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
         Extra centres with prescribed values of f, metres, e.g. where a
         scan saw nothing (:attr:`cageloop.load.Surface.constraints`); they
         are not used for clearance or accuracy. None (default) adds none.
+    two_sided : (n,) bool or None
+        Samples on sheets: each chosen one gets an offset point on both
+        sides (x ± d·n). None (default): one side, along +n.
     """
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
@@ -209,8 +218,17 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
     x, n = points[chosen], normals[chosen]
     d = safe_offsets(x, n, r, surface, tolerance=spacing)
     keep = d > 0.05 * r  # an offset point squeezed onto the surface adds nothing
-    all_centres = np.vstack([x, x[keep] + d[keep, None] * n[keep]])
-    values = np.concatenate([np.zeros(len(x)), d[keep]])
+    if two_sided is not None:
+        back = np.asarray(two_sided, dtype=bool)[chosen]
+        x_back, n_back = x[back], -n[back]
+        d_back = safe_offsets(x_back, n_back, r, surface, tolerance=spacing)
+        x, n, d = np.vstack([x, x_back]), np.vstack([n, n_back]), np.concatenate([d, d_back])
+        # a back offset cut short by the far side of a part (thin, but with
+        # two sampled sides) would put f > 0 inside it: only sheets get one
+        keep = np.concatenate([keep, d_back >= BACK_OFFSET_MIN * r])
+    on_surface = points[chosen]
+    all_centres = np.vstack([on_surface, x[keep] + d[keep, None] * n[keep]])
+    values = np.concatenate([np.zeros(len(on_surface)), d[keep]])
     if constraints is not None and len(constraints[0]):
         all_centres = np.vstack([all_centres, np.asarray(constraints[0], dtype=np.float64).reshape(-1, 3)])
         values = np.concatenate([values, np.asarray(constraints[1], dtype=np.float64).reshape(-1)])
@@ -237,3 +255,14 @@ def held_out_accuracy(f: OffsetField, points, normals, chosen, r, surface, spaci
         "offset_median": float(np.median(off)),
         "offset_p95": float(np.percentile(off, 95)),
     }
+
+
+def fit_surface_offset(surface, r: float, centres: int = 1000, seed: int = 0) -> OffsetField:
+    """The planner's fit of f for a :class:`cageloop.load.Surface`: meshes
+    interpolate, clouds are smoothed (λ = :data:`CLOUD_SMOOTHING` × size)
+    and bring their constraints and two-sided samples. ``centres`` is
+    capped at a quarter of the samples."""
+    size = float(np.ptp(surface.bounds, axis=0).max())
+    smoothing = CLOUD_SMOOTHING * size if surface.kind == "cloud" else 0.0
+    return fit_offset_field(surface.points, surface.normals, r, min(centres, len(surface.points) // 4), seed,
+                            smoothing=smoothing, constraints=surface.constraints, two_sided=surface.two_sided)

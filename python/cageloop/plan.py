@@ -21,7 +21,8 @@ from .grasp import ObjectDistance, configure
 from .gripper import Gripper, load_gripper
 from .load import Surface, load_surface
 from .loops import LoopParams, find_loops
-from .offset import CLOUD_SMOOTHING, OffsetField, fit_offset_field
+from .offset import OffsetField, fit_surface_offset
+from .outside import solid_centroid
 from .progress import Progress
 from .ranking import DEFAULT_WEIGHTS, loop_terms, parse_gravity, parse_weights, score
 from .sampling import BasePoints
@@ -243,14 +244,12 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         obj = load_surface(source, size, SURFACE_SAMPLES, seed)
         pts, nrm = obj.points, obj.normals
     with prog.stage("offset surface"):
-        smoothing = CLOUD_SMOOTHING * float(np.ptp(obj.bounds, axis=0).max()) if obj.kind == "cloud" else 0.0
-        f = fit_offset_field(pts, nrm, r_loops, min(rbf_centres, len(pts) // 4), seed,
-                             smoothing=smoothing, constraints=obj.constraints)
+        f = fit_surface_offset(obj, r_loops, rbf_centres, seed)
     with prog.stage("grasping space"):
         space = build_grasping_space(f, obj.bounds, resolution,
                                      shell_voxels=SURFACE_SHELL_VOXELS if surface_mode else None)
     with prog.stage("base points"):
-        bases = choose_base_points(f, pts, nrm, options.base_points, seed)
+        bases = choose_base_points(f, pts, nrm, options.base_points, seed, obj.two_sided)
     with prog.stage("loops", total=len(bases.points)):
         search = find_loops(space, bases.points, hand.finger_length, LoopParams(), progress=prog.update)
     with prog.stage("grasps", total=min(len(search.loops), 2 * max_loops)):
@@ -263,11 +262,14 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
 
 
 def centre_of_gravity(obj: Surface) -> np.ndarray:
-    """Centre of mass (3,) of a watertight mesh (uniform density), else the
-    mean of the area-uniform surface samples."""
+    """Centre of mass (3,), uniform density: exact for a watertight mesh;
+    else the centre of the solid the samples enclose
+    (:func:`cageloop.outside.solid_centroid`: clouds, open meshes); else
+    (a sheet, a partial cloud) the mean of the area-uniform samples."""
     if obj.mesh is not None and obj.watertight and obj.mesh.volume > 0:
         return np.asarray(obj.mesh.center_mass, float)
-    return obj.points.mean(axis=0)
+    centre = solid_centroid(obj.points)
+    return obj.points.mean(axis=0) if centre is None else centre
 
 
 def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: GraspingSpace, hand: Gripper,

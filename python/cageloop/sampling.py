@@ -59,7 +59,7 @@ def principal_curvatures(f: OffsetField, points: np.ndarray) -> np.ndarray:
 
 
 def base_points(f: OffsetField, points: np.ndarray, normals: np.ndarray, count: int = 500,
-                seed: int = 0) -> BasePoints:
+                seed: int = 0, two_sided: np.ndarray | None = None) -> BasePoints:
     """Choose base points.
 
     Parameters
@@ -69,11 +69,15 @@ def base_points(f: OffsetField, points: np.ndarray, normals: np.ndarray, count: 
         Dense oriented surface samples, metres.
     count : int
         Number of candidates before the curvature filter.
+    two_sided : (n,) bool or None
+        Samples on sheets, pushed out on both sides.
     """
     r = f.r
     tree = cKDTree(points)
     spacing = float(np.median(tree.query(points, k=2)[0][:, 1]))
     pushed = points + r * normals
+    if two_sided is not None:
+        pushed = np.vstack([pushed, (points - r * normals)[np.asarray(two_sided, dtype=bool)]])
     gap, _ = tree.query(pushed)
     clear = np.nonzero(gap >= r - spacing)[0]
     chosen = clear[spread_subset(pushed[clear], count, seed)]

@@ -199,14 +199,12 @@ def rebuild_object(doc: dict, plan_path: str):
 def rebuild_offset(doc: dict, surface):
     """Triangles of S_r (vertices (p, 3) m, faces (q, 3)) re-fitted as the
     planner did: same samples, r, RBF centres, seed and grid resolution."""
-    from .offset import fit_offset_field
+    from .offset import fit_surface_offset
     from .space import build_grasping_space
     from .viz import offset_surface
 
     o = doc["options"]
-    r = field_offset(doc)
-    f = fit_offset_field(surface.points, surface.normals, r, min(o["rbf_centres"], len(surface.points) // 4),
-                         o["seed"])
+    f = fit_surface_offset(surface, field_offset(doc), o["rbf_centres"], o["seed"])
     space = build_grasping_space(f, surface.bounds, o["resolution"])
     return offset_surface(space.field, space.origin, space.spacing, space.r)
 
