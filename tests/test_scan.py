@@ -75,10 +75,16 @@ def test_depth_noise_follows_the_structured_light_model():
     noisy = scan_mesh(plane, cameras=[cam], stride=2, seed=1, noise=0.01)
     assert np.std((noisy.points - exact) @ cam.forward) == pytest.approx(
         np.sqrt(np.mean(expected**2) + 0.004**2), rel=0.05)
-    # points move along their rays only: depth noise, no lateral noise
+    # lateral noise across the rays: 0.8 px × depth / focal length, in each image axis
     rays = exact - cam.position
-    lateral = np.cross(noisy.points - cam.position, rays / np.linalg.norm(rays, axis=1, keepdims=True))
-    assert np.abs(lateral).max() < 1e-9
+    across = np.cross(noisy.points - exact, rays / np.linalg.norm(rays, axis=1, keepdims=True))
+    expected_lateral = NoiseModel().lateral(depth, incidence, cam.fx)
+    assert np.sqrt(np.mean(np.sum(across**2, axis=1)) / 2) == pytest.approx(
+        np.sqrt(np.mean(expected_lateral**2)), rel=0.05)
+    assert np.sqrt(np.mean(expected_lateral**2)) == pytest.approx(0.8 * 1.0 / cam.fx, rel=0.05)
+    # a noiseless sensor returns the exact hits
+    quiet = scan_mesh(plane, cameras=[cam], stride=2, seed=1, sensor=NoiseModel(0, 0, 0, 0, 0, 0))
+    assert np.abs(quiet.points - exact).max() < 1e-12
 
 
 def test_scans_are_deterministic_for_a_seed():

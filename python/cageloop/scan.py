@@ -31,7 +31,9 @@ cloud. Here a triangle mesh stands in for the object:
    2012, Sensors 12:1437, measured the same quadratic growth, 1.4 mm at
    1 m), plus, for the paper's noise experiment, Gaussian depth noise of
    σ = ``noise`` × the object's size (longest bounding-box extent);
-   lateral noise and disparity quantisation are not modelled;
+   lateral noise in the image plane from the same paper, (0.8 + 0.035·θ/(π/2 − θ))
+   pixels × depth / focal length, i.e. 1.1 mm at 0.8 m face-on; disparity
+   quantisation is not modelled;
 5. normals estimated per view from the noisy points (PCA of the nearest
    neighbours, :func:`cageloop.cloud.estimate_normals`) and turned toward
    that view's camera: a real sensor gives no normals either.
@@ -48,7 +50,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from .cloud import NORMAL_NEIGHBOURS, Cloud, estimate_normals, orient_toward_viewpoints
+from .cloud import Cloud, estimate_normals, neighbourhood_size, orient_toward_viewpoints
 from .errors import CageloopInputError
 
 #: Image size (pixels) and field of view (degrees) of an Xtion Pro / Kinect v1.
@@ -158,19 +160,38 @@ def _frame(up, front) -> tuple:
     return up, ahead / np.linalg.norm(ahead)
 
 
+#: Per-view normal neighbourhood of a scan, points: the default sensor's
+#: noise at 0.8 m (about 2 mm axial and 1 mm lateral) exceeds the point
+#: spacing (1.4 mm); on the torus 30 neighbours left a median normal error
+#: of 8.6°, 60 leave 5.4° (120: 4.7°, but 5% of normals beyond 17°).
+SCAN_NORMAL_NEIGHBOURS = 60
+
+
 @dataclass
 class NoiseModel:
-    """Axial depth noise of a structured-light sensor, metres.
+    """Depth noise of a structured-light sensor, metres.
 
-    σ_z(z, θ) = a + b·(z − z0)² + c/√z · θ²/(π/2 − θ)², defaults from Nguyen,
-    Izadi and Lovell 2012 (Kinect v1): a = 1.2 mm, b = 1.9 mm/m², z0 = 0.4 m,
-    c = 0.1 mm·√m. ``NoiseModel(0, 0, 0, 0)`` is a noiseless sensor.
+    Axial (along the ray): σ_z(z, θ) = a + b·(z − z0)² + c/√z · θ²/(π/2 − θ)²;
+    lateral (in the image plane, each of two axes): σ_L(z, θ) = (l0 + l1·θ/(π/2 − θ))
+    pixels × z / f. Defaults from Nguyen, Izadi and Lovell 2012 (Kinect v1):
+    a = 1.2 mm, b = 1.9 mm/m², z0 = 0.4 m, c = 0.1 mm·√m, l0 = 0.8 px,
+    l1 = 0.035 px. ``NoiseModel(0, 0, 0, 0, 0, 0)`` is a noiseless sensor.
     """
 
     a: float = 0.0012
     b: float = 0.0019
     z0: float = 0.4
     c: float = 0.0001
+    l0: float = 0.8
+    l1: float = 0.035
+
+    def lateral(self, depth: np.ndarray, incidence: np.ndarray, focal: float) -> np.ndarray:
+        """σ_L (k,) metres for depths (k,) metres, incidence angles (k,)
+        radians and a focal length in pixels (1.1 mm at 0.8 m face-on for
+        a 640-pixel, 58° camera)."""
+        theta = np.minimum(np.asarray(incidence, dtype=np.float64), math.radians(89.0))
+        pixels = self.l0 + self.l1 * theta / (math.pi / 2 - theta)
+        return pixels * np.asarray(depth, dtype=np.float64) / float(focal)
 
     def sigma(self, depth: np.ndarray, incidence: np.ndarray) -> np.ndarray:
         """σ_z (k,) metres for depths (k,) metres and incidence angles (k,) radians."""
@@ -262,7 +283,7 @@ def render(mesh: trimesh.Trimesh, camera: Camera, stride: int = 1, max_incidence
 
 def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elevation_deg: float = 30.0,
               noise: float = 0.0, sensor: NoiseModel | None = None, stride: int = 1,
-              max_incidence_deg: float = 75.0, normal_neighbours: int = NORMAL_NEIGHBOURS,
+              max_incidence_deg: float = 75.0, normal_neighbours: int | None = None,
               seed: int = 0, up=(0.0, 0.0, 1.0), front=(0.0, -1.0, 0.0),
               cameras: list | None = None) -> Scan:
     """Scan a mesh with simulated depth cameras and fuse the views.
@@ -287,8 +308,10 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         Cast every stride-th pixel row and column (1: the full 640×480).
     max_incidence_deg : float
         Grazing returns beyond this angle are dropped.
-    normal_neighbours : int
-        Neighbourhood of the per-view normal estimation, points.
+    normal_neighbours : int or None
+        Neighbourhood of the per-view normal estimation, points; None
+        (default): :data:`SCAN_NORMAL_NEIGHBOURS`, or more when the view's
+        noise asks for it (:func:`cageloop.cloud.neighbourhood_size`).
     seed : int
         Seed of the noise.
     up, front : (3,) float
@@ -314,9 +337,12 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         noisy = depth + sigma * rng.standard_normal(len(depth))
         cos_axis = dirs @ cam.forward  # depth / range along the ray
         p = cam.position + dirs * (noisy / cos_axis)[:, None]
+        lateral = sensor.lateral(depth, incidence, 0.5 * (cam.fx + cam.fy))
+        p += (lateral[:, None] * rng.standard_normal((len(p), 2))) @ cam.rotation[:, :2].T
         if len(p) < 3:
             continue
-        n = estimate_normals(p, normal_neighbours)
+        k = normal_neighbours or max(SCAN_NORMAL_NEIGHBOURS, neighbourhood_size(p, seed=seed))
+        n = estimate_normals(p, k)
         n = orient_toward_viewpoints(p, n, cam.position[None], np.zeros(len(p), dtype=int))
         pts.append(p)
         nrm.append(n)
