@@ -212,6 +212,14 @@ def test_plan_on_a_cloud_file_through_the_cli(tmp_path):
                  "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["input"]["kind"] == "cloud" and doc["object"]["watertight"] is False
+    # how the cloud was read and fitted is on record
+    read = doc["object"]["cloud"]
+    assert read["points"] == 20000 and read["normals_from"] == "outside" and read["two_sided"] == 0
+    assert read["far_field"] == 300 and read["shadow"] == 0
+    offset = doc["offset"]
+    assert offset["smoothing"] == pytest.approx(0.015 * 0.14, rel=0.01)  # λ = 0.015 × size
+    assert offset["constraints"] == 300
+    assert offset["surface"] + offset["offset"] + offset["constraints"] == offset["centres"]
     assert doc["loops"]
     from cageloop.topology import circle, linking_number
     best = np.asarray(doc["loops"][0]["points"])

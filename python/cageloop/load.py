@@ -252,6 +252,10 @@ class Surface:
         Samples on sheets with empty space on both sides (a cloud's thin
         parts, :func:`cageloop.cloud.orient_without_views`): the offset
         surface lies on both sides of them. None: every sample one-sided.
+    cloud_info : dict or None
+        For clouds, how they were prepared: ``points`` read, ``neighbours``
+        (denoising and normals), ``normals_from``, ``two_sided`` samples,
+        ``far_field`` and ``shadow`` constraints.
     """
 
     points: np.ndarray
@@ -265,6 +269,7 @@ class Surface:
     viewpoints: np.ndarray | None = None
     constraints: tuple | None = None
     two_sided: np.ndarray | None = None
+    cloud_info: dict | None = None
 
 
 def mesh_surface(loaded: LoadedObject, count: int, seed: int) -> Surface:
@@ -316,6 +321,10 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
         extent = float(np.ptp(points, axis=0).max())
         constraints.append(shadow_constraints(points, cloud.view, cloud.viewpoints,
                                               SHADOW_DEPTHS * extent, SHADOW_COUNT, seed))
+    info = {"points": int(len(points)), "neighbours": int(ready.neighbours), "normals_from": ready.normals_from,
+            "two_sided": int(0 if two_sided is None else np.count_nonzero(two_sided)),
+            "far_field": int(len(constraints[0][1])),
+            "shadow": int(len(constraints[1][1])) if len(constraints) > 1 else 0}
     constraints = (np.vstack([c[0] for c in constraints]), np.concatenate([c[1] for c in constraints]))
     if len(points) > count:
         pick = np.sort(np.random.default_rng(seed).choice(len(points), count, replace=False))
@@ -324,7 +333,7 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     if two_sided is not None and not two_sided.any():
         two_sided = None
     return Surface(points, normals, bounds, scale, cloud.source, "cloud", None, False,
-                   cloud.viewpoints, constraints, two_sided)
+                   cloud.viewpoints, constraints, two_sided, info)
 
 
 def is_cloud_file(source) -> bool:

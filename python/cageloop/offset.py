@@ -85,6 +85,10 @@ class OffsetField:
         Residuals on held-out samples, metres: ``surface_median``,
         ``surface_p95`` (|f| on the surface) and ``offset_median``,
         ``offset_p95`` (|f − d| at offset points).
+    terms : dict
+        What the centres are: ``surface``, ``offset`` (of which
+        ``back_offset`` on the back of two-sided samples) and
+        ``constraints`` counts, and the ``smoothing`` λ (metres).
     """
 
     centres: np.ndarray
@@ -92,6 +96,7 @@ class OffsetField:
     poly: np.ndarray
     r: float
     accuracy: dict = field(default_factory=dict)
+    terms: dict = field(default_factory=dict)
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """f at points (n, 3) → (n,)."""
@@ -234,6 +239,10 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
         values = np.concatenate([values, np.asarray(constraints[1], dtype=np.float64).reshape(-1)])
     weights, poly = solve_rbf(all_centres, values, smoothing)
     fitted = OffsetField(all_centres, weights, poly, float(r))
+    fitted.terms = {"surface": int(len(on_surface)), "offset": int(keep.sum()),
+                    "back_offset": int(keep[len(chosen):].sum()),
+                    "constraints": int(len(all_centres) - len(on_surface) - keep.sum()),
+                    "smoothing": float(smoothing)}
     fitted.accuracy = held_out_accuracy(fitted, points, normals, chosen, r, surface, spacing, seed)
     return fitted
 

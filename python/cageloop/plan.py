@@ -111,6 +111,7 @@ class Plan:
                 "scale": _num(self.object.scale),
                 "bounds": _round(self.object.bounds),
                 "watertight": bool(self.object.watertight),
+                **({"cloud": self.object.cloud_info} if self.object.cloud_info else {}),
             },
             "gripper": {
                 "name": self.gripper.name,
@@ -121,6 +122,7 @@ class Plan:
             "options": self.options.to_dict(),
             "grasping_space": self.grasping_space,
             "offset": {"centres": int(len(self.offset.centres)),
+                       **{k: (_num(v) if isinstance(v, float) else int(v)) for k, v in self.offset.terms.items()},
                        "accuracy": {k: _num(v) for k, v in self.offset.accuracy.items()}},
             "space": {"shape": [int(n) for n in self.space.shape], "voxel": _num(self.space.spacing),
                       "voxels": self.space.voxel_count, "hull_planes": int(len(self.space.hull))},
