@@ -44,7 +44,7 @@ def test_plan_writes_the_contracted_json(tmp_path):
     keys = [(not l["feasible"], l["score"]) for l in doc["loops"]]
     assert keys == sorted(keys)
     for loop in doc["loops"]:
-        assert set(loop["score_terms"]) == {"centre", "tilt", "length", "stability"}
+        assert set(loop["score_terms"]) == {"centre", "tilt", "length", "stability", "support"}
         assert np.asarray(loop["grasp"]["pose"]).shape == (4, 4)
 
 

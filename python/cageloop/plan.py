@@ -255,7 +255,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     with prog.stage("loops", total=len(bases.points)):
         search = find_loops(space, bases.points, hand.finger_length, LoopParams(), progress=prog.update)
     with prog.stage("grasps", total=min(len(search.loops), 2 * max_loops)):
-        loops = rank_and_configure(search.loops[: 2 * max_loops], obj, f, space, hand, options, prog.update)
+        loops = rank_and_configure(search.loops[: 2 * max_loops], obj, f, space, hand, options, prog.update,
+                                   bases_used=search.stats.get("bases_used", len(bases.points)))
     loops = loops[:max_loops]
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
@@ -275,7 +276,7 @@ def centre_of_gravity(obj: Surface) -> np.ndarray:
 
 
 def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: GraspingSpace, hand: Gripper,
-                       options: PlanOptions, progress=None) -> list:
+                       options: PlanOptions, progress=None, bases_used: int = 500) -> list:
     """Gripper configuration and interference check for each loop (§V-B),
     ranking terms and score (§III-A); feasible loops first, each group by
     score."""
@@ -286,7 +287,8 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
     cone_samples = cKDTree(obj.points[:: max(1, len(obj.points) // 4000)])
     for k, loop in enumerate(loops):
         loop.grasp = configure(loop.points, f, hand, cone_samples, distance, -gravity, space.spacing)
-        loop.score_terms = loop_terms(loop.points, loop.length, loop.stable, hand, cog, size, gravity)
+        loop.score_terms = loop_terms(loop.points, loop.length, loop.stable, hand, cog, size, gravity,
+                                      loop.support, bases_used)
         loop.score = score(loop.score_terms, options.weights)
         if progress:
             progress(k + 1, len(loops))

@@ -1,6 +1,6 @@
 """Stage 9 (paper §III-A): ranking loops by the paper's mechanical criteria.
 
-Each loop gets four terms, each in [0, 1], lower is better, and the score
+Each loop gets five terms, each in [0, 1], lower is better, and the score
 Σ wᵢ·termᵢ (lower is better):
 
 ``centre``
@@ -16,10 +16,21 @@ Each loop gets four terms, each in [0, 1], lower is better, and the score
     too short for palm and fingers and loops near the 4h limit score worse.
 ``stability``
     0 for a stable loop, 1 for one that holds only by symmetry.
+``support``
+    1 − ln(s)/ln(s*), clipped to [0, 1], where s is the loop's support (how
+    many raw loops, each from one base point's distance field, merged into
+    it) and s* = :data:`SUPPORT_TARGET` of the base points used: 1 for a
+    loop found once, 0 from s*. Not one of the paper's criteria: a loop
+    that only one or two of ~500 base points find threads a passage that
+    sampling luck decides, and it comes and goes with the seed and with
+    noise (measured: the best loop of Fertility at 0.20 m had support 2;
+    with seeds 1–3 the best was another loop each time, 0.11–0.19 of the
+    size away, and under noise 0.01 it was replaced by a support-1
+    variant).
 
-Default weights: centre 1, tilt 1, length 0.5, stability 0.5; raising a
-weight makes its criterion decide more of the order. Feasible grasps are
-listed before infeasible ones whatever their score.
+Default weights: centre 1, tilt 1, length 0.5, stability 0.5, support 1;
+raising a weight makes its criterion decide more of the order. Feasible
+grasps are listed before infeasible ones whatever their score.
 """
 
 from __future__ import annotations
@@ -32,7 +43,11 @@ from .errors import CageloopInputError
 from .gripper import Gripper
 from .topology import plane_normal
 
-DEFAULT_WEIGHTS = {"centre": 1.0, "tilt": 1.0, "length": 0.5, "stability": 0.5}
+DEFAULT_WEIGHTS = {"centre": 1.0, "tilt": 1.0, "length": 0.5, "stability": 0.5, "support": 1.0}
+
+#: s* of the support term: loops found from this fraction of the base points
+#: used (about 25 of 500) count as fully supported.
+SUPPORT_TARGET = 0.05
 
 
 def parse_weights(text: str | dict | None) -> dict:
@@ -74,9 +89,15 @@ def ideal_length(hand: Gripper) -> float:
     return 2 * hand.finger_length + (max(ys) - min(ys))
 
 
+def support_term(support: int, bases_used: int) -> float:
+    """1 − ln(support)/ln(s*), in [0, 1], s* = SUPPORT_TARGET × bases_used (at least 2)."""
+    target = max(2.0, SUPPORT_TARGET * float(bases_used))
+    return float(min(1.0, max(0.0, 1.0 - math.log(max(1, support)) / math.log(target))))
+
+
 def loop_terms(points: np.ndarray, length: float, stable: bool, hand: Gripper, cog: np.ndarray,
-               size: float, gravity: np.ndarray) -> dict:
-    """The four ranking terms of one loop (see the module docstring)."""
+               size: float, gravity: np.ndarray, support: int = 1, bases_used: int = 1) -> dict:
+    """The five ranking terms of one loop (see the module docstring)."""
     centre = points.mean(axis=0)
     normal = plane_normal(points)
     tilt = math.degrees(math.acos(min(1.0, abs(float(normal @ gravity)))))
@@ -86,6 +107,7 @@ def loop_terms(points: np.ndarray, length: float, stable: bool, hand: Gripper, c
         "tilt": tilt / 90.0,
         "length": float(min(1.0, abs(length - target) / target)),
         "stability": 0.0 if stable else 1.0,
+        "support": support_term(support, bases_used),
     }
 
 
