@@ -16,14 +16,20 @@ shared models at 0.20 m) the pipeline runs on
   0.8 m, 30° above the object, structured-light depth noise; shared models
   with y up and their front toward +z, as OBJ files have them),
 
-and prints one row per run: points, loops found, the best loop's length,
+and prints one row per model and input, medians over the seeds
+(``--seeds``, default 0 1 2: noise, samples and planner all change): points,
+loops found, the best loop's length,
 its clearance from the true mesh (smallest distance, mm, against r − one
 voxel), and its distance to the clean mesh's best loop: the symmetric mean
 closest-point distance between the two polylines over the object's size
 (``Δ best``), and the same to the nearest of the clean mesh's loops
 (``Δ nearest``: a noisy plan may rank another loop of the clean set first),
 and the distance of the clean best loop to the nearest loop of the noisy
-plan (``Δ found``: whether the loop survives the noise, whatever the ranking).
+plan (``Δ found``: whether the loop survives the noise, whatever the ranking);
+``Δ best ≤ 0.05`` counts the seeds where the issue's bound holds, and the
+"min clearance all" column is the worst over every loop of every seed.
+Each seed's noisy runs are compared with the clean mesh planned with the
+same seed.
 On the torus every meridian is the same loop, so there the distances are
 taken after turning the loop about the z-axis onto the reference's azimuth.
 
@@ -67,7 +73,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="PNG to write (default out/noise.png in the checkout; '' for none)")
     p.add_argument("--smoothing", nargs="*", type=float, default=[], help="also run clouds with these λ (m)")
     p.add_argument("--markdown", action="store_true", help="print a GitHub markdown table")
-    p.add_argument("--seed", type=int, default=0, help="seed of the samples, noise and plans")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
+                   help="seeds of the samples, noise and plans; every run is repeated for each and the "
+                        "table gives medians (default 0 1 2)")
     return p.parse_args(argv)
 
 
@@ -140,7 +148,7 @@ def run_model(name: str, levels, smoothing, seed: int) -> list:
     t = time.perf_counter()
     clean = cageloop.plan(mesh, seed=seed)
     rows.append(measure(name, "mesh", mesh, clean, clean.loops, mesh.vertices, time.perf_counter() - t))
-    print(f"{name}: mesh, {len(clean.loops)} loops", file=sys.stderr, flush=True)
+    print(f"{name} (seed {seed}): mesh, {len(clean.loops)} loops", file=sys.stderr, flush=True)
     for level in levels:
         cloud = noisy_cloud(mesh, level, seed)
         for lam in [None, *smoothing]:
@@ -165,15 +173,41 @@ def run_model(name: str, levels, smoothing, seed: int) -> list:
 
 
 COLUMNS = ["model", "input", "points", "loops", "best length (m)", "clearance (mm)", "r − voxel (mm)",
-           "min clearance all (mm)", "Δ best / size", "Δ nearest / size", "Δ found / size", "time (s)"]
+           "min clearance all (mm)", "Δ best / size", "Δ best ≤ 0.05", "Δ nearest / size", "Δ found / size",
+           "time (s)"]
+NUMERIC = ["points", "loops", "length", "clearance", "need", "all_clear", "d_best", "d_near", "d_found", "seconds"]
+
+
+def aggregate(rows) -> list:
+    """One row per (model, input): medians over the seeds of every number
+    (NaN runs, with no loop, count as NaN), the smallest of ``all_clear``
+    (the worst clearance of any loop in any seed), the number of seeds
+    whose Δ best is at most 0.05 (``within``) and the first seed's loops
+    and cloud for the figure."""
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["model"], r["input"]), []).append(r)
+    out = []
+    for (model_name, label), runs in groups.items():
+        row = dict(runs[0])
+        for key in NUMERIC:
+            values = np.array([r[key] for r in runs], dtype=float)
+            row[key] = float(np.median(values)) if np.isfinite(values).all() else (
+                float(np.median(values[np.isfinite(values)])) if np.isfinite(values).any() else float("nan"))
+        clear = [r["all_clear"] for r in runs if r["all_clear"] == r["all_clear"]]
+        row["all_clear"] = min(clear) if clear else float("nan")
+        row["within"] = f"{sum(1 for r in runs if r['d_best'] <= 0.05)}/{len(runs)}"
+        out.append(row)
+    return out
 
 
 def cells(row) -> list:
     """Formatted cells of one row."""
     f = lambda v, fmt: "–" if v != v else format(v, fmt)
-    return [row["model"], row["input"], str(row["points"]), str(row["loops"]), f(row["length"], ".4f"),
+    return [row["model"], row["input"], f(row["points"], ".0f"), f(row["loops"], ".0f"), f(row["length"], ".4f"),
             f(row["clearance"] * 1000, ".1f"), f(row["need"] * 1000, ".1f"), f(row["all_clear"] * 1000, ".1f"),
-            f(row["d_best"], ".4f"), f(row["d_near"], ".4f"), f(row["d_found"], ".4f"), f(row["seconds"], ".1f")]
+            f(row["d_best"], ".4f"), row.get("within", "–"), f(row["d_near"], ".4f"), f(row["d_found"], ".4f"),
+            f(row["seconds"], ".1f")]
 
 
 def print_table(rows, markdown: bool) -> None:
@@ -219,8 +253,8 @@ def draw(rows, path: str) -> None:
             c, h = (lo + hi) / 2, (hi - lo).max() / 2
             ax.set_xlim(c[0] - h, c[0] + h), ax.set_ylim(c[1] - h, c[1] + h), ax.set_zlim(c[2] - h, c[2] + h)
             ax.view_init(elev=20, azim=-60)
-            ax.set_title(f"{m}: {label}\n{row['loops']} loops", fontsize=7)
-    fig.suptitle("cageloop: best loop on noisy clouds (red) and on the clean mesh (blue)", fontsize=9)
+            ax.set_title(f"{m}: {label}\n{row['loops']:.0f} loops (median)", fontsize=7)
+    fig.suptitle("cageloop: best loop on noisy clouds (red) and on the clean mesh (blue), first seed", fontsize=9)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -231,10 +265,12 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     rows = []
     for name in args.models:
-        rows += run_model(name, args.levels, args.smoothing, args.seed)
-    print_table(rows, args.markdown)
+        for seed in args.seeds:
+            rows += run_model(name, args.levels, args.smoothing, seed)
+    table = aggregate(rows)
+    print_table(table, args.markdown)
     if args.figure:
-        draw(rows, args.figure)
+        draw(table, args.figure)
     return 0
 
 
