@@ -82,3 +82,55 @@ def test_the_solid_of_a_sheet_is_the_sheet():
     points = plate_cloud()
     points[:, 0] = np.where(points[:, 0] > 0, points[:, 0] * 0.5, points[:, 0])  # denser for x > 0
     assert np.linalg.norm(solid_centroid(points) - [-0.015, 0, 0]) < 0.002  # the plate now spans x in [-0.06, 0.03]
+
+
+def slab_cloud(thickness=0.005, count=20000, seed=0):
+    """Noiseless samples of a 10 × 6 cm slab, both faces resolved."""
+    slab = trimesh.creation.box((0.10, 0.06, thickness))
+    return trimesh.sample.sample_surface(slab, count, seed=seed)
+
+
+def test_a_thin_part_sampled_on_both_faces_is_not_a_sheet():
+    points, faces = slab_cloud()
+    normals = trimesh.creation.box((0.10, 0.06, 0.005)).face_normals[faces]
+    sides = classify_sides(points, normals)
+    faces_up = np.abs(normals[:, 2]) > 0.9
+    assert sides.both_outside[faces_up].mean() > 0.9  # the grid cannot resolve 5 mm ...
+    assert sides.two_sided[faces_up].mean() < 0.02  # ... but the far face is in the samples
+
+
+def test_back_offsets_cut_short_by_a_far_face_are_not_used(monkeypatch):
+    from cageloop import offset
+    from cageloop.load import Surface
+
+    points, faces = slab_cloud()
+    normals = trimesh.creation.box((0.10, 0.06, 0.005)).face_normals[faces]
+    bounds = np.array([points.min(axis=0), points.max(axis=0)])
+    forced = Surface(points, normals, bounds, 1.0, "<slab>", "mesh", two_sided=np.ones(len(points), bool))
+    centre = np.zeros((1, 3))
+    assert fit_surface_offset(forced, R_FINGER)(centre)[0] < 0  # inside the slab
+    monkeypatch.setattr(offset, "BACK_OFFSET_MIN", 0.0)
+    assert fit_surface_offset(forced, R_FINGER)(centre)[0] > 0  # the gate is what keeps it inside
+
+
+def test_tucano_cloud_is_no_longer_turned_inside_out():
+    """Propagation alone flipped 93% of Tucano's normals at noise 0.01 and
+    its best loop was 47 mm from the object; checked against the outside,
+    the cloud's best loop is the mesh's."""
+    from conftest import cached_plan, model_path
+
+    import cageloop
+    from cageloop.load import load_mesh
+
+    path = model_path("tucano.obj")
+    mesh = load_mesh(path, size=0.25).mesh
+    points, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
+    points = points + np.random.default_rng(1).normal(scale=0.01 * 0.25, size=points.shape)
+    cloud_plan = cageloop.plan(Cloud(points))
+    mesh_plan = cached_plan(path, size=0.25)
+    assert cloud_plan.object.cloud_info["normals_from"] == "outside"
+    a, b = cloud_plan.loops[0].points, mesh_plan.loops[0].points
+    gap = 0.5 * (trimesh.PointCloud(b).kdtree.query(a)[0].mean() + trimesh.PointCloud(a).kdtree.query(b)[0].mean())
+    assert gap / 0.25 < 0.05
+    clearance = trimesh.proximity.closest_point(mesh, a)[1].min()
+    assert clearance >= cloud_plan.gripper.finger_radius - cloud_plan.space.spacing

@@ -117,19 +117,21 @@ def first_free_label(labels: np.ndarray, origin: np.ndarray, cell: float, points
 def has_back_layer(points: np.ndarray, normals: np.ndarray, which: np.ndarray, cell: float,
                    reach: float, count: int = 3) -> np.ndarray:
     """For the points ``which`` (m,) of points (n, 3) with unit normals
-    (n, 3): whether at least ``count`` samples lie within half a cell of
-    the line x − t·n for t from one cell to ``reach`` (m): the far face of
-    a part that is thinner than the probes but was sampled on both faces.
-    Such a part has an inside, however thin; a sheet (a part thinner than
-    the noise, sampled as one layer) has not."""
+    (n, 3): whether at least ``count`` samples lie in balls of one cell's
+    radius centred on x − t·n, t from 1.5 cells to ``reach`` (m) in
+    half-cell steps: the far face of a part thinner than the probes but
+    sampled on both faces (half a cell deep or more). Such a part has an
+    inside, however thin; a sheet (a part thinner than the noise, sampled
+    as one layer) has not. Samples may be counted by two balls; on a 5 mm
+    slab every face point finds its far face."""
     which = np.asarray(which, dtype=np.int64)
     hits = np.zeros(len(which), dtype=np.int64)
     if not len(which):
         return hits.astype(bool)
     tree = cKDTree(points)
     x, n = points[which], normals[which]
-    for t in np.arange(cell, reach + 1e-12, 0.5 * cell):
-        hits += tree.query_ball_point(x - t * n, 0.5 * cell, return_length=True)
+    for t in np.arange(1.5 * cell, reach + 1e-12, 0.5 * cell):
+        hits += tree.query_ball_point(x - t * n, cell, return_length=True)
     return hits >= count
 
 
