@@ -147,6 +147,28 @@ def test_torus_two_view_scan_best_loop_threads_the_hole_with_clearance():
     assert clearance(mesh, best.points).min() >= need
 
 
+def test_grasps_judged_feasible_on_a_scan_are_clear_of_the_unseen_underside():
+    """The grasp check sees the fitted surface where no camera looked: with
+    the samples alone, 12 of 30 torus-scan grasps (seeds 0-2) passed the
+    check and hit the true torus from below."""
+    import copy
+
+    from cageloop.grasp import ObjectDistance, check_interference
+    from cageloop.gripper import HandModel
+
+    mesh = torus(0.05, 0.02)
+    scan = scan_mesh(mesh, views=2, seed=0)
+    plan = cageloop.plan(scan.to_cloud())
+    truth = ObjectDistance(trimesh.sample.sample_surface(mesh, 20000, seed=0)[0], mesh)
+    model = HandModel(plan.gripper)
+    feasible = [l.grasp for l in plan.loops if l.grasp.feasible]
+    assert feasible
+    for grasp in feasible:
+        judged = copy.copy(grasp)
+        check_interference(judged, model, truth, plan.space.spacing, 0.5 * plan.gripper.finger_radius)
+        assert judged.feasible, judged.reason
+
+
 @pytest.mark.parametrize("name", ["kitten.obj", "fertility.obj"])
 def test_shared_models_two_view_scans_keep_clearance_from_the_true_mesh(name):
     mesh = load_mesh(model_path(name), size=0.20).mesh

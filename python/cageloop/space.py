@@ -166,3 +166,20 @@ def _inside_hull(points: np.ndarray, hull: np.ndarray, chunk: int = 65536) -> np
         p = points[s:s + chunk]
         inside[s:s + chunk] = np.all(p @ hull[:, :3].T <= hull[:, 3], axis=1)
     return inside
+
+
+def level_surface(field: np.ndarray, origin: np.ndarray, spacing: float, level: float):
+    """Triangles of the level set {f = level} of a grid of f at cell centres
+    (marching cubes, scikit-image).
+
+    field : (nx, ny, nz) float; origin : (3,) centre of cell (0, 0, 0), metres;
+    spacing : voxel edge, metres. Returns (vertices (p, 3) metres, faces
+    (q, 3) int), or None when the grid does not cross the level.
+    """
+    from skimage.measure import marching_cubes
+
+    field = np.asarray(field, float)
+    if field.ndim != 3 or min(field.shape) < 2 or not (field.min() < level < field.max()):
+        return None
+    verts, faces, _, _ = marching_cubes(field, level=level, spacing=(spacing,) * 3, allow_degenerate=False)
+    return verts + np.asarray(origin, float), faces.astype(np.int64)

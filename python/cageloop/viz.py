@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CageloopInputError
+from .space import level_surface as offset_surface  # noqa: F401 (the name the drawings use)
 
 #: Colours: object, S_r, best loop, hand, frame axes Dir1, Dir2, n.
 OBJECT_COLOUR = "#c9b79c"
@@ -129,22 +130,6 @@ class Scene:
 
 
 # ---------------------------------------------------------------- geometry
-
-
-def offset_surface(field: np.ndarray, origin: np.ndarray, spacing: float, level: float):
-    """Triangles of the level set {f = level} of a grid of f at cell centres.
-
-    field : (nx, ny, nz) float; origin : (3,) centre of cell (0, 0, 0), metres;
-    spacing : voxel edge, metres. Returns (vertices (p, 3) metres, faces
-    (q, 3) int), or None when the grid does not cross the level.
-    """
-    from skimage.measure import marching_cubes
-
-    field = np.asarray(field, float)
-    if field.ndim != 3 or min(field.shape) < 2 or not (field.min() < level < field.max()):
-        return None
-    verts, faces, _, _ = marching_cubes(field, level=level, spacing=(spacing,) * 3, allow_degenerate=False)
-    return verts + np.asarray(origin, float), faces.astype(np.int64)
 
 
 def decimate(vertices: np.ndarray, faces: np.ndarray, max_faces: int):
