@@ -836,7 +836,7 @@ def orient_without_views(points: np.ndarray, propagated: np.ndarray, part: np.nd
     When the cloud encloses an inside, each part of the propagation takes
     the sign most of its decided points ask for (the propagation alone
     turned Tucano inside out from one wrong seed: 93% of its normals
-    flipped at noise 0.01; after this 8%, all on its open rims), and then
+    flipped at noise 0.01; after this 7%), and then
     every decided point its own sign. Points on sheets with empty space on
     both sides are two-sided. A cloud that encloses nothing but is a sheet
     at most of its points (a thin object such as tweezers under noise) has
