@@ -388,12 +388,14 @@ def _columns(cloud: Cloud):
     return pts, nrm, vps, view
 
 
-def _table(pts, nrm, view, fields) -> np.ndarray:
-    table = np.empty(len(pts), dtype=[(p, t) for p, t in fields])
+def _table(pts, nrm, view, fields, normal_names=("nx", "ny", "nz"), byte_order: str = "") -> np.ndarray:
+    """Structured array (n,) of the points, normals and views with the given
+    (name, type) fields; ``byte_order`` ("<", ">" or "") prefixes each type."""
+    table = np.empty(len(pts), dtype=[(p, byte_order + t) for p, t in fields])
     for i, c in enumerate("xyz"):
         table[c] = pts[:, i]
     if nrm is not None:
-        for i, c in enumerate(("nx", "ny", "nz")):
+        for i, c in enumerate(normal_names):
             table[c] = nrm[:, i]
     if view is not None:
         table["view"] = view
@@ -512,14 +514,7 @@ def _format_pcd(cloud: Cloud, binary: bool) -> bytes:
                               if vps is not None and len(vps) == 1 else "0 0 0 1 0 0 0")]
     lines += [f"POINTS {len(pts)}", f"DATA {'binary' if binary else 'ascii'}"]
     head = ("\n".join(lines) + "\n").encode("ascii")
-    table = np.empty(len(pts), dtype=[(p, "<" + t) for p, t in fields])
-    for i, c in enumerate("xyz"):
-        table[c] = pts[:, i]
-    if nrm is not None:
-        for i, c in enumerate(("normal_x", "normal_y", "normal_z")):
-            table[c] = nrm[:, i]
-    if view is not None:
-        table["view"] = view
+    table = _table(pts, nrm, view, fields, ("normal_x", "normal_y", "normal_z"), "<")
     if binary:
         return head + table.tobytes()
     return head + _ascii_rows(table, fields).encode("ascii")
