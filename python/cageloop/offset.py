@@ -26,7 +26,11 @@ of a neighbourhood
 sized to the cloud's own noise (:func:`cageloop.cloud.prepare`); clouds
 also bring extra ``constraints`` that close S_r where no sensor saw the
 surface (:func:`cageloop.cloud.far_field_constraints`,
-:func:`cageloop.cloud.shadow_constraints`). For clouds the held-out accuracy
+:func:`cageloop.cloud.shadow_constraints`), and samples on sheets thinner
+than the noise are two-sided: offset points on both faces
+(:func:`cageloop.cloud.orient_without_views`; a back offset is kept only
+when at least :data:`BACK_OFFSET_MIN` of r is free behind the sample, so
+thin parts sampled on both faces stay solid). For clouds the held-out accuracy
 is measured against the cloud's own (denoised) samples, not the unknown
 true surface; `benchmarks/noise.py` measures against the true mesh.
 
