@@ -179,8 +179,9 @@ NUMERIC = ["points", "loops", "length", "clearance", "need", "all_clear", "d_bes
 
 
 def aggregate(rows) -> list:
-    """One row per (model, input): medians over the seeds of every number
-    (NaN runs, with no loop, count as NaN), the smallest of ``all_clear``
+    """One row per (model, input): medians over the seeds of every number,
+    taken over the seeds that give one (a run with no loop has no length,
+    clearance or Δ; ``loops`` counts every seed), the smallest of ``all_clear``
     (the worst clearance of any loop in any seed), the number of seeds
     whose Δ best is at most 0.05 (``within``) and the first seed's loops
     and cloud for the figure."""

@@ -21,8 +21,9 @@ def torus_samples(count=20000, seed=0):
 
 def test_an_inside_out_cloud_is_turned_outward():
     points, exact = torus_samples()
-    normals, two_sided, how = orient_without_views(points, -estimate_normals(points) * np.sign(
-        np.einsum("ij,ij->i", estimate_normals(points), exact))[:, None])
+    estimated = estimate_normals(points)
+    inward = -estimated * np.sign(np.einsum("ij,ij->i", estimated, exact))[:, None]
+    normals, two_sided, how = orient_without_views(points, inward)
     assert how == "outside"
     assert (np.einsum("ij,ij->i", normals, exact) > 0).mean() > 0.999
     assert not two_sided.any()  # the tube (2 cm) has an inside everywhere

@@ -11,6 +11,7 @@ import pytest
 
 from cageloop import viz
 from cageloop.cli import main
+from cageloop.space import level_surface
 
 FAST = ["--resolution", "30", "--base-points", "100", "--quiet"]
 
@@ -196,13 +197,13 @@ def test_tube_surrounds_its_polyline():
     assert len(v) == 14 and len(f) == 12 + 12 and f.max() < len(v)
 
 
-def test_offset_surface_is_the_level_set():
+def test_level_surface_is_the_level_set():
     axis = np.linspace(-1, 1, 21)
     x, y, z = np.meshgrid(axis, axis, axis, indexing="ij")
     field = np.sqrt(x ** 2 + y ** 2 + z ** 2)
-    v, f = viz.offset_surface(field, np.array([-1.0, -1.0, -1.0]), 0.1, 0.5)
+    v, f = level_surface(field, np.array([-1.0, -1.0, -1.0]), 0.1, 0.5)
     assert np.linalg.norm(v, axis=1) == pytest.approx(0.5, abs=0.01)
-    assert viz.offset_surface(field, np.zeros(3), 0.1, 5.0) is None
+    assert level_surface(field, np.zeros(3), 0.1, 5.0) is None
 
 
 def test_camera_is_a_rotation_looking_from_its_direction():

@@ -776,9 +776,10 @@ class Prepared:
         ``"file"``, ``"viewpoints"``, ``"outside"`` (propagation, then
         checked point by point against the empty space outside the cloud:
         :mod:`cageloop.outside`) or ``"propagation"``.
-    two_sided : (n,) bool
+    two_sided : (n,) bool or None
         Points on sheets with empty space on both sides (thin parts of a
         cloud without view points); the offset surface lies on both sides.
+        None when the normals came from the file or the view points.
     """
 
     points: np.ndarray

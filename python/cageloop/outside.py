@@ -72,10 +72,11 @@ class Sides:
     both_outside: np.ndarray
 
 
-def cell_size(points: np.ndarray) -> float:
+def cell_size(points: np.ndarray, tree: cKDTree | None = None) -> float:
     """Grid cell (m): twice the median distance to the fourth-nearest point,
-    wide enough that the surface's cells are all occupied once dilated."""
-    dist = cKDTree(points).query(points, k=5)[0][:, -1]
+    wide enough that the surface's cells are all occupied once dilated
+    (``tree``: a k-d tree of the points, when one is at hand)."""
+    dist = (tree or cKDTree(points)).query(points, k=5)[0][:, -1]
     return 2.0 * float(np.median(dist))
 
 
@@ -114,10 +115,10 @@ def first_free_label(labels: np.ndarray, origin: np.ndarray, cell: float, points
     return found
 
 
-def has_back_layer(points: np.ndarray, normals: np.ndarray, which: np.ndarray, cell: float,
+def has_back_layer(tree: cKDTree, normals: np.ndarray, which: np.ndarray, cell: float,
                    reach: float, count: int = 3) -> np.ndarray:
-    """For the points ``which`` (m,) of points (n, 3) with unit normals
-    (n, 3): whether at least ``count`` samples lie in balls of one cell's
+    """For the points ``which`` (m,) of the k-d tree's points (n, 3) with
+    unit normals (n, 3): whether at least ``count`` samples lie in balls of one cell's
     radius centred on x − t·n, t from 1.5 cells to ``reach`` (m) in
     half-cell steps: the far face of a part thinner than the probes but
     sampled on both faces (half a cell deep or more). Such a part has an
@@ -128,8 +129,7 @@ def has_back_layer(points: np.ndarray, normals: np.ndarray, which: np.ndarray, c
     hits = np.zeros(len(which), dtype=np.int64)
     if not len(which):
         return hits.astype(bool)
-    tree = cKDTree(points)
-    x, n = points[which], normals[which]
+    x, n = tree.data[which], normals[which]
     for t in np.arange(1.5 * cell, reach + 1e-12, 0.5 * cell):
         hits += tree.query_ball_point(x - t * n, cell, return_length=True)
     return hits >= count
@@ -142,7 +142,8 @@ def classify_sides(points: np.ndarray, normals: np.ndarray, reach: float | None 
     probes walk."""
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
-    cell = cell_size(points)
+    tree = cKDTree(points)
+    cell = cell_size(points, tree)
     labels, origin = space_labels(points, cell)
     reach = 8 * cell if reach is None else float(reach)
     ahead = first_free_label(labels, origin, cell, points, normals, reach)
@@ -151,7 +152,7 @@ def classify_sides(points: np.ndarray, normals: np.ndarray, reach: float | None 
     flip = (ahead == INSIDE) & (behind == OUTSIDE)
     both_outside = (ahead == OUTSIDE) & (behind == OUTSIDE)
     two_sided = both_outside.copy()
-    two_sided[both_outside] = ~has_back_layer(points, normals, np.nonzero(both_outside)[0], cell, reach)
+    two_sided[both_outside] = ~has_back_layer(tree, normals, np.nonzero(both_outside)[0], cell, reach)
     enclosed = bool((keep | flip).mean() >= ENCLOSED_FRACTION)
     if not enclosed:
         nothing = np.zeros(len(points), dtype=bool)

@@ -200,13 +200,12 @@ def rebuild_offset(doc: dict, surface):
     """Triangles of S_r (vertices (p, 3) m, faces (q, 3)) re-fitted as the
     planner did: same samples, r, RBF centres, seed and grid resolution."""
     from .offset import fit_surface_offset
-    from .space import build_grasping_space
-    from .viz import offset_surface
+    from .space import build_grasping_space, level_surface
 
     o = doc["options"]
     f = fit_surface_offset(surface, field_offset(doc), o["rbf_centres"], o["seed"])
     space = build_grasping_space(f, surface.bounds, o["resolution"])
-    return offset_surface(space.field, space.origin, space.spacing, space.r)
+    return level_surface(space.field, space.origin, space.spacing, space.r)
 
 
 def field_offset(doc: dict) -> float:

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CageloopInputError
-from .space import level_surface as offset_surface  # noqa: F401 (the name the drawings use)
+from .space import level_surface
 
 #: Colours: object, S_r, best loop, hand, frame axes Dir1, Dir2, n.
 OBJECT_COLOUR = "#c9b79c"
@@ -269,7 +269,7 @@ def scene_from_plan(plan, title: str | None = None) -> Scene:
                  np.asarray(obj.points, float),
                  None if mesh is None else np.asarray(mesh.vertices, float),
                  None if mesh is None else np.asarray(mesh.faces, np.int64),
-                 offset_surface(space.field, space.origin, space.spacing, space.r),
+                 level_surface(space.field, space.origin, space.spacing, space.r),
                  np.asarray(doc["base_points"]["points"], float).reshape(-1, 3), scene_loops(doc, plan.gripper),
                  float(plan.gripper.finger_radius), float(plan.gripper.finger_length), float(space.r))
 
