@@ -13,7 +13,8 @@ each through two different lower components. Here the raw loops are
    the paper's "locally shortest" filter (Definition 2), also at p;
 2. kept when no longer than 4h (the sweep of 2h finds all of those);
 3. merged when two are the same loop found from different base points
-   (symmetric mean closest-point distance below a voxel and a half);
+   (symmetric mean closest-point distance below a voxel and a half, and,
+   once tightened, lengths within :attr:`LoopParams.merge_length_ratio`);
 4. probed for stability: the loop is shifted by ±1.5 voxels along the normal
    of its best-fit plane and re-tightened; if either side comes back shorter
    the loop holds only by symmetry (a great circle of a sphere, a loop round
@@ -78,6 +79,11 @@ class LoopParams:
     tolerance: float = 2e-4
     merge_voxels: float = 1.5
     raw_merge_voxels: float = 2.0
+    # tightened copies of one loop agree in length to 1-3% (measured over
+    # Tucano, Fertility and Kitten, seeds 0-1: p90 of the merged pairs'
+    # length difference 0.1-3%); loops further apart in length are other
+    # locally shortest loops even when close on average
+    merge_length_ratio: float = 0.05
     probe_voxels: float = 1.5
     probe_shortening: float = 0.004  # relative length drop that marks a loop unstable
 
@@ -118,12 +124,12 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     stats["too_long"] = len(coarse) - stats["collapsed"] - len(ok)
     candidates = [Loop(coarse[i]["points"], coarse[i]["length"], True, raw_loops[i].support,
                        raw_loops[i].from_maximum, raw_loops[i].critical, raw_loops[i].base) for i in ok]
-    merged = merge_duplicates(candidates, 2 * p.merge_voxels * vox)
+    merged = merge_duplicates(candidates, 2 * p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
     fine = tighten(space, [l.points for l in merged], p.vertex_spacing_voxels * vox, 2, p, min_length)
     for loop, t in zip(merged, fine):
         loop.points, loop.length = t["points"], t["length"]
     merged = [l for l, t in zip(merged, fine) if not t["collapsed"] and t["length"] <= 4 * finger_length]
-    merged = merge_duplicates(merged, p.merge_voxels * vox)
+    merged = merge_duplicates(merged, p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
     stats["distinct"] = len(merged)
     timings["tighten and merge"] = time.perf_counter() - clock
     clock = time.perf_counter()
@@ -175,15 +181,17 @@ def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: L
                                min_length)
 
 
-def merge_duplicates(loops: list, tolerance: float, samples: int = 48) -> list:
+def merge_duplicates(loops: list, tolerance: float, samples: int = 48,
+                     length_ratio: float = float("inf")) -> list:
     """Greedy merge, shortest first (Rust): a loop within `tolerance`
-    (symmetric mean closest-point distance, metres) of a kept one adds to
-    its support."""
+    (symmetric mean closest-point distance, metres) of a kept one, and
+    whose polyline length differs from it by at most `length_ratio` of the
+    shorter (default: any), adds to its support."""
     order = sorted(range(len(loops)), key=lambda i: loops[i].length)
     if not order:
         return []
     owner = _core.merge_loops([np.ascontiguousarray(loops[i].points, dtype=np.float64) for i in order],
-                              float(tolerance), samples)
+                              float(tolerance), samples, float(length_ratio))
     kept = {}
     for pos, own in enumerate(owner):
         loop = loops[order[pos]]

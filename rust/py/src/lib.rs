@@ -208,19 +208,26 @@ fn tighten_loops<'py>(
 }
 
 /// For loops (list of (k,3)) in the given order: index of the kept loop
-/// each one duplicates (its own index when kept).
+/// each one duplicates (its own index when kept). Loops whose lengths
+/// differ by more than `max_length_ratio` of the shorter never merge
+/// (default: no length test).
 #[pyfunction]
+#[pyo3(signature = (loops, tolerance, samples, max_length_ratio=f64::INFINITY))]
 fn merge_loops<'py>(
     py: Python<'py>,
     loops: Vec<PyReadonlyArray2<f64>>,
     tolerance: f64,
     samples: usize,
+    max_length_ratio: f64,
 ) -> PyResult<Bound<'py, numpy::PyArray1<i64>>> {
     let input: Vec<Vec<V3>> = loops.iter().map(|l| points3(l, "loop")).collect::<PyResult<_>>()?;
     if samples < 3 {
         return Err(PyValueError::new_err("samples must be at least 3"));
     }
-    let owner = py.detach(|| cageloop_core::merge::merge(&input, tolerance, samples));
+    if max_length_ratio.is_nan() || max_length_ratio < 0.0 {
+        return Err(PyValueError::new_err("max_length_ratio must be >= 0"));
+    }
+    let owner = py.detach(|| cageloop_core::merge::merge(&input, tolerance, samples, max_length_ratio));
     Ok(Array1::from_iter(owner.into_iter().map(|o| o as i64)).into_pyarray(py))
 }
 
