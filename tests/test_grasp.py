@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from cageloop.grasp import ObjectDistance
 from cageloop.gripper import HandModel
 from cageloop.ranking import DEFAULT_WEIGHTS
 
@@ -141,3 +142,18 @@ def test_fingers_interleaving_behind_a_thin_handle_close_the_cage():
 
     plan = cageloop.plan(kettle())
     assert any(l.grasp.feasible for l in plan.loops), plan.message
+
+
+def test_depth_in_cylinder_is_how_far_a_sampled_plane_reaches_into_the_palm():
+    """A plane of samples at x = 0.004 crosses a palm cylinder whose face is at
+    x = 0 (axis +x, radius 0.03, thickness 0.02): 4 mm deep; a plane beyond
+    the back face, or one just outside the rim, is not inside at all."""
+    grid = np.stack(np.meshgrid(np.linspace(-0.05, 0.05, 101), np.linspace(-0.05, 0.05, 101)), -1).reshape(-1, 2)
+    def plane_at(x):
+        return np.column_stack([np.full(len(grid), x), grid])
+    centre, axis = np.zeros(3), np.array([1.0, 0.0, 0.0])
+    assert ObjectDistance(plane_at(0.004)).depth_in_cylinder(centre, axis, 0.03, 0.02) == pytest.approx(0.004)
+    assert ObjectDistance(plane_at(0.016)).depth_in_cylinder(centre, axis, 0.03, 0.02) == pytest.approx(0.004)
+    assert ObjectDistance(plane_at(0.025)).depth_in_cylinder(centre, axis, 0.03, 0.02) == 0.0
+    rim = np.column_stack([np.linspace(0.0, 0.02, 50), np.full(50, 0.0301), np.zeros(50)])
+    assert ObjectDistance(rim).depth_in_cylinder(centre, axis, 0.03, 0.02) == 0.0

@@ -21,11 +21,17 @@ Hand. The spread pre-grasp is the open hand (:meth:`HandModel.open_pose`)
 at the pose. The wrapped hand follows the loop: the fingers based at y > 0
 follow the loop's branch leaving o towards +Dir2, the others the branch
 towards −Dir2; each link's far joint is placed on that branch (within the
-joint limits). Interference: the open hand must not come closer to the
-object than ``clearance_tolerance`` less than the finger radius (palm: no
-point inside the object); the wrapped fingers may penetrate the object by
-at most ``penetration_tolerance``. Distances are to the exact mesh when the
-object is a mesh (trimesh), else to the nearest cloud sample.
+joint limits). Interference: the open hand's fingers must not come closer to the
+object than ``clearance_tolerance`` less than the finger radius; the palm
+must not hold a point of a watertight mesh, and no surface sample of any
+other object (a cloud, an open mesh) may lie deeper than
+``clearance_tolerance`` inside the palm's cylinder (samples scatter by the
+noise left in them, and a palm point that happens to fall within half a
+spacing of one sample is no measure of depth: tested that way, the same
+Tucano grasp passed on the mesh 1.7 mm into it and failed on a cloud 2.9 mm
+into it, on one palm point of 2460); the wrapped fingers may penetrate the
+object by at most ``penetration_tolerance``. Distances are to the exact
+mesh when the object is a mesh (trimesh), else to the nearest cloud sample.
 """
 
 from __future__ import annotations
@@ -100,7 +106,8 @@ class ObjectDistance:
     def __init__(self, samples: np.ndarray, mesh: trimesh.Trimesh | None = None):
         self.mesh = mesh if mesh is not None and len(mesh.faces) else None
         self.watertight = bool(self.mesh is not None and self.mesh.is_watertight)
-        self.tree = cKDTree(samples)
+        self.samples = np.asarray(samples, float).reshape(-1, 3)
+        self.tree = cKDTree(self.samples)
         self.spacing = float(np.median(self.tree.query(samples[: min(len(samples), 2000)], k=2)[0][:, 1]))
 
     def approximate(self, points: np.ndarray) -> np.ndarray:
@@ -133,6 +140,22 @@ class ObjectDistance:
         if self.watertight:
             return self.mesh.contains(points)
         return self.tree.query(points)[0] < 0.5 * self.spacing
+
+    def depth_in_cylinder(self, centre: np.ndarray, axis: np.ndarray, radius: float, thickness: float) -> float:
+        """How deep the object's samples reach into a solid cylinder (face
+        centre (3,), unit axis (3,) into the body, radius and thickness,
+        metres): the largest distance of a sample inside it from the
+        cylinder's boundary, 0 when none is inside."""
+        centre, axis = np.asarray(centre, float), np.asarray(axis, float)
+        reach = math.hypot(radius, 0.5 * thickness)
+        near = self.tree.query_ball_point(centre + 0.5 * thickness * axis, reach)
+        if not near:
+            return 0.0
+        rel = self.samples[near] - centre
+        along = rel @ axis
+        across = np.linalg.norm(rel - along[:, None] * axis, axis=1)
+        depth = np.minimum(np.minimum(along, thickness - along), radius - across)
+        return float(max(0.0, depth.max()))
 
 
 def oriented_plane_normal(points: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -430,9 +453,14 @@ def check_interference(grasp: Grasp, model: HandModel, distance: ObjectDistance,
     reasons = []
     if grasp.min_clearance < -clearance_tolerance:
         reasons.append(f"the open hand's fingers reach {-grasp.min_clearance * 1000:.1f} mm into the object")
-    palm_inside = distance.inside(palm)
-    if palm_inside.any():
-        reasons.append(f"the palm intersects the object ({palm_inside.sum()} of {len(palm)} palm samples inside)")
+    if distance.watertight:
+        palm_inside = distance.inside(palm)
+        if palm_inside.any():
+            reasons.append(f"the palm intersects the object ({palm_inside.sum()} of {len(palm)} palm samples inside)")
+    else:
+        depth = distance.depth_in_cylinder(*model.palm(grasp.pose))
+        if depth > clearance_tolerance:
+            reasons.append(f"the palm reaches {depth * 1000:.1f} mm into the object's samples")
     axes_w, radii_w, _ = model.sample_points(grasp.wrapped, grasp.pose)
     grasp.max_penetration = float(max(0.0, (radii_w - distance(axes_w, exact_within=reach)).max()))
     if grasp.max_penetration > penetration_tolerance:
