@@ -44,7 +44,8 @@ def test_feasible_grasp_frames_are_proper_and_the_open_hand_is_clear(name, size)
         assert np.allclose(rot.T @ rot, np.eye(3), atol=1e-9)
         assert np.linalg.det(rot) == pytest.approx(1.0, abs=1e-9)
         assert np.allclose(rot[:, 0], g.dir1) and np.allclose(rot[:, 1], g.dir2) and np.allclose(rot[:, 2], g.normal)
-        assert np.allclose(g.pose[:3, 3], g.origin) and np.allclose(g.pose[3], [0, 0, 0, 1])
+        assert 0.0 <= g.standoff <= plan.gripper.finger_radius  # the hand stands back only to clear its palm
+        assert np.allclose(g.pose[:3, 3], g.origin + g.standoff * g.dir1) and np.allclose(g.pose[3], [0, 0, 0, 1])
         assert np.min(np.linalg.norm(loop.points - g.origin, axis=1)) < 1e-12  # o is a loop point
         assert abs(g.dir1 @ g.normal) < 1e-9
         # the open hand at the pose, measured here against the exact mesh
@@ -53,7 +54,11 @@ def test_feasible_grasp_frames_are_proper_and_the_open_hand_is_clear(name, size)
         assert (gap - radii).min() >= -plan.space.spacing
         if mesh.is_watertight:
             assert not mesh.contains(axes).any()
-            assert not mesh.contains(palm).any()
+            # the palm: nothing deeper inside the mesh than one surface-sample spacing
+            inside = palm[mesh.contains(palm)]
+            if len(inside):
+                sample_spacing = ObjectDistance(plan.object.points).spacing
+                assert trimesh.proximity.closest_point(mesh, inside)[1].max() <= sample_spacing
 
 
 def upright_mug_plan(**options):
@@ -157,3 +162,28 @@ def test_depth_in_cylinder_is_how_far_a_sampled_plane_reaches_into_the_palm():
     assert ObjectDistance(plane_at(0.025)).depth_in_cylinder(centre, axis, 0.03, 0.02) == 0.0
     rim = np.column_stack([np.linspace(0.0, 0.02, 50), np.full(50, 0.0301), np.zeros(50)])
     assert ObjectDistance(rim).depth_in_cylinder(centre, axis, 0.03, 0.02) == 0.0
+
+
+def test_a_hand_stands_back_only_as_far_as_its_palm_needs():
+    """On Yoga at 0.25 m the palm at o meets the body for some loops: the
+    same grasp with the hand at o is infeasible for the palm alone, and
+    stood back by the reported stand-off its palm holds no mesh point."""
+    from cageloop.grasp import configure_standing_off
+    from cageloop.plan import known_surface
+
+    plan = planned("yoga.obj", 0.25)
+    stood = [l for l in plan.loops if l.grasp.feasible and l.grasp.standoff > 0]
+    assert stood, "no Yoga loop needed a stand-off"
+    distance = ObjectDistance(known_surface(plan.object, plan.space), plan.object.mesh)
+    model = HandModel(plan.gripper)
+    for loop in stood:
+        g = loop.grasp
+        args = (loop.points, g.origin_index, math.radians(g.opening_angle / 2), plan.gripper, distance,
+                -np.asarray(plan.options.gravity), plan.space.spacing, None, None)
+        at_o = configure_standing_off(*args, 0.0)
+        assert not at_o.feasible and at_o.reason.startswith("the palm")
+        assert g.standoff == pytest.approx(at_o.palm_depth + distance.spacing)
+        again = configure_standing_off(*args, g.standoff)
+        assert again.feasible and np.allclose(again.pose, g.pose)
+        _, _, palm = model.sample_points(g.pregrasp, g.pose)
+        assert not plan.object.mesh.contains(palm).any()

@@ -23,15 +23,16 @@ follow the loop's branch leaving o towards +Dir2, the others the branch
 towards −Dir2; each link's far joint is placed on that branch (within the
 joint limits). Interference: the open hand's fingers must not come closer to the
 object than ``clearance_tolerance`` less than the finger radius; the palm
-must not hold a point of a watertight mesh, and no surface sample of any
-other object (a cloud, an open mesh) may lie deeper than
-``clearance_tolerance`` inside the palm's cylinder (samples scatter by the
-noise left in them, and a palm point that happens to fall within half a
-spacing of one sample is no measure of depth: tested that way, the same
-Tucano grasp passed on the mesh 1.7 mm into it and failed on a cloud 2.9 mm
+must not hold a point of a watertight mesh, and no surface sample of the
+object (mesh or cloud) may lie deeper than one sample spacing inside the
+palm's cylinder (a palm point that happens to fall within half a
+spacing of one sample, the test before, is no measure of depth: the same
+Tucano grasp passed on the mesh 1.9 mm into it and failed on a cloud 2.9 mm
 into it, on one palm point of 2460); the wrapped fingers may penetrate the
-object by at most ``penetration_tolerance``. Distances are to the exact
-mesh when the object is a mesh (trimesh), else to the nearest cloud sample.
+object by at most ``penetration_tolerance``. A hand whose palm alone meets
+the object stands back along Dir1 until it clears (:func:`configure_at`).
+Distances are to the exact mesh when the object is a mesh (trimesh), else
+to the nearest cloud sample.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ class Grasp:
     origin, dir1, dir2, normal : (3,) float
         o (metres) and the unit axes of the hand frame.
     pose : (4, 4) float
-        Rotation columns Dir1, Dir2, n; translation o.
+        Rotation columns Dir1, Dir2, n; translation o + standoff·Dir1.
     opening_angle : float
         Full opening 2θ_o of the free inward cone at o, degrees.
     origin_index : int
@@ -70,6 +71,11 @@ class Grasp:
         Smallest distance from the open hand's finger surfaces to the object, metres.
     max_penetration : float
         Deepest penetration of the wrapped fingers into the object, metres.
+    standoff : float
+        How far the hand stands back from o along Dir1 so the palm clears
+        the object (0 unless the palm at o met it), metres.
+    palm_depth : float
+        How deep the object's samples reach into the palm at the pose, metres.
     """
 
     origin: np.ndarray
@@ -85,6 +91,8 @@ class Grasp:
     reason: str = ""
     min_clearance: float = 0.0
     max_penetration: float = 0.0
+    standoff: float = 0.0
+    palm_depth: float = 0.0
     checks: dict = field(default_factory=dict)
 
     def to_dict(self, hand: Gripper) -> dict:
@@ -96,6 +104,7 @@ class Grasp:
             "feasible": bool(self.feasible), "reason": self.reason,
             "min_clearance": round(float(self.min_clearance), 7),
             "max_penetration": round(float(self.max_penetration), 7),
+            "standoff": round(float(self.standoff), 7),
         }
 
 
@@ -352,9 +361,31 @@ def origin_candidates(loop: np.ndarray, theta: np.ndarray, count: int) -> list:
 
 
 def configure_at(loop, index, theta, hand, distance, up, voxel, clearance_tolerance, penetration_tolerance):
-    """Frame, hand postures and checks with o = loop[index]."""
+    """Frame, hand postures and checks with o = loop[index]; when only the
+    palm meets the object, once more with the hand stood back along Dir1
+    by the palm's depth and a sample spacing (at most the finger radius):
+    the palm's face at o is a disc 2·palm_radius wide in the plane of n and
+    Dir2, which meets a body that leans out above or below the loop (on
+    Tucano the loop round the body, 1.9 mm), while the fingers still follow
+    the loop from a few millimetres further out."""
+    grasp = configure_standing_off(loop, index, theta, hand, distance, up, voxel, clearance_tolerance,
+                                   penetration_tolerance, 0.0)
+    standoff = grasp.palm_depth + distance.spacing
+    only_palm = grasp.reason.startswith("the palm") and ";" not in grasp.reason
+    if grasp.feasible or not only_palm or standoff > hand.finger_radius:
+        return grasp
+    retry = configure_standing_off(loop, index, theta, hand, distance, up, voxel, clearance_tolerance,
+                                   penetration_tolerance, standoff)
+    return retry if retry.feasible else grasp
+
+
+def configure_standing_off(loop, index, theta, hand, distance, up, voxel, clearance_tolerance,
+                           penetration_tolerance, standoff: float) -> Grasp:
+    """Frame, hand postures and checks with o = loop[index] and the hand
+    `standoff` metres back from o along Dir1."""
     o = loop[index]
     d1, d2, n, pose = hand_frame(loop, o, up)
+    pose[:3, 3] = o + standoff * d1
     model = HandModel(hand)
     tol = 0.5 * hand.finger_radius if penetration_tolerance is None else penetration_tolerance
     # closing searches with the fast nearest-sample distance; the final check
@@ -362,7 +393,7 @@ def configure_at(loop, index, theta, hand, distance, up, voxel, clearance_tolera
     near = distance.approximate
     touches = lambda finger, angles: finger_penetration(model, finger, angles, pose, near) > 0.5 * tol
     pre, wrapped = model.open_pose(), wrap_pose(hand, loop, index, pose, touches)
-    grasp = Grasp(o, d1, d2, n, pose, math.degrees(2 * theta), index, pre, wrapped)
+    grasp = Grasp(o, d1, d2, n, pose, math.degrees(2 * theta), index, pre, wrapped, standoff=float(standoff))
     check_interference(grasp, model, distance, voxel if clearance_tolerance is None else clearance_tolerance, tol)
     check_enclosure(grasp, model, loop)
     return grasp
@@ -453,14 +484,12 @@ def check_interference(grasp: Grasp, model: HandModel, distance: ObjectDistance,
     reasons = []
     if grasp.min_clearance < -clearance_tolerance:
         reasons.append(f"the open hand's fingers reach {-grasp.min_clearance * 1000:.1f} mm into the object")
-    if distance.watertight:
-        palm_inside = distance.inside(palm)
-        if palm_inside.any():
-            reasons.append(f"the palm intersects the object ({palm_inside.sum()} of {len(palm)} palm samples inside)")
-    else:
-        depth = distance.depth_in_cylinder(*model.palm(grasp.pose))
-        if depth > clearance_tolerance:
-            reasons.append(f"the palm reaches {depth * 1000:.1f} mm into the object's samples")
+    grasp.palm_depth = distance.depth_in_cylinder(*model.palm(grasp.pose))
+    palm_inside = distance.inside(palm) if distance.watertight else np.zeros(0, bool)
+    if palm_inside.any():
+        reasons.append(f"the palm intersects the object ({palm_inside.sum()} of {len(palm)} palm samples inside)")
+    elif grasp.palm_depth > distance.spacing:
+        reasons.append(f"the palm reaches {grasp.palm_depth * 1000:.1f} mm into the object's samples")
     axes_w, radii_w, _ = model.sample_points(grasp.wrapped, grasp.pose)
     grasp.max_penetration = float(max(0.0, (radii_w - distance(axes_w, exact_within=reach)).max()))
     if grasp.max_penetration > penetration_tolerance:
