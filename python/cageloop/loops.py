@@ -21,7 +21,12 @@ each through two different lower components. Here the raw loops are
    the outside of a torus): the paper's *unstable* kind. Unstable loops are
    reported only when no stable loop exists (then they are the paper's
    acceptable unstable grasps, as on a sphere);
-5. sorted by length.
+5. slid towards the object's centre of gravity, when one is given, as far
+   as they go without growing: a loop round a uniform bar is as short
+   anywhere along it, and where it sits would otherwise be decided by
+   which base points found it (see :func:`slide_towards`); copies that
+   meet are merged;
+6. sorted by length.
 """
 
 from __future__ import annotations
@@ -86,6 +91,11 @@ class LoopParams:
     merge_length_ratio: float = 0.05
     probe_voxels: float = 1.5
     probe_shortening: float = 0.004  # relative length drop that marks a loop unstable
+    slide_voxels: float = 1.0        # step of the slide towards the centre of gravity
+    # a sliding loop keeps its starting length to within this fraction: the
+    # Tweezers' arms vary by 1.2% in girth over 10 cm; a loop slipping off
+    # the end of a bar gets shorter, one running onto a thicker part longer
+    slide_tolerance: float = 0.01
 
 
 @dataclass
@@ -98,10 +108,13 @@ class LoopSearch:
 
 
 def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
-               params: LoopParams | None = None, progress=None) -> LoopSearch:
+               params: LoopParams | None = None, progress=None,
+               centre: np.ndarray | None = None) -> LoopSearch:
     """Caging loops in G_r from base points (b, 3), for fingers of length h.
 
     `progress`, when given, is called with (done, total) base points.
+    `centre` (3,), metres, when given, is the point loops slide towards
+    (the object's centre of gravity).
     """
     p = params or LoopParams()
     r, vox = space.r, space.spacing
@@ -139,6 +152,12 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     stable = [l for l in merged if l.stable]
     stats["stable"] = len(stable)
     final = stable if stable else merged
+    if centre is not None:
+        clock = time.perf_counter()
+        stats["slid"] = slide_towards(space, final, np.asarray(centre, float), p, min_length)
+        final = merge_duplicates(final, p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
+        stats["distinct_after_slide"] = len(final)
+        timings["slide"] = time.perf_counter() - clock
     final.sort(key=lambda l: l.length)
     return LoopSearch(final, stats, timings)
 
@@ -202,6 +221,62 @@ def merge_duplicates(loops: list, tolerance: float, samples: int = 48,
             twin.support += loop.support
             twin.from_maximum &= loop.from_maximum
     return list(kept.values())
+
+
+def slide_towards(space: GraspingSpace, loops: list, centre: np.ndarray, p: LoopParams,
+                  min_length: float, max_steps: int = 60) -> int:
+    """Move loops along the normal of their best-fit plane towards `centre`
+    (3,), metres, while they stay caging loops of their length (within
+    ``slide_tolerance``); the loops are changed in place and the number
+    that moved is returned.
+
+    A loop round a uniform bar (the arm of a pair of tweezers, a pillar) is
+    as short anywhere along it: tightening leaves it where the base point
+    that found it put it, so the plan's best loop sat somewhere different
+    for every seed and every noisy copy of the object. The paper's first
+    mechanical criterion wants the loop's centre near the centre of gravity;
+    sliding puts it as near as the shape allows. Each step translates the
+    loop by ``slide_voxels`` (less for the last) and re-tightens it (Rust,
+    all sliding loops in one call); a step is taken only when the tightened
+    loop moved at least half of it forwards (on a tapering part it slides
+    back), did not collapse, and kept its length (off the end of a bar it
+    shrinks, onto a thicker part it grows). A loop that, tightened in full
+    where it stopped, still shortens or collapses goes back to where it was.
+    """
+    step = p.slide_voxels * space.spacing
+    state = []
+    for loop in loops:
+        normal = plane_normal(loop.points)
+        ahead = float((centre - loop.points.mean(axis=0)) @ normal)
+        if abs(ahead) >= 0.5 * step:
+            state.append({"loop": loop, "direction": normal * np.sign(ahead), "ahead": abs(ahead),
+                          "start": (loop.points, loop.length)})
+    low, high = 1 - p.slide_tolerance, 1 + p.slide_tolerance
+    for _ in range(max_steps):
+        active = [s for s in state if s["ahead"] >= 0.5 * step]
+        if not active:
+            break
+        shifts = [min(step, s["ahead"]) for s in active]
+        trial = [s["loop"].points + h * s["direction"] for s, h in zip(active, shifts)]
+        res = tighten(space, trial, p.vertex_spacing_voxels * space.spacing, 1, p, min_length, max_iterations=60)
+        for s, h, t in zip(active, shifts, res):
+            loop, start_length = s["loop"], s["start"][1]
+            moved = float((t["points"].mean(axis=0) - loop.points.mean(axis=0)) @ s["direction"])
+            if t["collapsed"] or not low * start_length <= t["length"] <= high * start_length or moved < 0.5 * h:
+                s["ahead"] = 0.0  # stop here
+                continue
+            loop.points, loop.length = t["points"], t["length"]
+            s["ahead"] -= moved
+    slid = [s for s in state if s["loop"].points is not s["start"][0]]
+    settled = tighten(space, [s["loop"].points for s in slid], p.vertex_spacing_voxels * space.spacing, 1, p,
+                      min_length)
+    moved = 0
+    for s, t in zip(slid, settled):
+        if t["collapsed"] or t["length"] < s["loop"].length * (1 - p.probe_shortening):
+            s["loop"].points, s["loop"].length = s["start"]
+        else:
+            moved += 1
+    return moved
 
 
 def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float) -> bool:

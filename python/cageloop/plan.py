@@ -84,7 +84,9 @@ class Plan:
     space : GraspingSpace
     bases : BasePoints
     counts : dict
-        Saddles, maxima, raw, collapsed, distinct and stable loops.
+        Saddles, maxima, raw, collapsed, distinct and stable loops, how many
+        slid towards the centre of gravity (``slid``) and the distinct loops
+        after the slide (``distinct_after_slide``).
     timings : dict
         Seconds per stage.
     message : str
@@ -253,10 +255,12 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     with prog.stage("base points"):
         bases = choose_base_points(f, pts, nrm, options.base_points, seed, obj.two_sided)
     with prog.stage("loops", total=len(bases.points)):
-        search = find_loops(space, bases.points, hand.finger_length, LoopParams(), progress=prog.update)
+        cog = centre_of_gravity(obj)
+        search = find_loops(space, bases.points, hand.finger_length, LoopParams(), progress=prog.update,
+                            centre=cog)
     with prog.stage("grasps", total=min(len(search.loops), 2 * max_loops)):
         loops = rank_and_configure(search.loops[: 2 * max_loops], obj, f, space, hand, options, prog.update,
-                                   bases_used=search.stats.get("bases_used", len(bases.points)))
+                                   bases_used=search.stats.get("bases_used", len(bases.points)), cog=cog)
     loops = loops[:max_loops]
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
@@ -294,12 +298,14 @@ def known_surface(obj: Surface, space: GraspingSpace) -> np.ndarray:
 
 
 def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: GraspingSpace, hand: Gripper,
-                       options: PlanOptions, progress=None, bases_used: int = 500) -> list:
+                       options: PlanOptions, progress=None, bases_used: int = 500,
+                       cog: np.ndarray | None = None) -> list:
     """Gripper configuration and interference check for each loop (§V-B),
     ranking terms and score (§III-A); feasible loops first, each group by
-    score."""
+    score. `cog` (3,), metres: the object's centre of gravity when the
+    caller has it (else computed here)."""
     gravity = np.asarray(options.gravity, float)
-    cog = centre_of_gravity(obj)
+    cog = centre_of_gravity(obj) if cog is None else cog
     size = float(np.ptp(obj.bounds, axis=0).max())
     samples = known_surface(obj, space)
     distance = ObjectDistance(samples, obj.mesh)
