@@ -63,9 +63,12 @@ impl<'a> Constraints<'a> {
         Self: Sized,
     {
         store.clear();
-        store.extend(self.hull.iter().copied().filter(|p| {
-            pts.iter().any(|x| p[0] * x[0] + p[1] * x[1] + p[2] * x[2] - p[3] > -margin)
-        }));
+        store.extend(
+            self.hull
+                .iter()
+                .copied()
+                .filter(|p| pts.iter().any(|x| p[0] * x[0] + p[1] * x[1] + p[2] * x[2] - p[3] > -margin)),
+        );
         Constraints {
             field: GridField { values: self.field.values, ..self.field },
             level: self.level,
@@ -80,7 +83,13 @@ impl<'a> Constraints<'a> {
         let h = self.field.h;
         for _ in 0..3 {
             let (v, g) = self.field.sample(x);
-            let goal = if v < self.level { self.level } else if v > self.level_max { self.level_max } else { v };
+            let goal = if v < self.level {
+                self.level
+            } else if v > self.level_max {
+                self.level_max
+            } else {
+                v
+            };
             if goal != v {
                 let gg = dot(g, g);
                 if gg > 1e-18 {
@@ -113,11 +122,7 @@ impl<'a> Constraints<'a> {
         let (v, g) = self.field.sample(x);
         let excess = if v < self.level { self.level - v } else { (v - self.level_max).max(0.0) };
         let field_gap = excess / dot(g, g).sqrt().max(1e-12);
-        let hull_gap = self
-            .hull
-            .iter()
-            .map(|p| p[0] * x[0] + p[1] * x[1] + p[2] * x[2] - p[3])
-            .fold(0.0, f64::max);
+        let hull_gap = self.hull.iter().map(|p| p[0] * x[0] + p[1] * x[1] + p[2] * x[2] - p[3]).fold(0.0, f64::max);
         field_gap.max(hull_gap)
     }
 }

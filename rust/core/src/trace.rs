@@ -85,9 +85,7 @@ pub fn descend(space: &Space, m: &Marcher, start: usize) -> Vec<usize> {
 
 /// max over a ∈ `a` of the distance from a to the polyline vertices of `b`.
 pub fn separation(a: &[V3], b: &[V3]) -> f64 {
-    a.iter()
-        .map(|&p| b.iter().map(|&q| dist(p, q)).fold(f64::INFINITY, f64::min))
-        .fold(0.0, f64::max)
+    a.iter().map(|&p| b.iter().map(|&q| dist(p, q)).fold(f64::INFINITY, f64::min)).fold(0.0, f64::max)
 }
 
 fn trace_one(space: &Space, m: &Marcher, crit: &Critical, base: V3) -> (Vec<V3>, f64) {
@@ -104,7 +102,13 @@ fn trace_one(space: &Space, m: &Marcher, crit: &Critical, base: V3) -> (Vec<V3>,
 }
 
 /// Raw loops from one base point.
-pub fn loops_from_base(space: &Space, m: &mut Marcher, base: V3, index: usize, p: &TraceParams) -> (Vec<RawLoop>, TraceStats) {
+pub fn loops_from_base(
+    space: &Space,
+    m: &mut Marcher,
+    base: V3,
+    index: usize,
+    p: &TraceParams,
+) -> (Vec<RawLoop>, TraceStats) {
     let mut stats = TraceStats::default();
     if m.march(space, base, p.radius) == 0 {
         return (Vec::new(), stats);
@@ -188,7 +192,8 @@ mod tests {
         let s = box_with_ring(n);
         let c = (n as f64 - 1.0) / 2.0;
         let base = [c + 10.0, c, c]; // outside the ring, level with it
-        let params = TraceParams { radius: 1e9, min_value: 3.0, min_separation: 4.0, suppress_radius: 2.0, max_per_base: 10 };
+        let params =
+            TraceParams { radius: 1e9, min_value: 3.0, min_separation: 4.0, suppress_radius: 2.0, max_per_base: 10 };
         let mut m = Marcher::new(&s);
         let (loops, stats) = loops_from_base(&s, &mut m, base, 0, &params);
         assert!(stats.saddles > 0);
