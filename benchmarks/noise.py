@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/noise.py [--models torus fertility ...] [--levels 0.01 0.03 ...]
                                [--figure out/noise.png] [--markdown] [--smoothing L ...]
+                               [--seeds 0 1 2] [--no-symmetry]
 
 For every model (the torus, core radius 0.05 m and tube 0.02 m, and the
 shared models at 0.20 m) the pipeline runs on
@@ -15,6 +16,12 @@ shared models at 0.20 m) the pipeline runs on
 - a two-view scan (``cageloop scan``'s defaults: front and back cameras at
   0.8 m, 30° above the object, structured-light depth noise; shared models
   with y up and their front toward +z, as OBJ files have them),
+
+every plan with gravity along −up (−y for the shared models, −z for the
+torus): the scene the cameras see is the scene the hand lifts in, and the
+ranking's tilt term needs the same up (with −z, every loop round Fertility's
+upright figure is a vertical one, tilt ≈ 1, and the near-ties between its
+loops are decided by the seed),
 
 and prints one row per model and input, medians over the seeds
 (``--seeds``, default 0 1 2: noise, samples and planner all change): points,
@@ -32,6 +39,13 @@ Each seed's noisy runs are compared with the clean mesh planned with the
 same seed.
 On the torus every meridian is the same loop, so there the distances are
 taken after turning the loop about the z-axis onto the reference's azimuth.
+Likewise a loop and its mirror image in a plane of symmetry of the true
+mesh are the same grasp: every distance is the smallest over the clean
+loops' mirror images in the mesh's symmetry planes (principal planes
+through its centroid that map it onto itself to ``SYMMETRY_TOLERANCE`` of
+its size, measured from 5,000 samples: the Tweezers' two arms, the front
+and back of Fertility and Tucano, the torus's three; Kitten and Yoga have
+none, their mirror images are 0.02 of their size or more away).
 
 The figure shows each run's cloud (grey) with its best loop (red) and the
 clean mesh's best loop (blue). Progress goes to stderr, the table to stdout.
@@ -62,6 +76,11 @@ SHARED = ["fertility", "kitten", "yoga", "tweezers", "tucano"]
 LEVELS = [0.01, 0.03, 0.05, 0.07]
 SAMPLES = 20000
 OBJ_UP, OBJ_FRONT = (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+#: mean distance (over the size) from a mesh of its samples mirrored in a
+#: plane, below which the plane is a symmetry: the exact torus gives
+#: 0.0008-0.0014 (faceting), the symmetric models 0.0014-0.0035, Kitten and
+#: Yoga 0.021 and more
+SYMMETRY_TOLERANCE = 0.005
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -73,6 +92,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="PNG to write (default out/noise.png in the checkout; '' for none)")
     p.add_argument("--smoothing", nargs="*", type=float, default=[], help="also run clouds with these λ (m)")
     p.add_argument("--markdown", action="store_true", help="print a GitHub markdown table")
+    p.add_argument("--no-symmetry", action="store_true",
+                   help="compare loops as they are, not also with the mirror images of the clean loops")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
                    help="seeds of the samples, noise and plans; every run is repeated for each and the "
                         "table gives medians (default 0 1 2)")
@@ -111,6 +132,32 @@ def polyline_distance(a: np.ndarray, b: np.ndarray) -> float:
     return 0.5 * (cKDTree(dense(b)).query(a)[0].mean() + cKDTree(dense(a)).query(b)[0].mean())
 
 
+def mirror_planes(mesh) -> list:
+    """Planes of symmetry of the mesh as (point (3,), unit normal (3,)):
+    those of its principal planes through the samples' centroid that map it
+    onto itself to SYMMETRY_TOLERANCE of its size."""
+    samples, _ = trimesh.sample.sample_surface(mesh, 5000, seed=0)
+    centre = samples.mean(axis=0)
+    _, axes = np.linalg.eigh(np.cov((samples - centre).T))
+    planes = []
+    for normal in axes.T:
+        mirrored = mirror(samples, (centre, normal))
+        if trimesh.proximity.closest_point(mesh, mirrored)[1].mean() <= SYMMETRY_TOLERANCE * mesh.extents.max():
+            planes.append((centre, normal))
+    return planes
+
+
+def mirror(points: np.ndarray, plane) -> np.ndarray:
+    """Points (n, 3) reflected in plane = (point, unit normal)."""
+    centre, normal = plane
+    return points - 2.0 * ((points - centre) @ normal)[:, None] * normal
+
+
+def images(loop: np.ndarray, planes) -> list:
+    """The loop (n, 3) and its mirror images in the planes."""
+    return [loop] + [mirror(loop, plane) for plane in planes]
+
+
 def turned_onto(loop: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """The loop (n, 3) turned about the z-axis so its centroid's azimuth is the reference's."""
     ang = lambda p: np.arctan2(p[:, 1].mean(), p[:, 0].mean())
@@ -119,8 +166,8 @@ def turned_onto(loop: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return loop @ rot.T
 
 
-def measure(name, label, mesh, plan, reference, cloud_points, seconds) -> dict:
-    """One table row."""
+def measure(name, label, mesh, plan, reference, cloud_points, seconds, planes=()) -> dict:
+    """One table row; `planes` are the mesh's symmetry planes (see mirror_planes)."""
     size = float(mesh.extents.max())
     need = plan.gripper.finger_radius - plan.space.spacing
     row = dict(model=name, input=label, points=len(cloud_points), loops=len(plan.loops),
@@ -134,40 +181,46 @@ def measure(name, label, mesh, plan, reference, cloud_points, seconds) -> dict:
         row["all_clear"] = min(float(trimesh.proximity.closest_point(mesh, l.points)[1].min()) for l in plan.loops)
         if reference:
             align = (lambda l, ref: turned_onto(l, ref)) if name == "torus" else (lambda l, ref: l)
-            row["d_best"] = polyline_distance(align(best, reference[0].points), reference[0].points) / size
-            row["d_near"] = min(polyline_distance(align(best, r.points), r.points) for r in reference) / size
-            row["d_found"] = min(polyline_distance(align(l.points, reference[0].points), reference[0].points)
-                                 for l in plan.loops) / size
+
+            def apart(loop, ref):  # over the size, to the nearest mirror image of ref
+                return min(polyline_distance(align(loop, im), im) for im in images(ref, planes)) / size
+
+            row["d_best"] = apart(best, reference[0].points)
+            row["d_near"] = min(apart(best, r.points) for r in reference)
+            row["d_found"] = min(apart(l.points, reference[0].points) for l in plan.loops)
     return row
 
 
-def run_model(name: str, levels, smoothing, seed: int) -> list:
+def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True) -> list:
     """All runs of one model."""
     mesh, size, up, front = model(name)
     rows = []
     t = time.perf_counter()
-    clean = cageloop.plan(mesh, seed=seed)
-    rows.append(measure(name, "mesh", mesh, clean, clean.loops, mesh.vertices, time.perf_counter() - t))
+    gravity = tuple(-u for u in up)
+    clean = cageloop.plan(mesh, seed=seed, gravity=gravity)
+    planes = mirror_planes(mesh) if symmetry else []
+    rows.append(measure(name, "mesh", mesh, clean, clean.loops, mesh.vertices, time.perf_counter() - t, planes))
     print(f"{name} (seed {seed}): mesh, {len(clean.loops)} loops", file=sys.stderr, flush=True)
     for level in levels:
         cloud = noisy_cloud(mesh, level, seed)
         for lam in [None, *smoothing]:
             t = time.perf_counter()
             if lam is None:
-                plan = cageloop.plan(Cloud(cloud), seed=seed)
+                plan = cageloop.plan(Cloud(cloud), seed=seed, gravity=gravity)
                 label = f"noise {level:.2f}"
             else:  # measurement hook: the same plan with another smoothing λ (metres)
                 from cageloop import offset
 
                 with mock.patch.object(offset, "CLOUD_SMOOTHING", lam / float(np.ptp(cloud, axis=0).max())):
-                    plan = cageloop.plan(Cloud(cloud), seed=seed)
+                    plan = cageloop.plan(Cloud(cloud), seed=seed, gravity=gravity)
                 label = f"noise {level:.2f} λ={lam:g}"
-            rows.append(measure(name, label, mesh, plan, clean.loops, cloud, time.perf_counter() - t))
+            rows.append(measure(name, label, mesh, plan, clean.loops, cloud, time.perf_counter() - t, planes))
             print(f"{name}: {label}, {len(plan.loops)} loops", file=sys.stderr, flush=True)
     scan = scan_mesh(mesh, views=2, seed=seed, up=up, front=front)
     t = time.perf_counter()
-    plan = cageloop.plan(scan.to_cloud(), seed=seed)
-    rows.append(measure(name, "scan, 2 views", mesh, plan, clean.loops, scan.points, time.perf_counter() - t))
+    plan = cageloop.plan(scan.to_cloud(), seed=seed, gravity=gravity)
+    rows.append(measure(name, "scan, 2 views", mesh, plan, clean.loops, scan.points, time.perf_counter() - t,
+                        planes))
     print(f"{name}: two-view scan, {len(plan.loops)} loops", file=sys.stderr, flush=True)
     return rows
 
@@ -253,7 +306,8 @@ def draw(rows, path: str) -> None:
             lo, hi = pts.min(axis=0), pts.max(axis=0)
             c, h = (lo + hi) / 2, (hi - lo).max() / 2
             ax.set_xlim(c[0] - h, c[0] + h), ax.set_ylim(c[1] - h, c[1] + h), ax.set_zlim(c[2] - h, c[2] + h)
-            ax.view_init(elev=20, azim=-60)
+            up_axis = "z" if m == "torus" else "y"  # the scene's up, see model()
+            ax.view_init(elev=20, azim=-60, vertical_axis=up_axis)
             ax.set_title(f"{m}: {label}\n{row['loops']:.0f} loops (median)", fontsize=7)
     fig.suptitle("cageloop: best loop on noisy clouds (red) and on the clean mesh (blue), first seed", fontsize=9)
     fig.tight_layout()
@@ -267,7 +321,7 @@ def main(argv=None) -> int:
     rows = []
     for name in args.models:
         for seed in args.seeds:
-            rows += run_model(name, args.levels, args.smoothing, seed)
+            rows += run_model(name, args.levels, args.smoothing, seed, symmetry=not args.no_symmetry)
     table = aggregate(rows)
     print_table(table, args.markdown)
     if args.figure:
