@@ -250,7 +250,7 @@ def slide_towards(space: GraspingSpace, loops: list, centre: np.ndarray, p: Loop
         ahead = float((centre - loop.points.mean(axis=0)) @ normal)
         if abs(ahead) >= 0.5 * step:
             state.append({"loop": loop, "direction": normal * np.sign(ahead), "ahead": abs(ahead),
-                          "start": (loop.points, loop.length)})
+                          "start": (loop.points, loop.length), "moved": False})
     low, high = 1 - p.slide_tolerance, 1 + p.slide_tolerance
     for _ in range(max_steps):
         active = [s for s in state if s["ahead"] >= 0.5 * step]
@@ -261,22 +261,23 @@ def slide_towards(space: GraspingSpace, loops: list, centre: np.ndarray, p: Loop
         res = tighten(space, trial, p.vertex_spacing_voxels * space.spacing, 1, p, min_length, max_iterations=60)
         for s, h, t in zip(active, shifts, res):
             loop, start_length = s["loop"], s["start"][1]
-            moved = float((t["points"].mean(axis=0) - loop.points.mean(axis=0)) @ s["direction"])
-            if t["collapsed"] or not low * start_length <= t["length"] <= high * start_length or moved < 0.5 * h:
+            forward = float((t["points"].mean(axis=0) - loop.points.mean(axis=0)) @ s["direction"])
+            if t["collapsed"] or not low * start_length <= t["length"] <= high * start_length or forward < 0.5 * h:
                 s["ahead"] = 0.0  # stop here
                 continue
             loop.points, loop.length = t["points"], t["length"]
-            s["ahead"] -= moved
-    slid = [s for s in state if s["loop"].points is not s["start"][0]]
+            s["ahead"] -= forward
+            s["moved"] = True
+    slid = [s for s in state if s["moved"]]
     settled = tighten(space, [s["loop"].points for s in slid], p.vertex_spacing_voxels * space.spacing, 1, p,
                       min_length)
-    moved = 0
+    count = 0
     for s, t in zip(slid, settled):
         if t["collapsed"] or t["length"] < s["loop"].length * (1 - p.probe_shortening):
             s["loop"].points, s["loop"].length = s["start"]
         else:
-            moved += 1
-    return moved
+            count += 1
+    return count
 
 
 def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float) -> bool:
