@@ -22,10 +22,10 @@ each through two different lower components. Here the raw loops are
    reported only when no stable loop exists (then they are the paper's
    acceptable unstable grasps, as on a sphere);
 5. slid towards the object's centre of gravity, when one is given, as far
-   as they go without growing: a loop round a uniform bar is as short
-   anywhere along it, and where it sits would otherwise be decided by
-   which base points found it (see :func:`slide_towards`); copies that
-   meet are merged;
+   as they go keeping their length (within 1%): a loop round a uniform
+   bar is as short anywhere along it, and where it sits would otherwise
+   be decided by which base points found it (see :func:`slide_towards`);
+   copies that meet are merged;
 6. sorted by length.
 """
 
