@@ -56,6 +56,7 @@ clean mesh's best loop (blue). Progress goes to stderr, the table to stdout.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
 from pathlib import Path
@@ -132,6 +133,12 @@ def polyline_distance(a: np.ndarray, b: np.ndarray) -> float:
     return 0.5 * (cKDTree(dense(b)).query(a)[0].mean() + cKDTree(dense(a)).query(b)[0].mean())
 
 
+@functools.lru_cache(maxsize=None)
+def symmetry_planes(name: str) -> tuple:
+    """mirror_planes of a benchmark model, found once however many seeds run."""
+    return tuple(mirror_planes(model(name)[0]))
+
+
 def mirror_planes(mesh) -> list:
     """Planes of symmetry of the mesh as (point (3,), unit normal (3,)):
     those of its principal planes through the samples' centroid that map it
@@ -198,7 +205,7 @@ def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True) ->
     t = time.perf_counter()
     gravity = tuple(-u for u in up)
     clean = cageloop.plan(mesh, seed=seed, gravity=gravity)
-    planes = mirror_planes(mesh) if symmetry else []
+    planes = symmetry_planes(name) if symmetry else ()
     rows.append(measure(name, "mesh", mesh, clean, clean.loops, mesh.vertices, time.perf_counter() - t, planes))
     print(f"{name} (seed {seed}): mesh, {len(clean.loops)} loops", file=sys.stderr, flush=True)
     for level in levels:

@@ -9,7 +9,7 @@ import pytest
 import trimesh
 
 import cageloop
-from cageloop.loops import Loop, LoopParams, slide_towards
+from cageloop.loops import Loop, LoopParams, min_loop_length, slide_towards
 from cageloop.topology import circle
 
 BAR_RADIUS, BAR_HALF_LENGTH = 0.015, 0.08
@@ -30,7 +30,7 @@ def ring(z: float) -> Loop:
 
 
 def min_length(plan) -> float:
-    return 0.9 * 2 * math.pi * plan.space.r
+    return min_loop_length(plan.space.r)
 
 
 def test_a_loop_round_a_bar_slides_to_the_height_of_the_target(bar_plan):

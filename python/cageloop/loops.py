@@ -107,6 +107,12 @@ class LoopSearch:
     timings: dict = field(default_factory=dict)
 
 
+def min_loop_length(r: float) -> float:
+    """Metres: a tightened loop shorter than this (90% of the circle of
+    radius r, the finger's own girth) encloses nothing and has collapsed."""
+    return 0.9 * 2 * np.pi * r
+
+
 def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
                params: LoopParams | None = None, progress=None,
                centre: np.ndarray | None = None) -> LoopSearch:
@@ -118,7 +124,7 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     """
     p = params or LoopParams()
     r, vox = space.r, space.spacing
-    min_length = 0.9 * 2 * np.pi * r
+    min_length = min_loop_length(r)
     clock = time.perf_counter()
     raw = trace(space, bases, 2 * finger_length, 0.4 * min_length, p, progress)
     timings = {"trace": time.perf_counter() - clock}
