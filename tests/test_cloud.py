@@ -11,7 +11,7 @@ import pytest
 import trimesh
 
 from cageloop.cli import main
-from cageloop.cloud import (MIN_POINTS, Cloud, check_cloud, estimate_normals, neighbourhood_size,
+from cageloop.cloud import (MIN_POINTS, Cloud, check_cloud, estimate_normals, neighbourhood_size, noise_level,
                             orient_by_propagation, orient_toward_viewpoints, ply_has_faces,
                             project_to_planes, read_cloud, write_cloud)
 from cageloop.errors import CageloopInputError
@@ -165,6 +165,38 @@ def test_neighbourhood_grows_with_noise_and_projection_removes_most_of_it():
     assert np.median(error(denoised)) < 0.5 * np.median(error(noisy))
 
 
+@pytest.mark.parametrize("sigma", [0.0005, 0.001, 0.002])
+def test_noise_level_reads_the_gaussian_noise_of_a_cloud(sigma):
+    noisy, _ = torus_cloud(20000, seed=5, noise=sigma)
+    estimate = noise_level(noisy, neighbourhood_size(noisy))
+    # isotropic σ in 3D is σ along the normal; the tube's curvature adds
+    # its sag (0.1 mm on the clean cloud)
+    assert sigma * 0.85 < estimate < sigma * 1.15 + 1e-4
+
+
+def test_only_noisy_clouds_are_warned_about():
+    from cageloop import plan
+
+    options = dict(resolution=30, base_points=100, max_loops=2)
+    clean = plan(torus_cloud(20000, seed=1)[0], **options)
+    noisy = plan(torus_cloud(20000, seed=1, noise=0.005)[0], **options)  # 0.4 r
+    assert clean.warnings == [] and clean.to_dict()["warnings"] == []
+    assert clean.object.cloud_info["noise"] < 0.0005
+    assert len(noisy.warnings) == 1 and "noisy" in noisy.warnings[0]
+    assert noisy.object.cloud_info["noise"] > 0.25 * noisy.gripper.finger_radius
+    assert noisy.to_dict()["warnings"] == noisy.warnings
+
+
+def test_the_command_line_prints_the_noise_warning(tmp_path, capsys):
+    path = tmp_path / "noisy.xyz"
+    write_cloud(path, Cloud(torus_cloud(20000, seed=1, noise=0.005)[0]))
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(path), "--resolution", "30", "--base-points", "100", "--out", str(out)]) == 0
+    warned = [line for line in capsys.readouterr().err.splitlines() if line.startswith("cageloop: warning: ")]
+    assert len(warned) == 1 and "the cloud is noisy" in warned[0]
+    assert json.loads(out.read_text())["warnings"] == [warned[0][len("cageloop: warning: "):]]
+
+
 # ---------------------------------------------------------------- load_surface
 
 def test_load_surface_scales_a_cloud_and_its_viewpoints(tmp_path):
@@ -215,6 +247,7 @@ def test_plan_on_a_cloud_file_through_the_cli(tmp_path):
     # how the cloud was read and fitted is on record
     read = doc["object"]["cloud"]
     assert read["points"] == 20000 and read["normals_from"] == "outside" and read["two_sided"] == 0
+    assert 0 < read["noise"] < 0.0005 and doc["warnings"] == []  # a clean cloud: the tube's sag only
     assert read["far_field"] == 300 and read["shadow"] == 0
     offset = doc["offset"]
     assert offset["smoothing"] == pytest.approx(0.015 * 0.14, rel=0.01)  # λ = 0.015 × size

@@ -164,6 +164,8 @@ def run_plan(args) -> int:
 
         write_pictures(scene_from_plan(result), png=args.png, html=args.html)
     if not args.quiet:
+        for warning in result.warnings:
+            print(f"cageloop: warning: {warning}", file=sys.stderr)
         print(f"cageloop: {result.message} ({result.total_seconds:.2f} s)", file=sys.stderr)
     return 0
 

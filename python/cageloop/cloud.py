@@ -678,6 +678,26 @@ def neighbourhood_size(points: np.ndarray, sizes=NEIGHBOURHOODS, ratio: float = 
     return int(sizes[-1])
 
 
+def noise_level(points: np.ndarray, k: int, sample: int = 2000, seed: int = 0) -> float:
+    """The cloud's noise, metres: the median RMS distance of k-neighbourhoods
+    (k as chosen by :func:`neighbourhood_size`) from their best-fit planes,
+    on ``sample`` seeded random points of ``points`` (n, 3).
+
+    Measured on 20,000 samples of the benchmark models with isotropic
+    Gaussian noise of σ (``benchmarks/noise.py``): within 15% of σ up to
+    σ = 2.5 mm; above that the neighbourhoods (at most 240 points) are too
+    narrow to hold the noise, and it reads low (3.5–5.8 mm for σ = 6–7.5 mm),
+    so it is a lower bound for very noisy clouds. On a clean cloud it is the
+    sag of the surface under the neighbourhood (0.1–0.25 mm).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    k = int(min(k, len(points)))
+    rng = np.random.default_rng(seed)
+    query = points[rng.choice(len(points), size=min(sample, len(points)), replace=False)]
+    _, _, _, thick, _ = next(_neighbourhoods(points, k, query, chunk=len(query)))
+    return float(np.median(thick))
+
+
 def estimate_normals(points: np.ndarray, k: int = NORMAL_NEIGHBOURS) -> np.ndarray:
     """Unoriented unit normals (n, 3) of points (n, 3) by PCA of the k
     nearest neighbours of each point (itself included): the eigenvector of
@@ -780,6 +800,8 @@ class Prepared:
         Points on sheets with empty space on both sides (thin parts of a
         cloud without view points); the offset surface lies on both sides.
         None when the normals came from the file or the view points.
+    noise : float
+        The cloud's noise before denoising, metres (:func:`noise_level`).
     """
 
     points: np.ndarray
@@ -787,6 +809,7 @@ class Prepared:
     neighbours: int
     normals_from: str
     two_sided: np.ndarray | None = None
+    noise: float = 0.0
 
 
 def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0) -> Prepared:
@@ -800,21 +823,22 @@ def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0) -> Prepa
     the empty space outside the cloud (:func:`orient_without_views`).
     """
     k = neighbours or neighbourhood_size(cloud.points, seed=seed)
+    noise = noise_level(cloud.points, k, seed=seed)
     points, normals = project_to_planes(cloud.points, k)
     if cloud.normals is not None:
-        return Prepared(points, np.asarray(cloud.normals, dtype=np.float64), k, "file")
+        return Prepared(points, np.asarray(cloud.normals, dtype=np.float64), k, "file", noise=noise)
     if cloud.viewpoints is not None and cloud.view is not None:
         return Prepared(points, orient_toward_viewpoints(cloud.points, normals, cloud.viewpoints, cloud.view),
-                        k, "viewpoints")
+                        k, "viewpoints", noise=noise)
     if cloud.viewpoints is not None:  # view points without per-point views: they settle the overall sign
         normals = orient_by_propagation(points, normals)
         toward = orient_toward_viewpoints(points, normals, cloud.viewpoints)
         if np.einsum("ij,ij->i", toward, normals).mean() < 0:
             normals = -normals
-        return Prepared(points, normals, k, "propagation")
+        return Prepared(points, normals, k, "propagation", noise=noise)
     normals, part = orient_by_propagation(points, normals, with_parts=True)
     normals, two_sided, how = orient_without_views(points, normals, part)
-    return Prepared(points, normals, k, how, two_sided)
+    return Prepared(points, normals, k, how, two_sided, noise)
 
 
 #: A cloud without an inside is read as a sheet (two-sided) when at least

@@ -254,7 +254,8 @@ class Surface:
         surface lies on both sides of them. None: every sample one-sided.
     cloud_info : dict or None
         For clouds, how they were prepared: ``points`` read, ``neighbours``
-        (denoising and normals), ``normals_from``, ``two_sided`` samples,
+        (denoising and normals), ``noise`` (metres, before denoising:
+        :func:`cageloop.cloud.noise_level`), ``normals_from``, ``two_sided`` samples,
         ``far_field`` and ``shadow`` constraints.
     """
 
@@ -321,7 +322,8 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
         extent = float(np.ptp(points, axis=0).max())
         constraints.append(shadow_constraints(points, cloud.view, cloud.viewpoints,
                                               SHADOW_DEPTHS * extent, SHADOW_COUNT, seed))
-    info = {"points": int(len(points)), "neighbours": int(ready.neighbours), "normals_from": ready.normals_from,
+    info = {"points": int(len(points)), "neighbours": int(ready.neighbours), "noise": float(ready.noise),
+            "normals_from": ready.normals_from,
             "two_sided": int(0 if two_sided is None else np.count_nonzero(two_sided)),
             "far_field": int(len(constraints[0][1])),
             "shadow": int(len(constraints[1][1])) if len(constraints) > 1 else 0}

@@ -37,6 +37,12 @@ GRASPING_SPACES = ("embedding", "surface")
 #: the surface-constrained methods of the paper's Fig. 7)
 SURFACE_OFFSET_FRACTION = 0.2
 SURFACE_SHELL_VOXELS = 2.0
+#: A cloud whose noise (cageloop.cloud.noise_level) exceeds this fraction of
+#: the finger radius gets a warning. benchmarks/noise.py at r = 12.5 mm: every
+#: model kept its clean best loop at estimated noise 1.1–2.5 mm (≤ 0.2 r);
+#: at 3.5–5.8 mm (≥ 0.28 r) Fertility, Yoga and Tweezers lost theirs, the
+#: fit closing a 1 cm passage and parts 6–7 mm thick.
+NOISE_WARNING_FRACTION = 0.25
 
 
 @dataclass
@@ -83,6 +89,9 @@ class Plan:
     offset : OffsetField
     space : GraspingSpace
     bases : BasePoints
+    warnings : list of str
+        What the user should know about the result's reliability (a cloud
+        noisier than :data:`NOISE_WARNING_FRACTION` of r); empty when none.
     counts : dict
         Saddles, maxima, raw, collapsed, distinct and stable loops, how many
         slid towards the centre of gravity (``slid``) and the distinct loops
@@ -103,6 +112,7 @@ class Plan:
     timings: dict = field(default_factory=dict)
     message: str = ""
     grasping_space: str = "embedding"
+    warnings: list = field(default_factory=list)
 
     def to_dict(self, timings: bool = True) -> dict:
         """The JSON document as a dict (schema ``cageloop.plan/1``)."""
@@ -113,7 +123,8 @@ class Plan:
                 "scale": _num(self.object.scale),
                 "bounds": _round(self.object.bounds),
                 "watertight": bool(self.object.watertight),
-                **({"cloud": self.object.cloud_info} if self.object.cloud_info else {}),
+                **({"cloud": {k: _num(v) if isinstance(v, float) else v for k, v in self.object.cloud_info.items()}}
+                   if self.object.cloud_info else {}),
             },
             "gripper": {
                 "name": self.gripper.name,
@@ -133,6 +144,7 @@ class Plan:
                             "points": _round(self.bases.points)},
             "counts": {k: int(v) for k, v in self.counts.items()},
             "message": self.message,
+            "warnings": list(self.warnings),
             "loops": [_loop_dict(l, self.gripper) for l in self.loops],
         }
         if timings:
@@ -265,7 +277,20 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
-                _message(loops, search.stats, hand), grasping_space)
+                _message(loops, search.stats, hand), grasping_space, noise_warnings(obj, hand.finger_radius))
+
+
+def noise_warnings(obj: Surface, r: float) -> list:
+    """A warning (list of one str, else empty) when the object is a cloud
+    whose noise (``cloud_info["noise"]``, metres) exceeds
+    :data:`NOISE_WARNING_FRACTION` of the finger radius r (metres)."""
+    noise = (obj.cloud_info or {}).get("noise", 0.0)
+    if noise <= NOISE_WARNING_FRACTION * r:
+        return []
+    return [f"the cloud is noisy (about {1000 * noise:.1f} mm, {noise / r:.2f} of the finger radius): the fit may "
+            f"close passages and thin parts a few noise widths across, so loops through or round them may be "
+            f"missing (in benchmarks/noise.py, three of six models lost their clean best loop above "
+            f"{NOISE_WARNING_FRACTION:g} r)"]
 
 
 def centre_of_gravity(obj: Surface) -> np.ndarray:
