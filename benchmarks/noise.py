@@ -5,6 +5,7 @@ Usage::
     python benchmarks/noise.py [--models torus fertility ...] [--levels 0.01 0.03 ...]
                                [--figure out/noise.png] [--markdown] [--smoothing L ...]
                                [--seeds 0 1 2] [--no-symmetry]
+    python benchmarks/noise.py --margins [--models ...] [--markdown]
 
 For every model (the torus, core radius 0.05 m and tube 0.02 m, and the
 shared models at 0.20 m) the pipeline runs on
@@ -25,7 +26,8 @@ loops are decided by the seed),
 
 and prints one row per model and input, medians over the seeds
 (``--seeds``, default 0 1 2: noise, samples and planner all change): points,
-loops found, the best loop's length,
+the cloud's noise as the planner estimates it (``object.cloud.noise``, mm)
+and in how many seeds the plan warned that the cloud is noisy, loops found, the best loop's length,
 its clearance from the true mesh (smallest distance, mm, against r − one
 voxel), and its distance to the clean mesh's best loop: the symmetric mean
 closest-point distance between the two polylines over the object's size
@@ -46,6 +48,13 @@ through its centroid that map it onto itself to ``SYMMETRY_TOLERANCE`` of
 its size, measured from 5,000 samples: the Tweezers' two arms, the front
 and back of Fertility and Tucano, the torus's three; Kitten and Yoga have
 none, their mirror images are 0.02 of their size or more away).
+
+``--margins`` measures how close each clean mesh's best loop is to being
+closed: the planner runs on the clean mesh with the finger radius grown by
+1–6 mm, and the table gives Δ found of the clean best loop (≤ 0.05: still
+there). A fitted surface that errs outward by δ narrows the grasping space
+as a finger δ thicker does, so this is the accuracy a cloud's fit needs to
+keep that loop.
 
 The figure shows each run's cloud (grey) with its best loop (red) and the
 clean mesh's best loop (blue). Progress goes to stderr, the table to stdout.
@@ -95,6 +104,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--markdown", action="store_true", help="print a GitHub markdown table")
     p.add_argument("--no-symmetry", action="store_true",
                    help="compare loops as they are, not also with the mirror images of the clean loops")
+    p.add_argument("--margins", action="store_true",
+                   help="instead of the noise table, print how much the finger radius can grow on each clean "
+                        "mesh before its best loop is lost (seed 0)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
                    help="seeds of the samples, noise and plans; every run is repeated for each and the "
                         "table gives medians (default 0 1 2)")
@@ -179,7 +191,8 @@ def measure(name, label, mesh, plan, reference, cloud_points, seconds, planes=()
     need = plan.gripper.finger_radius - plan.space.spacing
     row = dict(model=name, input=label, points=len(cloud_points), loops=len(plan.loops),
                length=float("nan"), clearance=float("nan"), need=need, d_best=float("nan"),
-               d_near=float("nan"), d_found=float("nan"), seconds=seconds, best=None, cloud=cloud_points, all_clear=float("nan"))
+               d_near=float("nan"), d_found=float("nan"), seconds=seconds, best=None, cloud=cloud_points, all_clear=float("nan"),
+               noise=(plan.object.cloud_info or {}).get("noise", float("nan")), warned=bool(plan.warnings))
     if plan.loops:
         best = plan.loops[0].points
         row["best"] = best
@@ -232,10 +245,11 @@ def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True) ->
     return rows
 
 
-COLUMNS = ["model", "input", "points", "loops", "best length (m)", "clearance (mm)", "r − voxel (mm)",
-           "min clearance all (mm)", "Δ best / size", "Δ best ≤ 0.05", "Δ nearest / size", "Δ found / size",
-           "time (s)"]
-NUMERIC = ["points", "loops", "length", "clearance", "need", "all_clear", "d_best", "d_near", "d_found", "seconds"]
+COLUMNS = ["model", "input", "points", "noise est. (mm)", "warned", "loops", "best length (m)", "clearance (mm)",
+           "r − voxel (mm)", "min clearance all (mm)", "Δ best / size", "Δ best ≤ 0.05", "Δ nearest / size",
+           "Δ found / size", "time (s)"]
+NUMERIC = ["points", "noise", "loops", "length", "clearance", "need", "all_clear", "d_best", "d_near", "d_found",
+           "seconds"]
 
 
 def aggregate(rows) -> list:
@@ -258,6 +272,7 @@ def aggregate(rows) -> list:
         clear = [r["all_clear"] for r in runs if r["all_clear"] == r["all_clear"]]
         row["all_clear"] = min(clear) if clear else float("nan")
         row["within"] = f"{sum(1 for r in runs if r['d_best'] <= 0.05)}/{len(runs)}"
+        row["warned"] = f"{sum(1 for r in runs if r['warned'])}/{len(runs)}"
         out.append(row)
     return out
 
@@ -265,7 +280,8 @@ def aggregate(rows) -> list:
 def cells(row) -> list:
     """Formatted cells of one row."""
     f = lambda v, fmt: "–" if v != v else format(v, fmt)
-    return [row["model"], row["input"], f(row["points"], ".0f"), f(row["loops"], ".0f"), f(row["length"], ".4f"),
+    return [row["model"], row["input"], f(row["points"], ".0f"), f(row["noise"] * 1000, ".2f"),
+            row.get("warned", "–"), f(row["loops"], ".0f"), f(row["length"], ".4f"),
             f(row["clearance"] * 1000, ".1f"), f(row["need"] * 1000, ".1f"), f(row["all_clear"] * 1000, ".1f"),
             f(row["d_best"], ".4f"), row.get("within", "–"), f(row["d_near"], ".4f"), f(row["d_found"], ".4f"),
             f(row["seconds"], ".1f")]
@@ -323,8 +339,50 @@ def draw(rows, path: str) -> None:
     print(f"benchmarks/noise.py: figure written to {path}", file=sys.stderr)
 
 
+#: Finger radius increases (m) tried by --margins.
+MARGIN_STEPS = (0.001, 0.002, 0.003, 0.004, 0.006)
+
+
+def loop_margins(name: str, steps=MARGIN_STEPS, seed: int = 0, symmetry: bool = True) -> list:
+    """Δ found (over the size) of the clean mesh's best loop in plans of the
+    same clean mesh with the finger radius grown by each of ``steps`` (m).
+
+    A surface that errs outward by δ closes the grasping space like a finger
+    δ thicker: a loop still found (Δ found ≤ 0.05) at r + δ survives such an
+    error; one lost at r + δ needs the object known to better than δ.
+    """
+    mesh, _, up, _ = model(name)
+    gravity = tuple(-u for u in up)
+    clean = cageloop.plan(mesh, seed=seed, gravity=gravity)
+    planes = symmetry_planes(name) if symmetry else ()
+    r = clean.gripper.finger_radius
+    found = []
+    for step in steps:
+        grown = cageloop.plan(mesh, seed=seed, gravity=gravity, finger_radius=r + step)
+        found.append(measure(name, "grown", mesh, grown, clean.loops, mesh.vertices, 0.0, planes)["d_found"])
+        print(f"{name}: r + {1000 * step:g} mm, Δ found {found[-1]:.4f}", file=sys.stderr, flush=True)
+    return found
+
+
+def print_margins(models, markdown: bool, symmetry: bool = True) -> None:
+    """The --margins table: Δ found per model and radius increase."""
+    header = ["model"] + [f"r + {1000 * s:g} mm" for s in MARGIN_STEPS]
+    rows = [[name] + [f"{d:.3f}" for d in loop_margins(name, symmetry=symmetry)] for name in models]
+    if markdown:
+        print("| " + " | ".join(header) + " |")
+        print("|" + "|".join("---" for _ in header) + "|")
+        for row in rows:
+            print("| " + " | ".join(row) + " |")
+        return
+    for row in [header] + rows:
+        print("  ".join(c.ljust(12) for c in row))
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.margins:
+        print_margins(args.models, args.markdown, symmetry=not args.no_symmetry)
+        return 0
     rows = []
     for name in args.models:
         for seed in args.seeds:
