@@ -180,6 +180,21 @@ def test_shared_models_two_view_scans_keep_clearance_from_the_true_mesh(name):
         assert clearance(mesh, loop.points).min() >= need
 
 
+def test_loops_left_in_a_pinch_narrower_than_a_voxel_are_not_reported():
+    """The Tweezers' two-view scan, seed 1, y up, as in benchmarks/noise.py:
+    one tightened loop between the arms kept vertices 2.7 mm inside S_r
+    (the voxel mask was open where the field is not) and came within 6.9 mm
+    of the true mesh, r − voxel being 8.0 mm. It is dropped now."""
+    mesh = load_mesh(model_path("tweezers.obj"), size=0.20).mesh
+    scan = scan_mesh(mesh, views=2, seed=1, up=OBJ_UP, front=OBJ_FRONT)
+    plan = cageloop.plan(scan.to_cloud(), seed=1, gravity=(0, -1, 0))
+    assert plan.loops and plan.counts["off_space"] >= 1
+    need = plan.gripper.finger_radius - plan.space.spacing
+    for loop in plan.loops:
+        assert loop.violation <= 0.25 * plan.space.spacing
+        assert clearance(mesh, loop.points).min() >= need
+
+
 # ---------------------------------------------------------------- pillar (paper Fig. 8, bottom row)
 
 def pillar(amplitude=0.0, detail="grooves", sections=128, rings=96):

@@ -26,7 +26,12 @@ each through two different lower components. Here the raw loops are
    bar is as short anywhere along it, and where it sits would otherwise
    be decided by which base points found it (see :func:`slide_towards`);
    copies that meet are merged;
-6. sorted by length.
+6. dropped when tightening left a vertex farther than a quarter voxel
+   outside G_r: the voxel mask was open where the interpolated field is
+   not, a pinch narrower than a voxel (on a two-view scan of the Tweezers
+   such a loop stayed 2.7 mm inside S_r and came within 6.9 mm of the true
+   mesh for r = 12.5 mm);
+7. sorted by length.
 """
 
 from __future__ import annotations
@@ -69,6 +74,7 @@ class Loop:
     grasp: object = None          # cageloop.grasp.Grasp, set by the planner
     score: float = float("nan")   # ranking score, lower is better
     score_terms: dict = field(default_factory=dict)
+    violation: float = 0.0        # metres: farthest vertex outside G_r after the last tightening
 
 
 @dataclass
@@ -96,6 +102,11 @@ class LoopParams:
     # Tweezers' arms vary by 1.2% in girth over 10 cm; a loop slipping off
     # the end of a bar gets shorter, one running onto a thicker part longer
     slide_tolerance: float = 0.01
+    # a tightened loop whose vertices stay farther than this from G_r
+    # (f < r or outside the hull, on the interpolated grid field) threads a
+    # pinch narrower than a voxel that the voxel mask left open: it is no
+    # caging loop of the continuous space and is dropped
+    max_violation_voxels: float = 0.25
 
 
 @dataclass
@@ -147,6 +158,7 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     fine = tighten(space, [l.points for l in merged], p.vertex_spacing_voxels * vox, 2, p, min_length)
     for loop, t in zip(merged, fine):
         loop.points, loop.length = t["points"], t["length"]
+        loop.violation = t["violation"]
     merged = [l for l, t in zip(merged, fine) if not t["collapsed"] and t["length"] <= 4 * finger_length]
     merged = merge_duplicates(merged, p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
     stats["distinct"] = len(merged)
@@ -164,6 +176,9 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
         final = merge_duplicates(final, p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
         stats["distinct_after_slide"] = len(final)
         timings["slide"] = time.perf_counter() - clock
+    limit = p.max_violation_voxels * vox
+    stats["off_space"] = sum(l.violation > limit for l in final)
+    final = [l for l in final if l.violation <= limit]
     final.sort(key=lambda l: l.length)
     return LoopSearch(final, stats, timings)
 
@@ -248,6 +263,7 @@ def slide_towards(space: GraspingSpace, loops: list, centre: np.ndarray, p: Loop
     back), did not collapse, and kept its length (off the end of a bar it
     shrinks, onto a thicker part it grows). A loop that, tightened in full
     where it stopped, still shortens or collapses goes back to where it was.
+    Each loop's ``violation`` is that of the points it ends with.
     """
     step = p.slide_voxels * space.spacing
     state = []
@@ -256,7 +272,7 @@ def slide_towards(space: GraspingSpace, loops: list, centre: np.ndarray, p: Loop
         ahead = float((centre - loop.points.mean(axis=0)) @ normal)
         if abs(ahead) >= 0.5 * step:
             state.append({"loop": loop, "direction": normal * np.sign(ahead), "ahead": abs(ahead),
-                          "start": (loop.points, loop.length), "moved": False})
+                          "start": (loop.points, loop.length, loop.violation), "moved": False})
     low, high = 1 - p.slide_tolerance, 1 + p.slide_tolerance
     for _ in range(max_steps):
         active = [s for s in state if s["ahead"] >= 0.5 * step]
@@ -271,7 +287,7 @@ def slide_towards(space: GraspingSpace, loops: list, centre: np.ndarray, p: Loop
             if t["collapsed"] or not low * start_length <= t["length"] <= high * start_length or forward < 0.5 * h:
                 s["ahead"] = 0.0  # stop here
                 continue
-            loop.points, loop.length = t["points"], t["length"]
+            loop.points, loop.length, loop.violation = t["points"], t["length"], t["violation"]
             s["ahead"] -= forward
             s["moved"] = True
     slid = [s for s in state if s["moved"]]
@@ -280,7 +296,7 @@ def slide_towards(space: GraspingSpace, loops: list, centre: np.ndarray, p: Loop
     count = 0
     for s, t in zip(slid, settled):
         if t["collapsed"] or t["length"] < s["loop"].length * (1 - p.probe_shortening):
-            s["loop"].points, s["loop"].length = s["start"]
+            s["loop"].points, s["loop"].length, s["loop"].violation = s["start"]
         else:
             count += 1
     return count

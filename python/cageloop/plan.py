@@ -95,7 +95,9 @@ class Plan:
     counts : dict
         Saddles, maxima, raw, collapsed, distinct and stable loops, how many
         slid towards the centre of gravity (``slid``) and the distinct loops
-        after the slide (``distinct_after_slide``).
+        after the slide (``distinct_after_slide``), and the loops dropped
+        because tightening left them outside G_r (``off_space``: a pinch
+        narrower than a voxel, see :class:`cageloop.loops.LoopParams`).
     timings : dict
         Seconds per stage.
     message : str

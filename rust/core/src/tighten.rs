@@ -50,7 +50,7 @@ pub struct Tightened {
     pub collapsed: bool,
     pub converged: bool,
     pub iterations: usize,
-    /// largest distance of a vertex from G_r after the last projection
+    /// largest miss of a vertex (Constraints::violation, metres) after the last projection
     pub violation: f64,
 }
 
@@ -117,11 +117,14 @@ impl<'a> Constraints<'a> {
         x
     }
 
-    /// How far `x` is from satisfying the constraints (0 inside).
+    /// How much `x` misses the constraints, metres (0 inside): the offset
+    /// deficit r − f (f is a distance, so this is the clearance it lacks;
+    /// not divided by |∇f|, which is near 0 on the ridge of a narrow
+    /// passage and would inflate a 0.3 mm deficit to millimetres) or the
+    /// distance outside the hull, whichever is larger.
     pub fn violation(&self, x: V3) -> f64 {
-        let (v, g) = self.field.sample(x);
-        let excess = if v < self.level { self.level - v } else { (v - self.level_max).max(0.0) };
-        let field_gap = excess / dot(g, g).sqrt().max(1e-12);
+        let v = self.field.sample(x).0;
+        let field_gap = if v < self.level { self.level - v } else { (v - self.level_max).max(0.0) };
         let hull_gap = self.hull.iter().map(|p| p[0] * x[0] + p[1] * x[1] + p[2] * x[2] - p[3]).fold(0.0, f64::max);
         field_gap.max(hull_gap)
     }
@@ -297,5 +300,27 @@ mod tests {
         let c = Constraints { field, level: 0.0, level_max: f64::INFINITY, hull: &hull };
         let x = c.project([0.2, 0.3, 0.9]);
         assert!((x[2] - 0.5).abs() < 1e-12 && c.violation(x) < 1e-12);
+    }
+
+    /// On the flat ridge of a narrow passage |∇f| is near 0; the violation is
+    /// the offset deficit r − f there, not the deficit over the gradient.
+    #[test]
+    fn violation_is_the_offset_deficit_even_where_the_field_is_flat() {
+        let n = 11;
+        let h = 0.01;
+        let mut v = Vec::with_capacity(n * n * n);
+        for i in 0..n {
+            for _j in 0..n {
+                for _k in 0..n {
+                    v.push(0.02 + 0.05 * h * i as f64); // slope 0.05 along x
+                }
+            }
+        }
+        let field = GridField { shape: [n, n, n], origin: [0.0; 3], h, values: &v };
+        let hull = [[0.0, 0.0, 1.0, 0.05]]; // z ≤ 0.05
+        let c = Constraints { field, level: 0.0225, level_max: f64::INFINITY, hull: &hull };
+        let x = [0.03, 0.05, 0.04]; // f = 0.0215: 1 mm short of r, inside the hull
+        assert!((c.violation(x) - 0.001).abs() < 1e-9, "{}", c.violation(x));
+        assert!((c.violation([0.08, 0.05, 0.07]) - 0.02).abs() < 1e-9); // f ≥ r, 2 cm outside the hull
     }
 }
