@@ -195,6 +195,26 @@ def test_loops_left_in_a_pinch_narrower_than_a_voxel_are_not_reported():
         assert clearance(mesh, loop.points).min() >= need
 
 
+def test_loops_round_what_no_camera_saw_are_ranked_last():
+    """Fertility's two-view scan, seed 1, y up: the fit closes the unseen
+    bottom with a bulge, and a horizontal loop round it, 33 mm from the true
+    mesh (r = 12.5 mm), used to be ranked first: a grasp of thin air."""
+    mesh = load_mesh(model_path("fertility.obj"), size=0.20).mesh
+    scan = scan_mesh(mesh, views=2, seed=1, up=OBJ_UP, front=OBJ_FRONT)
+    plan = cageloop.plan(scan.to_cloud(), seed=1, gravity=(0, -1, 0))
+    r, voxel = plan.gripper.finger_radius, plan.space.spacing
+    unseen = [l for l in plan.loops if l.unseen]
+    assert unseen
+    for loop in unseen:  # far from the samples and, in truth, from the object
+        assert loop.reach > 1.5 * r and clearance(mesh, loop.points).min() > 2 * r
+    feasible = [l.unseen for l in plan.loops if l.grasp.feasible]
+    assert feasible == sorted(feasible)  # every seen feasible loop comes first
+    best = plan.loops[0]
+    assert not best.unseen and r - voxel <= clearance(mesh, best.points).min() <= r + voxel
+    doc = plan.to_dict()
+    assert [l["unseen"] for l in doc["loops"]] == [l.unseen for l in plan.loops]
+
+
 # ---------------------------------------------------------------- pillar (paper Fig. 8, bottom row)
 
 def pillar(amplitude=0.0, detail="grooves", sections=128, rings=96):

@@ -75,6 +75,8 @@ class Loop:
     score: float = float("nan")   # ranking score, lower is better
     score_terms: dict = field(default_factory=dict)
     violation: float = 0.0        # metres: farthest vertex outside G_r after the last tightening
+    reach: float = float("nan")   # metres: closest approach to the object's samples, set by the planner
+    unseen: bool = False          # wraps only what no sensor saw (reach > UNSEEN_REACH·r), set by the planner
 
 
 @dataclass

@@ -43,6 +43,13 @@ SURFACE_SHELL_VOXELS = 2.0
 #: at 3.5–5.8 mm (≥ 0.28 r) Fertility, Yoga and Tweezers lost theirs, the
 #: fit closing a 1 cm passage and parts 6–7 mm thick.
 NOISE_WARNING_FRACTION = 0.25
+#: A loop that comes no nearer than this many r to any sample of the object
+#: wraps only what the fit guessed where no sensor looked (``unseen``) and
+#: is ranked after every other. Measured over the noise benchmark (six
+#: models, three seeds, meshes, scans, noise 0.03): 3–15 mm (0.2–1.2 r) for
+#: every loop but those round the bulge a two-view scan's fit closes under
+#: the unseen bottom, 26–35 mm (2.1–2.8 r), three of them ranked first.
+UNSEEN_REACH = 1.5
 
 
 @dataclass
@@ -186,6 +193,8 @@ def _loop_dict(loop, hand: Gripper) -> dict:
         out["base_point"] = _round(loop.base)
     if loop.grasp is not None:
         out["feasible"] = bool(loop.grasp.feasible)
+        out["reach"] = _num(loop.reach)
+        out["unseen"] = bool(loop.unseen)
         out["score"] = _num(loop.score)
         out["score_terms"] = {k: _num(v) for k, v in loop.score_terms.items()}
         out["grasp"] = loop.grasp.to_dict(hand)
@@ -328,23 +337,28 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
                        options: PlanOptions, progress=None, bases_used: int = 500,
                        cog: np.ndarray | None = None) -> list:
     """Gripper configuration and interference check for each loop (§V-B),
-    ranking terms and score (§III-A); feasible loops first, each group by
-    score. `cog` (3,), metres: the object's centre of gravity when the
-    caller has it (else computed here)."""
+    ranking terms and score (§III-A); feasible loops first, then those that
+    come near the object's samples before the ``unseen`` ones (farther than
+    :data:`UNSEEN_REACH` r from every sample: round a part the fit made up
+    where no sensor looked), each group by score. `cog` (3,), metres: the
+    object's centre of gravity when the caller has it (else computed here)."""
     gravity = np.asarray(options.gravity, float)
     cog = centre_of_gravity(obj) if cog is None else cog
     size = float(np.ptp(obj.bounds, axis=0).max())
     samples = known_surface(obj, space)
     distance = ObjectDistance(samples, obj.mesh)
     cone_samples = cKDTree(samples[:: max(1, len(samples) // 4000)])
+    seen = cKDTree(obj.points)
     for k, loop in enumerate(loops):
+        loop.reach = float(seen.query(loop.points)[0].min())
+        loop.unseen = loop.reach > UNSEEN_REACH * hand.finger_radius
         loop.grasp = configure(loop.points, f, hand, cone_samples, distance, -gravity, space.spacing)
         loop.score_terms = loop_terms(loop.points, loop.length, loop.stable, hand, cog, size, gravity,
                                       loop.support, bases_used)
         loop.score = score(loop.score_terms, options.weights)
         if progress:
             progress(k + 1, len(loops))
-    return sorted(loops, key=lambda l: (not l.grasp.feasible, l.score, l.length))
+    return sorted(loops, key=lambda l: (not l.grasp.feasible, l.unseen, l.score, l.length))
 
 
 def _message(loops: list, counts: dict, hand: Gripper) -> str:
