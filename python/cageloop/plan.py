@@ -364,6 +364,8 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
 def _message(loops: list, counts: dict, hand: Gripper) -> str:
     if loops:
         kind = "stable" if loops[0].stable else "unstable (no stable loop exists)"
+        if loops[0].unseen:
+            kind += ", round only what no sensor saw (a guess of the fit: see loops[].unseen)"
         feasible = sum(1 for l in loops if l.grasp is not None and l.grasp.feasible)
         return (f"{len(loops)} caging loop(s), {feasible} with a feasible grasp; the best is "
                 f"{loops[0].length:.4f} m long, {kind}")
