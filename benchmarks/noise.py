@@ -191,8 +191,8 @@ def measure(name, label, mesh, plan, reference, cloud_points, seconds, planes=()
     need = plan.gripper.finger_radius - plan.space.spacing
     row = dict(model=name, input=label, points=len(cloud_points), loops=len(plan.loops),
                length=float("nan"), clearance=float("nan"), need=need, d_best=float("nan"),
-               d_near=float("nan"), d_found=float("nan"), seconds=seconds, best=None, cloud=cloud_points, all_clear=float("nan"),
-               noise=(plan.object.cloud_info or {}).get("noise", float("nan")), warned=bool(plan.warnings))
+               d_near=float("nan"), d_found=float("nan"), seconds=seconds, best=None, cloud=cloud_points,
+               all_clear=float("nan"), noise=(plan.object.cloud_info or {}).get("noise", float("nan")), warned=bool(plan.warnings))
     if plan.loops:
         best = plan.loops[0].points
         row["best"] = best
