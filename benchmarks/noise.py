@@ -288,15 +288,20 @@ def cells(row) -> list:
 
 
 def print_table(rows, markdown: bool) -> None:
-    """The table on stdout."""
-    table = [COLUMNS] + [cells(r) for r in rows]
+    """The noise table on stdout."""
+    print_rows(COLUMNS, [cells(r) for r in rows], markdown)
+
+
+def print_rows(header: list, rows: list, markdown: bool) -> None:
+    """A table of strings on stdout: GitHub markdown, or aligned columns."""
     if markdown:
-        print("| " + " | ".join(COLUMNS) + " |")
-        print("|" + "|".join("---" for _ in COLUMNS) + "|")
-        for r in table[1:]:
+        print("| " + " | ".join(header) + " |")
+        print("|" + "|".join("---" for _ in header) + "|")
+        for r in rows:
             print("| " + " | ".join(r) + " |")
         return
-    widths = [max(len(r[i]) for r in table) for i in range(len(COLUMNS))]
+    table = [header] + rows
+    widths = [max(len(r[i]) for r in table) for i in range(len(header))]
     for r in table:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
 
@@ -368,14 +373,7 @@ def print_margins(models, markdown: bool, symmetry: bool = True) -> None:
     """The --margins table: Δ found per model and radius increase."""
     header = ["model"] + [f"r + {1000 * s:g} mm" for s in MARGIN_STEPS]
     rows = [[name] + [f"{d:.3f}" for d in loop_margins(name, symmetry=symmetry)] for name in models]
-    if markdown:
-        print("| " + " | ".join(header) + " |")
-        print("|" + "|".join("---" for _ in header) + "|")
-        for row in rows:
-            print("| " + " | ".join(row) + " |")
-        return
-    for row in [header] + rows:
-        print("  ".join(c.ljust(12) for c in row))
+    print_rows(header, rows, markdown)
 
 
 def main(argv=None) -> int:

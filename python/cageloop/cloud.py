@@ -669,13 +669,18 @@ def neighbourhood_size(points: np.ndarray, sizes=NEIGHBOURHOODS, ratio: float = 
     """
     points = np.asarray(points, dtype=np.float64)
     sizes = [k for k in sizes if k <= len(points)] or [len(points)]
-    rng = np.random.default_rng(seed)
-    query = points[rng.choice(len(points), size=min(sample, len(points)), replace=False)]
+    query = _sample_rows(points, sample, seed)
     for k in sizes:
         _, _, _, thick, radius = next(_neighbourhoods(points, k, query, chunk=len(query)))
         if np.median(radius) >= ratio * np.median(thick):
             return int(k)
     return int(sizes[-1])
+
+
+def _sample_rows(points: np.ndarray, sample: int, seed: int) -> np.ndarray:
+    """``sample`` seeded random rows of points (n, 3), all when fewer."""
+    rng = np.random.default_rng(seed)
+    return points[rng.choice(len(points), size=min(sample, len(points)), replace=False)]
 
 
 def noise_level(points: np.ndarray, k: int, sample: int = 2000, seed: int = 0) -> float:
@@ -684,17 +689,15 @@ def noise_level(points: np.ndarray, k: int, sample: int = 2000, seed: int = 0) -
     on ``sample`` seeded random points of ``points`` (n, 3).
 
     Measured on 20,000 samples of the benchmark models with isotropic
-    Gaussian noise of σ (``benchmarks/noise.py``): within 15% of σ up to
-    σ = 2.5 mm; above that the neighbourhoods (at most 240 points) are too
+    Gaussian noise of σ (``benchmarks/noise.py``): from 19% below to 15%
+    above σ up to σ = 2.5 mm; above that the neighbourhoods (at most 240 points) are too
     narrow to hold the noise, and it reads low (3.5–5.8 mm for σ = 6–7.5 mm),
     so it is a lower bound for very noisy clouds. On a clean cloud it is the
     sag of the surface under the neighbourhood (0.1–0.25 mm).
     """
     points = np.asarray(points, dtype=np.float64)
-    k = int(min(k, len(points)))
-    rng = np.random.default_rng(seed)
-    query = points[rng.choice(len(points), size=min(sample, len(points)), replace=False)]
-    _, _, _, thick, _ = next(_neighbourhoods(points, k, query, chunk=len(query)))
+    query = _sample_rows(points, sample, seed)
+    _, _, _, thick, _ = next(_neighbourhoods(points, int(min(k, len(points))), query, chunk=len(query)))
     return float(np.median(thick))
 
 
