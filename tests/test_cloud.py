@@ -13,9 +13,9 @@ import trimesh
 from cageloop.cli import main
 from cageloop.cloud import (MIN_POINTS, Cloud, check_cloud, estimate_normals, neighbourhood_size, noise_level,
                             orient_by_propagation, orient_toward_viewpoints, ply_has_faces,
-                            project_to_planes, read_cloud, write_cloud)
+                            project_to_planes, read_cloud, stray_points, write_cloud)
 from cageloop.errors import CageloopInputError
-from cageloop.load import load_surface
+from cageloop.load import load_mesh, load_surface
 from cageloop.shapes import sphere, torus
 
 
@@ -174,6 +174,49 @@ def test_noise_level_reads_the_gaussian_noise_of_a_cloud(sigma):
     assert sigma * 0.85 < estimate < sigma * 1.15 + 1e-4
 
 
+def test_stray_points_are_the_ones_off_the_sheet():
+    """A 0.2 m square sampled 2 mm apart with 40 points planted 5–15 mm above
+    it: all 40 are strays, and of the square's points only some on its open
+    edge (whose neighbourhoods are half as wide) and none inside."""
+    rng = np.random.default_rng(3)
+    grid = np.stack(np.meshgrid(np.arange(100), np.arange(100), indexing="ij"), -1).reshape(-1, 2) * 0.002
+    sheet = np.column_stack([grid + rng.normal(scale=0.0003, size=grid.shape), np.zeros(len(grid))])
+    planted = np.column_stack([rng.uniform(0.02, 0.18, (40, 2)), rng.uniform(0.005, 0.015, 40)])
+    strays = stray_points(np.vstack([sheet, planted]))
+    assert strays[len(sheet):].all()
+    on_sheet = strays[:len(sheet)].reshape(100, 100)
+    assert not on_sheet[5:-5, 5:-5].any()
+    assert on_sheet.mean() <= 0.05
+
+
+def test_stray_filter_removes_most_points_denoising_left_far_off_a_noisy_torus():
+    noisy, _ = torus_cloud(20000, seed=2, noise=0.005)
+    denoised, _ = project_to_planes(noisy, neighbourhood_size(noisy))
+    error = np.abs(np.hypot(np.hypot(denoised[:, 0], denoised[:, 1]) - 0.05, denoised[:, 2]) - 0.02)
+    strays = stray_points(denoised)
+    far = error > 0.006  # more than the noise off the true surface after denoising
+    assert far.sum() >= 50
+    assert strays[far].mean() >= 0.6
+    assert strays[~far].mean() <= 0.2
+
+
+def test_a_noisy_kitten_keeps_every_loop_clear_of_the_true_mesh():
+    """Kitten at 0.20 m, 20,000 samples with σ = 0.03 of its size, as in
+    benchmarks/noise.py (seed 0, y up): before the stray filter one loop
+    came within 5.5 mm of the true mesh, r − voxel being 7.4 mm."""
+    import cageloop
+    from conftest import model_path
+
+    mesh = load_mesh(model_path("kitten.obj"), size=0.20).mesh
+    samples, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
+    noisy = samples + np.random.default_rng(1).normal(scale=0.03 * mesh.extents.max(), size=samples.shape)
+    plan = cageloop.plan(Cloud(noisy), gravity=(0, -1, 0))
+    assert plan.loops and plan.object.cloud_info["strays"] > 0
+    need = plan.gripper.finger_radius - plan.space.spacing
+    for loop in plan.loops:
+        assert trimesh.proximity.closest_point(mesh, loop.points)[1].min() >= need
+
+
 def test_only_noisy_clouds_are_warned_about():
     from cageloop import plan
 
@@ -185,6 +228,12 @@ def test_only_noisy_clouds_are_warned_about():
     assert len(noisy.warnings) == 1 and "noisy" in noisy.warnings[0]
     assert noisy.object.cloud_info["noise"] > 0.25 * noisy.gripper.finger_radius
     assert noisy.to_dict()["warnings"] == noisy.warnings
+    # the same clouds: only the noisy one had its stray points dropped before the fit
+    assert clean.object.cloud_info["strays"] == 0 and len(clean.object.points) == 20000
+    strays = noisy.object.cloud_info["strays"]
+    assert strays > 0 and len(noisy.object.points) == 20000 - strays
+    assert noisy.to_dict()["object"]["cloud"]["strays"] == strays
+    assert noisy.object.cloud_info["stray_filter"] and not clean.object.cloud_info["stray_filter"]
 
 
 def test_the_command_line_prints_the_noise_warning(tmp_path, capsys):
@@ -248,7 +297,7 @@ def test_plan_on_a_cloud_file_through_the_cli(tmp_path):
     read = doc["object"]["cloud"]
     assert read["points"] == 20000 and read["normals_from"] == "outside" and read["two_sided"] == 0
     assert 0 < read["noise"] < 0.0005 and doc["warnings"] == []  # a clean cloud: the tube's sag only
-    assert read["far_field"] == 300 and read["shadow"] == 0
+    assert read["far_field"] == 300 and read["shadow"] == 0 and read["strays"] == 0
     offset = doc["offset"]
     assert offset["smoothing"] == pytest.approx(0.015 * 0.14, rel=0.01)  # λ = 0.015 × size
     assert offset["constraints"] == 300

@@ -48,9 +48,9 @@ neighbourhood's covariance, Hoppe et al. 1992), then a sign per point:
   each point, their majority vote settles the overall sign instead.
 
 Why not a library: Open3D does the same (its ``estimate_normals`` and
-``orient_normals_consistent_tangent_plane``) but is a large binary
-dependency for about a hundred lines of numpy; trimesh has no normal
-estimation for clouds; scipy's k-d tree and sparse graph routines are
+``orient_normals_consistent_tangent_plane``, and ``remove_statistical_outlier``
+for :func:`stray_points`) but is a large binary dependency for about a
+hundred lines of numpy; trimesh has no normal estimation for clouds; scipy's k-d tree and sparse graph routines are
 already required.
 
 Noise. :func:`prepare` (used by :func:`cageloop.load.load_surface`) picks
@@ -58,6 +58,9 @@ the neighbourhood size from the cloud's own noise (:func:`neighbourhood_size`:
 30 points on a clean cloud, up to 240 on a noisy one) and projects every
 point onto its neighbourhood's plane (:func:`project_to_planes`), which
 divides the noise by several times before the offset surface is fitted.
+On clouds the planner warns about (noise above a quarter of r) the few
+points that projection leaves far off the surface are then dropped
+(:func:`stray_points`, a statistical outlier filter).
 
 Unseen parts. A scan from two sensors misses undersides and grazing
 parts; :func:`far_field_constraints` and :func:`shadow_constraints` give the
@@ -729,6 +732,59 @@ def project_to_planes(points: np.ndarray, k: int) -> tuple:
     return out, normals
 
 
+#: Stray-point filter (:func:`stray_points`): neighbours whose mean
+#: distance is the point's spread, its robust z-score limit and passes.
+STRAY_NEIGHBOURS = 30
+STRAY_Z = 2.0
+STRAY_PASSES = 3
+#: Floor of the spread's scale, as a fraction of its median: on the noisy
+#: benchmark clouds (0.03 of the size) the spread varies by 13–17% of its
+#: median (1.4826 × MAD); an evenly sampled cloud varies far less, and
+#: without the floor the edges of a sheet would be taken for strays.
+STRAY_MIN_SCALE = 0.15
+
+
+def stray_points(points: np.ndarray, k: int = STRAY_NEIGHBOURS, z: float = STRAY_Z,
+                 passes: int = STRAY_PASSES) -> np.ndarray:
+    """Mask (n,) of the points (n, 3) that denoising left off the surface.
+
+    A point's spread is its mean distance to its k nearest neighbours; a
+    point whose spread is more than z robust standard deviations (1.4826 ×
+    the median absolute deviation, at least :data:`STRAY_MIN_SCALE` of the
+    median) above the median is a stray, and the
+    test is repeated ``passes`` times on the points left (strays shield
+    each other). This is PCL's and Open3D's statistical outlier removal
+    with a median instead of the mean, so that the strays do not set their
+    own threshold. Like every such filter it also takes points on an open
+    edge, whose neighbourhoods are one-sided (4% of an evenly sampled
+    square, all within five samples of its edge; none inside): the planner
+    runs it only on clouds noisy enough for strays to matter
+    (:func:`cageloop.plan.plan`, :data:`cageloop.plan.NOISE_WARNING_FRACTION`).
+
+    Why: on a cloud with Gaussian noise of half r (0.03 of the size of the
+    benchmark models), plane projection leaves a few percent of the points
+    8–14 mm off the surface, where their neighbourhood (18 mm across)
+    spans more than one part; the fit then closes passages round them
+    (Kitten: a loop 5.5 mm from the true mesh for r − voxel = 7.4 mm). Three
+    passes at z = 2 remove 3–14% of such a cloud and 90–100% of the points
+    more than 8 mm off (Fertility, seed 0: 678 → 68; RMS distance from the
+    true surface 3.5 → 2.8 mm), so fewer passages are closed:
+    ``benchmarks/noise.py`` at 0.03–0.07 (the README has the table).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    keep = np.ones(len(points), dtype=bool)
+    for _ in range(passes):
+        rows = np.flatnonzero(keep)
+        if len(rows) <= 4 * k:
+            break
+        dist = cKDTree(points[rows]).query(points[rows], k=k + 1, workers=-1)[0]
+        spread = dist[:, 1:].mean(axis=1)
+        median = np.median(spread)
+        scale = max(1.4826 * np.median(np.abs(spread - median)), STRAY_MIN_SCALE * median)
+        keep[rows[spread - median > z * scale]] = False
+    return ~keep
+
+
 def orient_toward_viewpoints(points: np.ndarray, normals: np.ndarray, viewpoints: np.ndarray,
                              view: np.ndarray | None = None) -> np.ndarray:
     """Normals (n, 3) flipped so each faces its view point.
@@ -805,6 +861,9 @@ class Prepared:
         None when the normals came from the file or the view points.
     noise : float
         The cloud's noise before denoising, metres (:func:`noise_level`).
+    kept : (n,) bool or None
+        Which of the cloud's points remain after the stray-point filter
+        (:func:`stray_points`); None when it did not run (all remain).
     """
 
     points: np.ndarray
@@ -813,35 +872,57 @@ class Prepared:
     normals_from: str
     two_sided: np.ndarray | None = None
     noise: float = 0.0
+    kept: np.ndarray | None = None
 
 
-def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0) -> Prepared:
+def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0,
+            stray_noise: float | None = None) -> Prepared:
     """Denoise a checked cloud and give it oriented normals.
 
     The neighbourhood size is ``neighbours`` or chosen from the cloud's own
     noise (:func:`neighbourhood_size`); every point is projected onto its
-    neighbourhood plane (:func:`project_to_planes`). Normals are the
-    cloud's own when it has them, otherwise the planes' normals oriented
-    toward the view points when known, else by propagation corrected by
-    the empty space outside the cloud (:func:`orient_without_views`).
+    neighbourhood plane (:func:`project_to_planes`). When the noise exceeds
+    ``stray_noise`` (metres; None: never), the points denoising left off
+    the surface are dropped (:func:`stray_points`) and ``kept`` (n,) says
+    which of the cloud's points remain. Normals are the cloud's own when it
+    has them, otherwise the planes' normals oriented toward the view points
+    when known, else by propagation corrected by the empty space outside the
+    cloud (:func:`orient_without_views`).
     """
     k = neighbours or neighbourhood_size(cloud.points, seed=seed)
     noise = noise_level(cloud.points, k, seed=seed)
     points, normals = project_to_planes(cloud.points, k)
+    kept = None
+    if stray_noise is not None and noise > stray_noise:
+        kept = ~stray_points(points)
+        points, normals, cloud = points[kept], normals[kept], _subset(cloud, kept)
+    ready = _oriented(cloud, points, normals, k)
+    ready.noise, ready.kept = noise, kept
+    return ready
+
+
+def _subset(cloud: Cloud, rows: np.ndarray) -> Cloud:
+    """The cloud's points (and their normals and views) at the rows (mask or indices)."""
+    pick = lambda a: None if a is None else a[rows]
+    return Cloud(cloud.points[rows], pick(cloud.normals), cloud.viewpoints, pick(cloud.view), cloud.source)
+
+
+def _oriented(cloud: Cloud, points: np.ndarray, normals: np.ndarray, k: int) -> Prepared:
+    """Denoised points (n, 3) with normals oriented as :func:`prepare` says."""
     if cloud.normals is not None:
-        return Prepared(points, np.asarray(cloud.normals, dtype=np.float64), k, "file", noise=noise)
+        return Prepared(points, np.asarray(cloud.normals, dtype=np.float64), k, "file")
     if cloud.viewpoints is not None and cloud.view is not None:
         return Prepared(points, orient_toward_viewpoints(cloud.points, normals, cloud.viewpoints, cloud.view),
-                        k, "viewpoints", noise=noise)
+                        k, "viewpoints")
     if cloud.viewpoints is not None:  # view points without per-point views: they settle the overall sign
         normals = orient_by_propagation(points, normals)
         toward = orient_toward_viewpoints(points, normals, cloud.viewpoints)
         if np.einsum("ij,ij->i", toward, normals).mean() < 0:
             normals = -normals
-        return Prepared(points, normals, k, "propagation", noise=noise)
+        return Prepared(points, normals, k, "propagation")
     normals, part = orient_by_propagation(points, normals, with_parts=True)
     normals, two_sided, how = orient_without_views(points, normals, part)
-    return Prepared(points, normals, k, how, two_sided, noise)
+    return Prepared(points, normals, k, how, two_sided)
 
 
 #: A cloud without an inside is read as a sheet (two-sided) when at least

@@ -255,8 +255,10 @@ class Surface:
     cloud_info : dict or None
         For clouds, how they were prepared: ``points`` read, ``neighbours``
         (denoising and normals), ``noise`` (metres, before denoising:
-        :func:`cageloop.cloud.noise_level`), ``normals_from``, ``two_sided`` samples,
-        ``far_field`` and ``shadow`` constraints.
+        :func:`cageloop.cloud.noise_level`), ``stray_filter`` (whether
+        :func:`cageloop.cloud.stray_points` ran) and the ``strays`` it
+        dropped, ``normals_from``, ``two_sided``
+        samples, ``far_field`` and ``shadow`` constraints.
     """
 
     points: np.ndarray
@@ -290,7 +292,8 @@ SHADOW_DEPTHS = np.array([0.03, 0.06])
 SHADOW_COUNT = 500
 
 
-def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: int = 0) -> Surface:
+def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: int = 0,
+                  stray_noise: float | None = None) -> Surface:
     """Surface of a point cloud (:class:`cageloop.cloud.Cloud`).
 
     The cloud is checked (:func:`cageloop.cloud.check_cloud`: enough
@@ -300,7 +303,8 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     projection onto neighbourhood planes sized to its noise and given
     normals when it has none (estimated from those neighbourhoods, oriented
     toward its view points, else by propagation: :func:`cageloop.cloud.prepare`),
-    given the offset fit's ``constraints`` (far field always, shadows when
+    rid of the points denoising left off the surface when its noise exceeds
+    ``stray_noise`` (metres; :func:`cageloop.cloud.stray_points`), given the offset fit's ``constraints`` (far field always, shadows when
     it says which view point saw each point), and thinned to a seeded random
     subset of ``count`` points when larger. ``bounds`` are those of all its
     points as read.
@@ -315,14 +319,17 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
         if cloud.viewpoints is not None:
             cloud.viewpoints = cloud.viewpoints * scale
     bounds = np.array([cloud.points.min(axis=0), cloud.points.max(axis=0)])
-    ready = prepare(cloud, seed=seed)
+    ready = prepare(cloud, seed=seed, stray_noise=stray_noise)
     points, normals, two_sided = ready.points, ready.normals, ready.two_sided
+    view = cloud.view if ready.kept is None or cloud.view is None else cloud.view[ready.kept]
     constraints = [far_field_constraints(points)]
     if cloud.viewpoints is not None and cloud.view is not None:
         extent = float(np.ptp(points, axis=0).max())
-        constraints.append(shadow_constraints(points, cloud.view, cloud.viewpoints,
+        constraints.append(shadow_constraints(points, view, cloud.viewpoints,
                                               SHADOW_DEPTHS * extent, SHADOW_COUNT, seed))
-    info = {"points": int(len(points)), "neighbours": int(ready.neighbours), "noise": float(ready.noise),
+    info = {"points": int(len(cloud.points)), "neighbours": int(ready.neighbours), "noise": float(ready.noise),
+            "stray_filter": ready.kept is not None,
+            "strays": int(0 if ready.kept is None else np.count_nonzero(~ready.kept)),
             "normals_from": ready.normals_from,
             "two_sided": int(0 if two_sided is None else np.count_nonzero(two_sided)),
             "far_field": int(len(constraints[0][1])),
@@ -355,7 +362,8 @@ def is_cloud_file(source) -> bool:
     return False
 
 
-def load_surface(source, size: float | None = None, count: int = 20000, seed: int = 0) -> Surface:
+def load_surface(source, size: float | None = None, count: int = 20000, seed: int = 0,
+                 stray_noise: float | None = None) -> Surface:
     """The object of any supported input as a :class:`Surface`.
 
     ``source`` is a mesh file, a point-cloud file (PLY without faces, PCD,
@@ -364,7 +372,8 @@ def load_surface(source, size: float | None = None, count: int = 20000, seed: in
     points (n, 3) or points and normals (n, 6), or the name of a bundled
     shape (torus, sphere, mug) when no file of that name exists. Meshes give
     ``count`` area-uniform samples (``kind="mesh"``), clouds their own points
-    (``kind="cloud"``, at most ``count`` of them, ``mesh=None``).
+    (``kind="cloud"``, at most ``count`` of them, ``mesh=None``, without
+    stray points when noisier than ``stray_noise`` metres: :func:`cloud_surface`).
     """
     from .cloud import Cloud, read_cloud
     from .shapes import DEFAULT_OBJECTS, default_object
@@ -374,16 +383,16 @@ def load_surface(source, size: float | None = None, count: int = 20000, seed: in
         loaded.source = source
         return mesh_surface(loaded, count, seed)
     if isinstance(source, Cloud):
-        return cloud_surface(source, size, count, seed)
+        return cloud_surface(source, size, count, seed, stray_noise)
     if isinstance(source, trimesh.PointCloud):
-        return cloud_surface(Cloud(np.asarray(source.vertices, dtype=np.float64)), size, count, seed)
+        return cloud_surface(Cloud(np.asarray(source.vertices, dtype=np.float64)), size, count, seed, stray_noise)
     if isinstance(source, np.ndarray):
         if source.ndim != 2 or source.shape[1] not in (3, 6):
             raise CageloopInputError(f"cannot use an array of shape {source.shape}: expected N×3 or N×6")
         array = np.asarray(source, dtype=np.float64)
         return cloud_surface(Cloud(array[:, :3], array[:, 3:] if array.shape[1] == 6 else None),
-                             size, count, seed)
+                             size, count, seed, stray_noise)
     if is_cloud_file(source):
         _check_size(size)
-        return cloud_surface(read_cloud(source), size, count, seed)
+        return cloud_surface(read_cloud(source), size, count, seed, stray_noise)
     return mesh_surface(load_mesh(source, size=size), count, seed)

@@ -38,7 +38,8 @@ GRASPING_SPACES = ("embedding", "surface")
 SURFACE_OFFSET_FRACTION = 0.2
 SURFACE_SHELL_VOXELS = 2.0
 #: A cloud whose noise (cageloop.cloud.noise_level) exceeds this fraction of
-#: the finger radius gets a warning. benchmarks/noise.py at r = 12.5 mm: every
+#: the finger radius gets a warning, and its stray points are dropped before
+#: the fit (cageloop.cloud.stray_points). benchmarks/noise.py at r = 12.5 mm: every
 #: model kept its clean best loop at estimated noise 1.1–2.5 mm (≤ 0.2 r);
 #: at 3.5–5.8 mm (≥ 0.28 r) Fertility, Yoga and Tweezers lost theirs, the
 #: fit closing a 1 cm passage and parts 6–7 mm thick.
@@ -268,7 +269,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     r_loops = hand.finger_radius * (SURFACE_OFFSET_FRACTION if surface_mode else 1.0)
     prog = Progress(progress)
     with prog.stage("load"):
-        obj = load_surface(source, size, SURFACE_SAMPLES, seed)
+        obj = load_surface(source, size, SURFACE_SAMPLES, seed,
+                           stray_noise=NOISE_WARNING_FRACTION * hand.finger_radius)
         pts, nrm = obj.points, obj.normals
     with prog.stage("offset surface"):
         f = fit_surface_offset(obj, r_loops, rbf_centres, seed)

@@ -179,14 +179,15 @@ def rebuild_object(doc: dict, plan_path: str):
     the recorded factor, with the planner's samples (same count and seed).
     Raises when its bounds differ from the recorded ones (file changed)."""
     from .load import load_surface
-    from .plan import SURFACE_SAMPLES
+    from .plan import NOISE_WARNING_FRACTION, SURFACE_SAMPLES
 
     source = resolve_source(doc["input"]["source"], plan_path)
     seed, scale = doc["options"]["seed"], float(doc["object"]["scale"])
-    surface = load_surface(source, None, SURFACE_SAMPLES, seed)
+    stray_noise = NOISE_WARNING_FRACTION * float(doc["gripper"]["finger_radius"])  # as plan() drops strays
+    surface = load_surface(source, None, SURFACE_SAMPLES, seed, stray_noise)
     if scale != 1.0:
         extent = float(np.ptp(surface.bounds, axis=0).max())
-        surface = load_surface(source, scale * extent, SURFACE_SAMPLES, seed)
+        surface = load_surface(source, scale * extent, SURFACE_SAMPLES, seed, stray_noise)
     recorded = np.asarray(doc["object"]["bounds"], float)
     gap = float(np.abs(surface.bounds - recorded).max())
     if gap > 1e-6 + 1e-4 * float(np.ptp(recorded, axis=0).max()):
