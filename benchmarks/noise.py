@@ -231,7 +231,9 @@ def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True) ->
             else:  # measurement hook: the same plan with another smoothing λ (metres)
                 from cageloop import offset
 
-                with mock.patch.object(offset, "CLOUD_SMOOTHING", lam / float(np.ptp(cloud, axis=0).max())):
+                fraction = lam / float(np.ptp(cloud, axis=0).max())
+                with mock.patch.object(offset, "CLOUD_SMOOTHING", fraction), \
+                        mock.patch.object(offset, "FILTERED_CLOUD_SMOOTHING", fraction):
                     plan = cageloop.plan(Cloud(cloud), seed=seed, gravity=gravity)
                 label = f"noise {level:.2f} λ={lam:g}"
             rows.append(measure(name, label, mesh, plan, clean.loops, cloud, time.perf_counter() - t, planes))

@@ -234,6 +234,8 @@ def test_only_noisy_clouds_are_warned_about():
     assert strays > 0 and len(noisy.object.points) == 20000 - strays
     assert noisy.to_dict()["object"]["cloud"]["strays"] == strays
     assert noisy.object.cloud_info["stray_filter"] and not clean.object.cloud_info["stray_filter"]
+    # filtered clouds interpolate; the others are smoothed
+    assert noisy.offset.terms["smoothing"] == 0.0 < clean.offset.terms["smoothing"]
 
 
 def test_the_command_line_prints_the_noise_warning(tmp_path, capsys):

@@ -23,7 +23,8 @@ clouds of any size; a 100,000-point torus cloud, thinned to 20,000 samples,
 fits the exact torus to 0.07 mm and its exact offset to 0.05 mm, p95).
 Noise is removed before the fit, by projecting every point onto the plane
 of a neighbourhood
-sized to the cloud's own noise (:func:`cageloop.cloud.prepare`); clouds
+sized to the cloud's own noise, and on very noisy clouds the points left
+far off the surface are dropped (:func:`cageloop.cloud.prepare`); clouds
 also bring extra ``constraints`` that close S_r where no sensor saw the
 surface (:func:`cageloop.cloud.far_field_constraints`,
 :func:`cageloop.cloud.shadow_constraints`), and samples on sheets thinner
@@ -45,6 +46,9 @@ smallest clearance of any reported loop from the true mesh went from 5.4 mm
 λ = 0.003 m removes the loops that noise lets too close for little shift.
 On two-view scans it kept every reported loop of Torus, Kitten and
 Fertility (seeds 0–2) 8.8 mm or more from the true mesh (r − voxel = 8.0).
+Those close loops came from stray points (:func:`cageloop.cloud.stray_points`);
+clouds noisy enough to have them filtered out are not smoothed
+(:data:`FILTERED_CLOUD_SMOOTHING`, :func:`fit_surface_offset`).
 """
 
 from __future__ import annotations
@@ -64,6 +68,9 @@ from .errors import CageloopInputError
 #: Default smoothing λ for point clouds, as a fraction of the object's size
 #: (longest bounding-box extent): 0.003 m at 0.20 m. Meshes use 0.
 CLOUD_SMOOTHING = 0.015
+#: The same for clouds whose stray points were filtered out (see
+#: :func:`fit_surface_offset`): they interpolate.
+FILTERED_CLOUD_SMOOTHING = 0.0
 
 
 #: A two-sided sample's back offset is used only when at least this
@@ -273,9 +280,21 @@ def held_out_accuracy(f: OffsetField, points, normals, chosen, r, surface, spaci
 def fit_surface_offset(surface, r: float, centres: int = 1000, seed: int = 0) -> OffsetField:
     """The planner's fit of f for a :class:`cageloop.load.Surface`: meshes
     interpolate, clouds are smoothed (λ = :data:`CLOUD_SMOOTHING` × size)
-    and bring their constraints and two-sided samples. ``centres`` is
-    capped at a quarter of the samples."""
+    unless their stray points were filtered out, and bring their
+    constraints and two-sided samples. ``centres`` is capped at a quarter
+    of the samples.
+
+    Why filtered clouds interpolate: the smoothing kept the loops that
+    noise let through from coming too close, and the strays were what let
+    them through; it also lowers f near the offset points, so S_r swells.
+    Measured with ``benchmarks/noise.py`` at noise 0.03 (filtered), seeds
+    0–2: without smoothing every loop still keeps r − voxel from the true
+    mesh (worst 8.4 mm for 7.4 mm) and the Tweezers keep their clean best
+    loop in three seeds instead of one.
+    """
     size = float(np.ptp(surface.bounds, axis=0).max())
-    smoothing = CLOUD_SMOOTHING * size if surface.kind == "cloud" else 0.0
+    filtered = bool((surface.cloud_info or {}).get("stray_filter"))
+    fraction = FILTERED_CLOUD_SMOOTHING if filtered else CLOUD_SMOOTHING
+    smoothing = fraction * size if surface.kind == "cloud" else 0.0
     return fit_offset_field(surface.points, surface.normals, r, min(centres, len(surface.points) // 4), seed,
                             smoothing=smoothing, constraints=surface.constraints, two_sided=surface.two_sided)
