@@ -217,6 +217,34 @@ def test_a_noisy_kitten_keeps_every_loop_clear_of_the_true_mesh():
         assert trimesh.proximity.closest_point(mesh, loop.points)[1].min() >= need
 
 
+def rough_sheet(z=0.0, seed=0):
+    """A 0.12 m square sampled 1.5 mm apart, 1 mm RMS rough in z."""
+    rng = np.random.default_rng(seed)
+    grid = np.stack(np.meshgrid(np.arange(80), np.arange(80), indexing="ij"), -1).reshape(-1, 2) * 0.0015
+    return np.column_stack([grid + rng.normal(scale=0.0003, size=grid.shape), z + rng.normal(scale=0.001, size=len(grid))])
+
+
+def test_offsets_tolerating_roughness_reach_r_but_still_stop_between_plates():
+    from scipy.spatial import cKDTree
+    from cageloop.offset import offset_tolerance, safe_offsets
+
+    r, sheet = 0.0125, rough_sheet()
+    inner = np.all(np.abs(sheet[:, :2] - 0.06) < 0.03, axis=1)  # away from the edges
+    up = np.tile([0.0, 0.0, 1.0], (inner.sum(), 1))
+    tree = cKDTree(sheet)
+    by_spacing, by_roughness = offset_tolerance(sheet, tree), offset_tolerance(sheet, tree, 2.0)
+    assert by_roughness > by_spacing  # 2 × ~0.9 mm of roughness against a 1.4 mm spacing
+    cut = safe_offsets(sheet[inner], up, r, tree, by_spacing)
+    kept = safe_offsets(sheet[inner], up, r, tree, by_roughness)
+    assert np.median(cut) < 0.8 * r and np.median(kept) == r
+    # a second plate 15 mm above, facing it: the offsets stop about halfway
+    plates = np.vstack([sheet, rough_sheet(0.015, seed=1)])
+    tree = cKDTree(plates)
+    tol = offset_tolerance(plates, tree, 2.0)
+    d = safe_offsets(sheet[inner], up, r, tree, tol)
+    assert d.max() <= 0.5 * (0.015 + tol) + 0.002 < r
+
+
 def test_only_noisy_clouds_are_warned_about():
     from cageloop import plan
 

@@ -62,6 +62,7 @@ from scipy.spatial.distance import cdist
 from threadpoolctl import threadpool_limits
 
 from . import _core
+from .cloud import NORMAL_NEIGHBOURS, noise_level
 from .errors import CageloopInputError
 
 
@@ -71,6 +72,11 @@ CLOUD_SMOOTHING = 0.015
 #: The same for clouds whose stray points were filtered out (see
 #: :func:`fit_surface_offset`): they interpolate.
 FILTERED_CLOUD_SMOOTHING = 0.0
+#: ... and their offsets tolerate this many times the samples' roughness
+#: (:func:`offset_tolerance`). benchmarks/noise.py at 0.03, seeds 0–2:
+#: Fertility keeps its clean best loop in 3 seeds instead of 1 (Δ best
+#: median 0.109 → 0.019), every loop still r − voxel from the true mesh.
+FILTERED_ROUGHNESS_FACTOR = 2.0
 
 
 #: A two-sided sample's back offset is used only when at least this
@@ -148,6 +154,27 @@ def spread_subset(points: np.ndarray, count: int, seed: int = 0, oversample: int
     return np.sort(pool[farthest_point_indices(points[pool], count, seed)])
 
 
+def offset_tolerance(points: np.ndarray, surface: cKDTree, roughness_factor: float = 0.0, seed: int = 0) -> float:
+    """How much nearer than d another sample may come to an offset point
+    x + d·n (:func:`safe_offsets`), metres: the median spacing of the
+    samples (n, 3), or ``roughness_factor`` × their roughness (the
+    :func:`cageloop.cloud.noise_level` of 30-point neighbourhoods) when
+    that is more. ``surface`` is the k-d tree of the samples.
+
+    Why the roughness: a denoised noisy cloud stays rough (1.1–1.7 mm at
+    noise 0.03 of the benchmark models' size, against a spacing of
+    0.9–1.6 mm), and a sample in a dip of that roughness has neighbours
+    nearer to its own offset point than itself after a few millimetres,
+    so the rule, meant for other parts of the surface within r, cut the
+    offsets at the roughness instead (median 0.41 r on Fertility, 0.17 r
+    on the Tweezers' arms), f rose too slowly and S_r swelled.
+    """
+    spacing = float(np.median(surface.query(points, k=2)[0][:, 1]))
+    if roughness_factor > 0.0:
+        spacing = max(spacing, roughness_factor * noise_level(points, NORMAL_NEIGHBOURS, seed=seed))
+    return spacing
+
+
 def safe_offsets(points: np.ndarray, normals: np.ndarray, r: float, surface: cKDTree,
                  tolerance: float) -> np.ndarray:
     """Offset distance d_i ≤ r per sample such that x_i + d_i·n_i is no closer
@@ -200,7 +227,7 @@ def solve_rbf(centres: np.ndarray, values: np.ndarray, smoothing: float = 0.0):
 
 def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres: int = 1000,
                      seed: int = 0, smoothing: float = 0.0, constraints=None,
-                     two_sided: np.ndarray | None = None) -> OffsetField:
+                     two_sided: np.ndarray | None = None, roughness_factor: float = 0.0) -> OffsetField:
     """Fit f from dense oriented samples of the object's surface.
 
     Parameters
@@ -224,12 +251,17 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
     two_sided : (n,) bool or None
         Samples on sheets: each chosen one gets an offset point on both
         sides (x ± d·n). None (default): one side, along +n.
+    roughness_factor : float
+        The offsets' rule (:func:`safe_offsets`) tolerates samples nearer
+        than d by the samples' spacing, or by this many times their
+        roughness (:func:`cageloop.cloud.noise_level` of 30-point
+        neighbourhoods) when that is more; 0 (default): the spacing.
     """
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
     normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     surface = cKDTree(points)
-    spacing = float(np.median(surface.query(points, k=2)[0][:, 1]))
+    spacing = offset_tolerance(points, surface, roughness_factor, seed)
     chosen = spread_subset(points, centres, seed)
     x, n = points[chosen], normals[chosen]
     d = safe_offsets(x, n, r, surface, tolerance=spacing)
@@ -297,4 +329,5 @@ def fit_surface_offset(surface, r: float, centres: int = 1000, seed: int = 0) ->
     fraction = FILTERED_CLOUD_SMOOTHING if filtered else CLOUD_SMOOTHING
     smoothing = fraction * size if surface.kind == "cloud" else 0.0
     return fit_offset_field(surface.points, surface.normals, r, min(centres, len(surface.points) // 4), seed,
-                            smoothing=smoothing, constraints=surface.constraints, two_sided=surface.two_sided)
+                            smoothing=smoothing, constraints=surface.constraints, two_sided=surface.two_sided,
+                            roughness_factor=FILTERED_ROUGHNESS_FACTOR if filtered else 0.0)

@@ -41,9 +41,10 @@ SURFACE_SHELL_VOXELS = 2.0
 #: the finger radius gets a warning, and its stray points are dropped before
 #: the fit (cageloop.cloud.stray_points). benchmarks/noise.py at r = 12.5 mm: every
 #: model kept its clean best loop at estimated noise 1.1–2.5 mm (≤ 0.2 r);
-#: at 3.5–5.8 mm (≥ 0.28 r) Fertility (in two seeds of three) and Yoga lost
-#: theirs, the fit closing a 1 cm passage and a limb 6 mm in radius (the
-#: Tweezers' arms, 7 mm thick, too, before the stray filter).
+#: at 3.5–5.8 mm (≥ 0.28 r) Yoga lost its loop round a limb 6 mm in radius
+#: in two seeds of three and the Tweezers ranked another loop first (before
+#: the stray filter, the smoothing-off and the rough offsets rule, Fertility
+#: and the Tweezers lost theirs too).
 NOISE_WARNING_FRACTION = 0.25
 #: A loop that comes no nearer than this many r to any sample of the object
 #: wraps only what the fit guessed where no sensor looked (``unseen``) and
@@ -303,8 +304,8 @@ def noise_warnings(obj: Surface, r: float) -> list:
         return []
     return [f"the cloud is noisy (about {1000 * noise:.1f} mm, {noise / r:.2f} of the finger radius): the fit may "
             f"close passages and thin parts a few noise widths across, so loops through or round them may be "
-            f"missing (in benchmarks/noise.py, two of six models lost their clean best loop above "
-            f"{NOISE_WARNING_FRACTION:g} r)"]
+            f"missing (in benchmarks/noise.py, above {NOISE_WARNING_FRACTION:g} r two of six models lost or "
+            f"misranked their clean best loop)"]
 
 
 def centre_of_gravity(obj: Surface) -> np.ndarray:
