@@ -192,7 +192,8 @@ def measure(name, label, mesh, plan, reference, cloud_points, seconds, planes=()
     row = dict(model=name, input=label, points=len(cloud_points), loops=len(plan.loops),
                length=float("nan"), clearance=float("nan"), need=need, d_best=float("nan"),
                d_near=float("nan"), d_found=float("nan"), seconds=seconds, best=None, cloud=cloud_points,
-               all_clear=float("nan"), noise=(plan.object.cloud_info or {}).get("noise", float("nan")), warned=bool(plan.warnings))
+               all_clear=float("nan"), noise=(plan.object.cloud_info or {}).get("noise", float("nan")),
+               warned=bool(plan.warnings))
     if plan.loops:
         best = plan.loops[0].points
         row["best"] = best

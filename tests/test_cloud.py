@@ -221,7 +221,8 @@ def rough_sheet(z=0.0, seed=0):
     """A 0.12 m square sampled 1.5 mm apart, 1 mm RMS rough in z."""
     rng = np.random.default_rng(seed)
     grid = np.stack(np.meshgrid(np.arange(80), np.arange(80), indexing="ij"), -1).reshape(-1, 2) * 0.0015
-    return np.column_stack([grid + rng.normal(scale=0.0003, size=grid.shape), z + rng.normal(scale=0.001, size=len(grid))])
+    jitter = rng.normal(scale=0.0003, size=grid.shape)
+    return np.column_stack([grid + jitter, z + rng.normal(scale=0.001, size=len(grid))])
 
 
 def test_offsets_tolerating_roughness_reach_r_but_still_stop_between_plates():

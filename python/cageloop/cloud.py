@@ -50,8 +50,8 @@ neighbourhood's covariance, Hoppe et al. 1992), then a sign per point:
 Why not a library: Open3D does the same (its ``estimate_normals`` and
 ``orient_normals_consistent_tangent_plane``, and ``remove_statistical_outlier``
 for :func:`stray_points`) but is a large binary dependency for about a
-hundred lines of numpy; trimesh has no normal estimation for clouds; scipy's k-d tree and sparse graph routines are
-already required.
+hundred lines of numpy; trimesh has no normal estimation for clouds;
+scipy's k-d tree and sparse graph routines are already required.
 
 Noise. :func:`prepare` (used by :func:`cageloop.load.load_surface`) picks
 the neighbourhood size from the cloud's own noise (:func:`neighbourhood_size`:
@@ -751,15 +751,15 @@ def stray_points(points: np.ndarray, k: int = STRAY_NEIGHBOURS, z: float = STRAY
     A point's spread is its mean distance to its k nearest neighbours; a
     point whose spread is more than z robust standard deviations (1.4826 ×
     the median absolute deviation, at least :data:`STRAY_MIN_SCALE` of the
-    median) above the median is a stray, and the
-    test is repeated ``passes`` times on the points left (strays shield
-    each other). This is PCL's and Open3D's statistical outlier removal
-    with a median instead of the mean, so that the strays do not set their
-    own threshold. Like every such filter it also takes points on an open
-    edge, whose neighbourhoods are one-sided (4% of an evenly sampled
-    square, all within five samples of its edge; none inside): the planner
-    runs it only on clouds noisy enough for strays to matter
-    (:func:`cageloop.plan.plan`, :data:`cageloop.plan.NOISE_WARNING_FRACTION`).
+    median) above the median is a stray, and the test is repeated
+    ``passes`` times on the points left (strays shield each other). This
+    is PCL's and Open3D's statistical outlier removal with a median instead
+    of the mean, so that the strays do not set their own threshold. Like
+    every such filter it also takes points on an open edge, whose
+    neighbourhoods are one-sided (4% of an evenly sampled square, all
+    within five samples of its edge; none inside): the planner runs it only
+    on clouds noisy enough for strays to matter
+    (:data:`cageloop.plan.NOISE_WARNING_FRACTION`).
 
     Why: on a cloud with Gaussian noise of half r (0.03 of the size of the
     benchmark models), plane projection leaves a few percent of the points

@@ -257,8 +257,8 @@ class Surface:
         (denoising and normals), ``noise`` (metres, before denoising:
         :func:`cageloop.cloud.noise_level`), ``stray_filter`` (whether
         :func:`cageloop.cloud.stray_points` ran) and the ``strays`` it
-        dropped, ``normals_from``, ``two_sided``
-        samples, ``far_field`` and ``shadow`` constraints.
+        dropped, ``normals_from``, ``two_sided`` samples, ``far_field`` and
+        ``shadow`` constraints.
     """
 
     points: np.ndarray
@@ -304,8 +304,9 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     normals when it has none (estimated from those neighbourhoods, oriented
     toward its view points, else by propagation: :func:`cageloop.cloud.prepare`),
     rid of the points denoising left off the surface when its noise exceeds
-    ``stray_noise`` (metres; :func:`cageloop.cloud.stray_points`), given the offset fit's ``constraints`` (far field always, shadows when
-    it says which view point saw each point), and thinned to a seeded random
+    ``stray_noise`` (metres; :func:`cageloop.cloud.stray_points`), given the
+    offset fit's ``constraints`` (far field always, shadows when it says
+    which view point saw each point), and thinned to a seeded random
     subset of ``count`` points when larger. ``bounds`` are those of all its
     points as read.
     """

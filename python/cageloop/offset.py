@@ -170,9 +170,9 @@ def offset_tolerance(points: np.ndarray, surface: cKDTree, roughness_factor: flo
     on the Tweezers' arms), f rose too slowly and S_r swelled.
     """
     spacing = float(np.median(surface.query(points, k=2)[0][:, 1]))
-    if roughness_factor > 0.0:
-        spacing = max(spacing, roughness_factor * noise_level(points, NORMAL_NEIGHBOURS, seed=seed))
-    return spacing
+    if roughness_factor <= 0.0:
+        return spacing
+    return max(spacing, roughness_factor * noise_level(points, NORMAL_NEIGHBOURS, seed=seed))
 
 
 def safe_offsets(points: np.ndarray, normals: np.ndarray, r: float, surface: cKDTree,
@@ -261,15 +261,15 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
     normals = np.asarray(normals, dtype=np.float64)
     normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     surface = cKDTree(points)
-    spacing = offset_tolerance(points, surface, roughness_factor, seed)
+    tolerance = offset_tolerance(points, surface, roughness_factor, seed)
     chosen = spread_subset(points, centres, seed)
     x, n = points[chosen], normals[chosen]
-    d = safe_offsets(x, n, r, surface, tolerance=spacing)
+    d = safe_offsets(x, n, r, surface, tolerance=tolerance)
     keep = d > 0.05 * r  # an offset point squeezed onto the surface adds nothing
     if two_sided is not None:
         back = np.asarray(two_sided, dtype=bool)[chosen]
         x_back, n_back = x[back], -n[back]
-        d_back = safe_offsets(x_back, n_back, r, surface, tolerance=spacing)
+        d_back = safe_offsets(x_back, n_back, r, surface, tolerance=tolerance)
         x, n, d = np.vstack([x, x_back]), np.vstack([n, n_back]), np.concatenate([d, d_back])
         # a back offset cut short by the far side of a part (thin, but with
         # two sampled sides) would put f > 0 inside it: only sheets get one
@@ -286,19 +286,20 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
                     "back_offset": int(keep[len(chosen):].sum()),
                     "constraints": int(len(all_centres) - len(on_surface) - keep.sum()),
                     "smoothing": float(smoothing)}
-    fitted.accuracy = held_out_accuracy(fitted, points, normals, chosen, r, surface, spacing, seed)
+    fitted.accuracy = held_out_accuracy(fitted, points, normals, chosen, r, surface, tolerance, seed)
     return fitted
 
 
-def held_out_accuracy(f: OffsetField, points, normals, chosen, r, surface, spacing, seed) -> dict:
-    """Residuals of f on up to 2000 samples that are not centres."""
+def held_out_accuracy(f: OffsetField, points, normals, chosen, r, surface, tolerance, seed) -> dict:
+    """Residuals of f on up to 2000 samples that are not centres (their
+    offsets by the fit's rule: :func:`safe_offsets` with ``tolerance``)."""
     rest = np.setdiff1d(np.arange(len(points)), chosen)
     if len(rest) == 0:
         return {}
     rng = np.random.default_rng(seed + 1)
     pick = rng.choice(rest, size=min(2000, len(rest)), replace=False)
     x, n = points[pick], normals[pick]
-    d = safe_offsets(x, n, r, surface, tolerance=spacing)
+    d = safe_offsets(x, n, r, surface, tolerance=tolerance)
     on = np.abs(f(x))
     off = np.abs(f(x + d[:, None] * n) - d)
     return {
@@ -321,8 +322,9 @@ def fit_surface_offset(surface, r: float, centres: int = 1000, seed: int = 0) ->
     them through; it also lowers f near the offset points, so S_r swells.
     Measured with ``benchmarks/noise.py`` at noise 0.03 (filtered), seeds
     0–2: without smoothing every loop still keeps r − voxel from the true
-    mesh (worst 8.4 mm for 7.4 mm) and the Tweezers keep their clean best
-    loop in three seeds instead of one.
+    mesh (worst 8.4 mm for 7.4 mm) and the Tweezers found their clean best
+    loop in three seeds instead of one. Their offsets' rule tolerates the
+    roughness (:data:`FILTERED_ROUGHNESS_FACTOR`, :func:`offset_tolerance`).
     """
     size = float(np.ptp(surface.bounds, axis=0).max())
     filtered = bool((surface.cloud_info or {}).get("stray_filter"))

@@ -79,7 +79,8 @@ class PlanOptions:
         for name, lo, hi in checks:
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or not lo <= v <= hi:
-                raise CageloopInputError(f"{name.replace('_', '-')} must be a whole number from {lo} to {hi}, got {v!r}")
+                raise CageloopInputError(
+                    f"{name.replace('_', '-')} must be a whole number from {lo} to {hi}, got {v!r}")
         self.gravity = tuple(float(x) for x in parse_gravity(self.gravity))
         self.weights = parse_weights(self.weights)
 

@@ -233,7 +233,8 @@ def rebuild_gripper(doc: dict, profile: str | None = None):
     try:
         hand = load_gripper(name)
     except CageloopInputError as exc:
-        raise CageloopInputError(f"cannot rebuild the plan's hand: {exc}; give its profile with --gripper FILE") from None
+        raise CageloopInputError(
+            f"cannot rebuild the plan's hand: {exc}; give its profile with --gripper FILE") from None
     return hand.with_overrides(finger_radius=float(g["finger_radius"]), finger_length=float(g["finger_length"]))
 
 
