@@ -147,6 +147,24 @@ def test_torus_two_view_scan_best_loop_threads_the_hole_with_clearance():
     assert clearance(mesh, best.points).min() >= need
 
 
+def test_a_very_noisy_torus_scan_drops_strays_and_keeps_its_shadows_and_loop():
+    """Depth noise of 0.03 of the size (4.2 mm, a third of r) on top of the
+    sensor's: the stray filter runs on a cloud that says which camera saw
+    each point, so the shadow constraints are built from the points it kept
+    and their own views; the best loop still threads the hole with clearance."""
+    mesh = torus(0.05, 0.02)
+    scan = scan_mesh(mesh, views=2, seed=0, noise=0.03)
+    plan = cageloop.plan(scan.to_cloud())
+    info = plan.object.cloud_info
+    assert info["stray_filter"] and 0 < info["strays"] < 0.2 * info["points"]
+    assert info["shadow"] > 0 and plan.warnings
+    best = plan.loops[0]
+    assert round(abs(linking_number(best.points, circle([0, 0, 0], [0, 0, 1], 0.05, 400)))) == 1
+    need = plan.gripper.finger_radius - plan.space.spacing
+    for loop in plan.loops:
+        assert clearance(mesh, loop.points).min() >= need
+
+
 def test_grasps_judged_feasible_on_a_scan_are_clear_of_the_unseen_underside():
     """The grasp check sees the fitted surface where no camera looked: with
     the samples alone, 12 of 30 torus-scan grasps (seeds 0-2) passed the
