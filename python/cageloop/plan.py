@@ -272,8 +272,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     r_loops = hand.finger_radius * (SURFACE_OFFSET_FRACTION if surface_mode else 1.0)
     prog = Progress(progress)
     with prog.stage("load"):
-        obj = load_surface(source, size, SURFACE_SAMPLES, seed,
-                           stray_noise=NOISE_WARNING_FRACTION * hand.finger_radius)
+        obj = load_surface(source, size, SURFACE_SAMPLES, seed, stray_noise=noisy_above(hand.finger_radius))
         pts, nrm = obj.points, obj.normals
     with prog.stage("offset surface"):
         f = fit_surface_offset(obj, r_loops, rbf_centres, seed)
@@ -296,12 +295,18 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
                 _message(loops, search.stats, hand), grasping_space, noise_warnings(obj, hand.finger_radius))
 
 
+def noisy_above(r: float) -> float:
+    """Metres: clouds noisier than this, for a finger radius r (metres), are
+    warned about and have their stray points dropped before the fit."""
+    return NOISE_WARNING_FRACTION * r
+
+
 def noise_warnings(obj: Surface, r: float) -> list:
     """A warning (list of one str, else empty) when the object is a cloud
     whose noise (``cloud_info["noise"]``, metres) exceeds
     :data:`NOISE_WARNING_FRACTION` of the finger radius r (metres)."""
     noise = (obj.cloud_info or {}).get("noise", 0.0)
-    if noise <= NOISE_WARNING_FRACTION * r:
+    if noise <= noisy_above(r):
         return []
     return [f"the cloud is noisy (about {1000 * noise:.1f} mm, {noise / r:.2f} of the finger radius): the fit may "
             f"close passages and thin parts a few noise widths across, so loops through or round them may be "

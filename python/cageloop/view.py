@@ -179,11 +179,11 @@ def rebuild_object(doc: dict, plan_path: str):
     the recorded factor, with the planner's samples (same count and seed).
     Raises when its bounds differ from the recorded ones (file changed)."""
     from .load import load_surface
-    from .plan import NOISE_WARNING_FRACTION, SURFACE_SAMPLES
+    from .plan import SURFACE_SAMPLES, noisy_above
 
     source = resolve_source(doc["input"]["source"], plan_path)
     seed, scale = doc["options"]["seed"], float(doc["object"]["scale"])
-    stray_noise = NOISE_WARNING_FRACTION * float(doc["gripper"]["finger_radius"])  # as plan() drops strays
+    stray_noise = noisy_above(float(doc["gripper"]["finger_radius"]))  # the strays plan() dropped
     surface = load_surface(source, None, SURFACE_SAMPLES, seed, stray_noise)
     if scale != 1.0:
         extent = float(np.ptp(surface.bounds, axis=0).max())
