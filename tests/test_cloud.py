@@ -16,6 +16,7 @@ from cageloop.cloud import (MIN_POINTS, Cloud, check_cloud, estimate_normals, ne
                             project_to_planes, read_cloud, stray_points, write_cloud)
 from cageloop.errors import CageloopInputError
 from cageloop.load import load_mesh, load_surface
+from cageloop.ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
 from cageloop.shapes import sphere, torus
 
 
@@ -265,6 +266,56 @@ def test_only_noisy_clouds_are_warned_about():
     assert noisy.object.cloud_info["stray_filter"] and not clean.object.cloud_info["stray_filter"]
     # filtered clouds interpolate; the others are smoothed
     assert noisy.offset.terms["smoothing"] == 0.0 < clean.offset.terms["smoothing"]
+    # and only the noisy one is ranked with the support weighed 3 times, as its JSON says
+    assert clean.options.weights == DEFAULT_WEIGHTS and noisy.options.weights == NOISY_CLOUD_WEIGHTS
+    assert noisy.to_dict()["options"]["weights"]["support"] == 3.0
+    named = plan(torus_cloud(20000, seed=1, noise=0.005)[0], weights="support=1,tilt=2", **options)
+    assert named.options.weights == dict(NOISY_CLOUD_WEIGHTS, support=1.0, tilt=2.0)
+
+
+def test_a_noisy_tweezers_ranks_first_the_clean_best_loop():
+    """The Tweezers at 0.20 m, σ = 0.03 of the size, seed 0, y up, as in
+    benchmarks/noise.py: with the default weights a loop through the V
+    round the joined end that 7 of 490 base points found (the clean mesh has
+    it unstable) ranked first, 0.20 of the size from the clean best loop,
+    which the noisy plan found too (0.020, round the other arm: compared up
+    to the mirror plane between the arms)."""
+    import cageloop
+    from conftest import model_path
+
+    mesh = load_mesh(model_path("tweezers.obj"), size=0.20).mesh
+    clean = cageloop.plan(mesh, gravity=(0, -1, 0))
+    samples, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
+    noisy = samples + np.random.default_rng(1).normal(scale=0.03 * mesh.extents.max(), size=samples.shape)
+    plan = cageloop.plan(Cloud(noisy), gravity=(0, -1, 0))
+    assert plan.options.weights["support"] == 3.0 and plan.loops[0].support >= 25
+    best, reference = plan.loops[0].points, clean.loops[0].points
+    apart = min(loops_apart(best, image) for image in (reference, mirrored(reference, mesh_mirror_plane(mesh))))
+    assert apart <= 0.05 * mesh.extents.max()
+
+
+def mesh_mirror_plane(mesh):
+    """(point (3,), unit normal (3,)): the principal plane through the
+    mesh's sample centroid that maps its samples nearest onto the mesh."""
+    samples, _ = trimesh.sample.sample_surface(mesh, 5000, seed=0)
+    centre = samples.mean(axis=0)
+    axes = np.linalg.eigh(np.cov((samples - centre).T))[1].T
+    off = [trimesh.proximity.closest_point(mesh, mirrored(samples, (centre, n)))[1].mean() for n in axes]
+    assert min(off) < 0.005 * mesh.extents.max()  # it is a symmetry
+    return centre, axes[int(np.argmin(off))]
+
+
+def mirrored(points, plane):
+    """Points (n, 3) reflected in plane = (point, unit normal)."""
+    centre, normal = plane
+    return points - 2.0 * ((points - centre) @ normal)[:, None] * normal
+
+
+def loops_apart(a, b):
+    """Symmetric mean closest-vertex distance (m) between loops a (n, 3) and b (m, 3)."""
+    from scipy.spatial import cKDTree
+
+    return 0.5 * (cKDTree(b).query(a)[0].mean() + cKDTree(a).query(b)[0].mean())
 
 
 def test_the_command_line_prints_the_noise_warning(tmp_path, capsys):

@@ -24,7 +24,7 @@ from .loops import LoopParams, find_loops
 from .offset import OffsetField, fit_surface_offset
 from .outside import solid_centroid
 from .progress import Progress
-from .ranking import DEFAULT_WEIGHTS, loop_terms, parse_gravity, parse_weights, score
+from .ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS, loop_terms, parse_gravity, parse_weights, score
 from .sampling import BasePoints
 from .sampling import base_points as choose_base_points
 from .space import GraspingSpace, build_grasping_space, level_surface
@@ -249,7 +249,10 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     gravity : sequence of 3 floats or "x,y,z"
         Direction of gravity (ranking: loops ⟂ to it are horizontal).
     weights : dict or "name=value,..." , optional
-        Ranking weights over :data:`cageloop.ranking.DEFAULT_WEIGHTS`.
+        Ranking weights over :data:`cageloop.ranking.DEFAULT_WEIGHTS`
+        (over :data:`cageloop.ranking.NOISY_CLOUD_WEIGHTS` for a cloud
+        noisier than :func:`noisy_above`; the plan's ``options.weights``
+        say which were used).
     grasping_space : {"embedding", "surface"}
         ``"embedding"``: the paper's G_r. ``"surface"``: the comparison
         baseline of loops constrained to a thin shell on the surface
@@ -274,6 +277,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     with prog.stage("load"):
         obj = load_surface(source, size, SURFACE_SAMPLES, seed, stray_noise=noisy_above(hand.finger_radius))
         pts, nrm = obj.points, obj.normals
+    if is_very_noisy(obj, hand.finger_radius):
+        options.weights = parse_weights(weights, NOISY_CLOUD_WEIGHTS)
     with prog.stage("offset surface"):
         f = fit_surface_offset(obj, r_loops, rbf_centres, seed)
     with prog.stage("grasping space"):
@@ -297,21 +302,27 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
 
 def noisy_above(r: float) -> float:
     """Metres: clouds noisier than this, for a finger radius r (metres), are
-    warned about and have their stray points dropped before the fit."""
+    warned about, have their stray points dropped before the fit and are
+    ranked with :data:`cageloop.ranking.NOISY_CLOUD_WEIGHTS`."""
     return NOISE_WARNING_FRACTION * r
 
 
+def is_very_noisy(obj: Surface, r: float) -> bool:
+    """Whether the object is a cloud whose noise (``cloud_info["noise"]``,
+    metres) exceeds :func:`noisy_above` for the finger radius r (metres)."""
+    return (obj.cloud_info or {}).get("noise", 0.0) > noisy_above(r)
+
+
 def noise_warnings(obj: Surface, r: float) -> list:
-    """A warning (list of one str, else empty) when the object is a cloud
-    whose noise (``cloud_info["noise"]``, metres) exceeds
-    :data:`NOISE_WARNING_FRACTION` of the finger radius r (metres)."""
-    noise = (obj.cloud_info or {}).get("noise", 0.0)
-    if noise <= noisy_above(r):
+    """A warning (list of one str, else empty) when the object is a very
+    noisy cloud (:func:`is_very_noisy`)."""
+    if not is_very_noisy(obj, r):
         return []
+    noise = obj.cloud_info["noise"]
     return [f"the cloud is noisy (about {1000 * noise:.1f} mm, {noise / r:.2f} of the finger radius): the fit may "
             f"close passages and thin parts a few noise widths across, so loops through or round them may be "
-            f"missing (in benchmarks/noise.py, above {NOISE_WARNING_FRACTION:g} r two of six models lost or "
-            f"misranked their clean best loop)"]
+            f"missing (in benchmarks/noise.py at noise 0.03 of the size, one of six models lost its clean best "
+            f"loop; at 0.05, three of six lost or misranked it); loops few base points found are ranked lower"]
 
 
 def centre_of_gravity(obj: Surface) -> np.ndarray:

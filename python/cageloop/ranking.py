@@ -31,6 +31,16 @@ Each loop gets five terms, each in [0, 1], lower is better, and the score
 Default weights: centre 1, tilt 1, length 0.5, stability 0.5, support 1;
 raising a weight makes its criterion decide more of the order. Feasible
 grasps are listed before infeasible ones whatever their score.
+
+On clouds the planner calls very noisy (noise above
+:func:`cageloop.plan.noisy_above`, the clouds it warns about) the default
+support weight is :data:`NOISY_CLOUD_WEIGHTS`' 3: there the fit's roughness
+can hold a loop that few base points find and the true surface does not
+(measured in ``benchmarks/noise.py`` at noise 0.03–0.07: every loop with
+support below 10 among the first three of a noisy plan was 0.13–0.70 of
+the size from the clean mesh's best loop; the Tweezers' first loop at 0.03
+was such a loop, support 7 and 4 of 490 base points, in two of three
+seeds). Weights the caller names are used as given.
 """
 
 from __future__ import annotations
@@ -44,16 +54,19 @@ from .gripper import Gripper
 from .topology import plane_normal
 
 DEFAULT_WEIGHTS = {"centre": 1.0, "tilt": 1.0, "length": 0.5, "stability": 0.5, "support": 1.0}
+#: Defaults for very noisy clouds (see the module docstring): weights 2 to
+#: 5 order every plan of the noise benchmark alike; 3 leaves a margin.
+NOISY_CLOUD_WEIGHTS = {**DEFAULT_WEIGHTS, "support": 3.0}
 
 #: s* of the support term: loops found from this fraction of the base points
 #: used (about 25 of 500) count as fully supported.
 SUPPORT_TARGET = 0.05
 
 
-def parse_weights(text: str | dict | None) -> dict:
-    """Weights from ``"centre=2,tilt=1"`` (or a dict), merged over the
-    defaults; unknown names and negative or non-finite values are errors."""
-    weights = dict(DEFAULT_WEIGHTS)
+def parse_weights(text: str | dict | None, defaults: dict = DEFAULT_WEIGHTS) -> dict:
+    """Weights from ``"centre=2,tilt=1"`` (or a dict), merged over
+    ``defaults``; unknown names and negative or non-finite values are errors."""
+    weights = dict(defaults)
     if text is None:
         return weights
     items = text.items() if isinstance(text, dict) else (
