@@ -42,7 +42,8 @@ def add_plan_command(sub) -> None:
     p.add_argument("--max-loops", type=int, default=10, help="distinct loops to keep, best first (default 10)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--gravity", default="0,0,-1", help="gravity direction x,y,z for ranking (default 0,0,-1)")
-    p.add_argument("--weights", help="ranking weights, e.g. centre=1,tilt=1,length=0.5,stability=0.5,support=1")
+    p.add_argument("--weights", help="ranking weights over the defaults centre=1,tilt=1,length=0.5,stability=0.5,support=1 "
+                        "(support=3 on clouds noisier than a quarter of the finger radius)")
     p.add_argument("--out", help="write the JSON here instead of standard output")
     p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
     p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
