@@ -28,3 +28,10 @@ def cached_plan(source, **options):
     if key not in _PLANS:
         _PLANS[key] = cageloop.plan(str(source), **options)
     return _PLANS[key]
+
+
+def mean_distance(a, b):
+    """Symmetric mean closest-point distance of two point sets (n, 3) and (m, 3), metres."""
+    from scipy.spatial import cKDTree
+
+    return 0.5 * (cKDTree(a).query(b)[0].mean() + cKDTree(b).query(a)[0].mean())

@@ -281,7 +281,7 @@ def test_a_noisy_tweezers_ranks_first_the_clean_best_loop():
     which the noisy plan found too (0.020, round the other arm: compared up
     to the mirror plane between the arms)."""
     import cageloop
-    from conftest import model_path
+    from conftest import mean_distance, model_path
 
     mesh = load_mesh(model_path("tweezers.obj"), size=0.20).mesh
     clean = cageloop.plan(mesh, gravity=(0, -1, 0))
@@ -290,7 +290,7 @@ def test_a_noisy_tweezers_ranks_first_the_clean_best_loop():
     plan = cageloop.plan(Cloud(noisy), gravity=(0, -1, 0))
     assert plan.options.weights["support"] == 3.0 and plan.loops[0].support >= 25
     best, reference = plan.loops[0].points, clean.loops[0].points
-    apart = min(loops_apart(best, image) for image in (reference, mirrored(reference, mesh_mirror_plane(mesh))))
+    apart = min(mean_distance(best, image) for image in (reference, mirrored(reference, mesh_mirror_plane(mesh))))
     assert apart <= 0.05 * mesh.extents.max()
 
 
@@ -309,13 +309,6 @@ def mirrored(points, plane):
     """Points (n, 3) reflected in plane = (point, unit normal)."""
     centre, normal = plane
     return points - 2.0 * ((points - centre) @ normal)[:, None] * normal
-
-
-def loops_apart(a, b):
-    """Symmetric mean closest-vertex distance (m) between loops a (n, 3) and b (m, 3)."""
-    from scipy.spatial import cKDTree
-
-    return 0.5 * (cKDTree(b).query(a)[0].mean() + cKDTree(a).query(b)[0].mean())
 
 
 def test_the_command_line_prints_the_noise_warning(tmp_path, capsys):

@@ -17,7 +17,7 @@ from cageloop.scan import NoiseModel, camera_ring, look_at, render, scan_mesh
 from cageloop.shapes import sphere, torus
 from cageloop.topology import circle, linking_number
 
-from conftest import model_path
+from conftest import mean_distance, model_path
 
 #: OBJ models have y up and their front toward +z
 OBJ_UP, OBJ_FRONT = (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
@@ -275,12 +275,6 @@ def winding_about_z(points):
     """Turns of the closed polyline (n, 3) about the z-axis."""
     angle = np.arctan2(points[:, 1], points[:, 0])
     return np.diff(np.unwrap(np.append(angle, angle[0]))).sum() / (2 * np.pi)
-
-
-def mean_distance(a, b):
-    """Symmetric mean closest-point distance of two point sets, metres."""
-    from scipy.spatial import cKDTree
-    return 0.5 * (cKDTree(a).query(b)[0].mean() + cKDTree(b).query(a)[0].mean())
 
 
 FAST = dict(resolution=40, base_points=200)  # the oracle compares like with like

@@ -42,9 +42,9 @@ SURFACE_SHELL_VOXELS = 2.0
 #: the fit (cageloop.cloud.stray_points). benchmarks/noise.py at r = 12.5 mm: every
 #: model kept its clean best loop at estimated noise 1.1–2.5 mm (≤ 0.2 r);
 #: at 3.5–5.8 mm (≥ 0.28 r) Yoga lost its loop round a limb 6 mm in radius
-#: in two seeds of three and the Tweezers ranked another loop first (before
-#: the stray filter, the smoothing-off and the rough offsets rule, Fertility
-#: and the Tweezers lost theirs too).
+#: in two seeds of three (before the stray filter, the smoothing-off, the
+#: rough offsets rule and the support weighting, Fertility and the Tweezers
+#: lost or misranked theirs too).
 NOISE_WARNING_FRACTION = 0.25
 #: A loop that comes no nearer than this many r to any sample of the object
 #: wraps only what the fit guessed where no sensor looked (``unseen``) and
