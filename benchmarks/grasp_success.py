@@ -2,14 +2,17 @@
 
 Usage::
 
-    python benchmarks/grasp_success.py [--objects mug kettle ...] [--trials 10] [--seed 0] [--json OUT.json]
+    python benchmarks/grasp_success.py [--objects mug kettle ...] [--methods ...] [--trials 10] [--seed 0] [--json OUT.json]
 
 For every object: the convex decomposition (cached; its fidelity printed),
 one plan per loop method in the object's rest frame, and ``--trials``
 grasp-and-lift trials (object turned by a new angle and shifted each time,
 the plan moved with it; see :mod:`cageloop.sim`) for cageloop, the
 surface-shell loop baseline and a top-down power grasp at the centre of
-mass. Prints the table (object, size, success rates) and per object the
+mass; ``--methods scan`` adds cageloop planned from a two-view scan of the
+resting object (``cageloop scan``'s cameras and noise: the planner knows
+only what the cameras saw) and executed on the true object, the paper's
+unknown-object experiment (§VI-C). Prints the table (object, size, success rates) and per object the
 seconds of planning and of simulating the trials. Objects lying flat (the
 pliers, tweezers, and the shared models in their files' orientation) are
 presented on a fixture 25 cm above the table that lets go when the hand
@@ -62,6 +65,23 @@ OBJECTS = {
 }
 
 
+#: The benchmark's own method besides sim.METHODS: cageloop from a scan.
+SCAN_METHOD = "scan"
+
+
+def scanned_candidates(obj, seed: int) -> list:
+    """Candidates (rest frame) of cageloop planned from a two-view scan
+    (front and back cameras, 30° above the object, Kinect-like depth noise:
+    :func:`cageloop.scan.scan_mesh`'s defaults with gravity −z) of the
+    resting object; `seed` seeds the scan and the plan."""
+    import cageloop
+    from cageloop.scan import scan_mesh
+
+    scan = scan_mesh(obj.mesh, views=2, seed=seed)
+    plan = cageloop.plan(scan.to_cloud(), gripper="bh8-282", seed=seed)  # simulate()'s default hand
+    return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
+
+
 def scale_of(source, size):
     if size is None:
         return 1.0
@@ -87,7 +107,14 @@ def run(names, trials, seed, methods):
         row = {"object": name, "size": float(np.ptp(obj.mesh.bounds, axis=0).max()), "mass": obj.body.mass,
                "prepare_s": prep}
         for method in methods:
-            res = sim.simulate(None, method=method, trials=trials, seed=seed, obj=obj)
+            if method == SCAN_METHOD:
+                t1 = time.perf_counter()
+                cands = scanned_candidates(obj, seed)
+                plan_s = time.perf_counter() - t1
+                res = sim.simulate(None, method="cageloop", trials=trials, seed=seed, obj=obj, candidates=cands)
+                res.timings["plan"] = plan_s
+            else:
+                res = sim.simulate(None, method=method, trials=trials, seed=seed, obj=obj)
             row[method] = res.success_rate
             row[f"{method}_plan_s"] = res.timings["plan"]
             row[f"{method}_sim_s"] = res.timings["simulate"]
@@ -107,7 +134,8 @@ def run(names, trials, seed, methods):
 
 
 def table(rows, methods, trials) -> str:
-    head = {"cageloop": "cageloop", "surface": "surface loops", "topdown": "top-down"}
+    head = {"cageloop": "cageloop", "surface": "surface loops", "topdown": "top-down",
+            SCAN_METHOD: "cageloop from a 2-view scan"}
     lines = [f"Grasp success over {trials} trials per object and method (MuJoCo, BH8-282 model)", "",
              "| object | size (m) | mass (kg) | " + " | ".join(head[m] for m in methods)
              + " | cageloop plan (s) | 10 trials simulated (s) |",
@@ -139,7 +167,8 @@ def table(rows, methods, trials) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--objects", nargs="+", default=list(OBJECTS), choices=list(OBJECTS))
-    ap.add_argument("--methods", nargs="+", default=list(sim.METHODS), choices=list(sim.METHODS))
+    ap.add_argument("--methods", nargs="+", default=list(sim.METHODS), choices=list(sim.METHODS) + [SCAN_METHOD],
+                    help=f"default: {' '.join(sim.METHODS)}; '{SCAN_METHOD}': cageloop planned from a two-view scan")
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="also write every trial's record here")
