@@ -126,6 +126,23 @@ def test_simulate_a_given_plan(tmp_path, mug):
     assert res.trials[0].success, res.trials[0].detail
 
 
+def test_grasp_planned_from_a_scan_lifts_the_true_mug(mug):
+    """The unknown-object experiment: the hand is planned from a two-view
+    scan of the resting mug (what the cameras saw, with sensor noise) and
+    executed on the true mug (benchmarks/grasp_success.py --methods scan:
+    10 of 10 trials)."""
+    from cageloop import plan
+    from cageloop.scan import scan_mesh
+
+    scanned = plan(scan_mesh(mug.mesh, views=2, seed=0).to_cloud(), gripper=HAND, seed=0)
+    assert scanned.object.kind == "cloud" and scanned.loops
+    cand, reason = sim.choose(HandModel(HAND), mug, sim.candidates_from_plan(scanned, "cageloop", np.eye(4)))
+    assert reason == "" and cand.feasible
+    for angle in (0.0, 200.0):
+        result = sim.run_trial(mug, HAND, cand, angle=angle, shift=(-0.01, 0.005))
+        assert result.success, result.detail
+
+
 @pytest.mark.parametrize("args, words", [
     (["/nonexistent/thing.obj"], "cannot read"),
     (["mug", "--trials", "0"], "trials"),
