@@ -36,7 +36,10 @@ closest-point distance between the two polylines over the object's size
 and the distance of the clean best loop to the nearest loop of the noisy
 plan (``Δ found``: whether the loop survives the noise, whatever the ranking);
 ``Δ best ≤ 0.05`` counts the seeds where the issue's bound holds, and the
-"min clearance all" column is the worst over every loop of every seed.
+"min clearance all" column is the worst over every loop of every seed;
+"hand into true mesh" is how deep the best loop's wrapped hand, posed from
+what the planner knew, reaches into the true mesh (worst seed; the
+planner's own check allows half the finger radius).
 Each seed's noisy runs are compared with the clean mesh planned with the
 same seed.
 On the torus every meridian is the same loop, so there the distances are
@@ -77,6 +80,8 @@ from scipy.spatial import cKDTree
 
 import cageloop
 from cageloop.cloud import Cloud
+from cageloop.grasp import ObjectDistance
+from cageloop.gripper import HandModel
 from cageloop.load import load_mesh
 from cageloop.scan import scan_mesh
 from cageloop.shapes import torus
@@ -193,8 +198,9 @@ def measure(name, label, mesh, plan, reference, cloud_points, seconds, planes=()
                length=float("nan"), clearance=float("nan"), need=need, d_best=float("nan"),
                d_near=float("nan"), d_found=float("nan"), seconds=seconds, best=None, cloud=cloud_points,
                all_clear=float("nan"), noise=(plan.object.cloud_info or {}).get("noise", float("nan")),
-               warned=bool(plan.warnings))
+               warned=bool(plan.warnings), hand_depth=float("nan"))
     if plan.loops:
+        row["hand_depth"] = hand_depth_in(mesh, plan)
         best = plan.loops[0].points
         row["best"] = best
         row["length"] = plan.loops[0].length
@@ -210,6 +216,15 @@ def measure(name, label, mesh, plan, reference, cloud_points, seconds, planes=()
             row["d_near"] = min(apart(best, r.points) for r in reference)
             row["d_found"] = min(apart(l.points, reference[0].points) for l in plan.loops)
     return row
+
+
+def hand_depth_in(mesh: trimesh.Trimesh, plan) -> float:
+    """Metres the wrapped hand of the plan's best loop reaches into `mesh`
+    (0 when clear): the planner's interference check of the fingers
+    (cageloop.grasp.check_interference) made against the true mesh."""
+    grasp = plan.loops[0].grasp
+    axes, radii, _ = HandModel(plan.gripper).sample_points(grasp.wrapped, grasp.pose)
+    return float(max(0.0, (radii - ObjectDistance(mesh.vertices, mesh)(axes)).max()))
 
 
 def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True) -> list:
@@ -249,7 +264,7 @@ def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True) ->
 
 
 COLUMNS = ["model", "input", "points", "noise est. (mm)", "warned", "loops", "best length (m)", "clearance (mm)",
-           "r − voxel (mm)", "min clearance all (mm)", "Δ best / size", "Δ best ≤ 0.05", "Δ nearest / size",
+           "r − voxel (mm)", "min clearance all (mm)", "hand into true mesh (mm)", "Δ best / size", "Δ best ≤ 0.05", "Δ nearest / size",
            "Δ found / size", "time (s)"]
 NUMERIC = ["points", "noise", "loops", "length", "clearance", "need", "all_clear", "d_best", "d_near", "d_found",
            "seconds"]
@@ -259,7 +274,8 @@ def aggregate(rows) -> list:
     """One row per (model, input): medians over the seeds of every number,
     taken over the seeds that give one (a run with no loop has no length,
     clearance or Δ; ``loops`` counts every seed), the smallest of ``all_clear``
-    (the worst clearance of any loop in any seed), the number of seeds
+    (the worst clearance of any loop in any seed), the largest
+    ``hand_depth``, the number of seeds
     whose Δ best is at most 0.05 (``within``) and the first seed's loops
     and cloud for the figure."""
     groups = {}
@@ -274,6 +290,8 @@ def aggregate(rows) -> list:
                 float(np.median(values[np.isfinite(values)])) if np.isfinite(values).any() else float("nan"))
         clear = [r["all_clear"] for r in runs if r["all_clear"] == r["all_clear"]]
         row["all_clear"] = min(clear) if clear else float("nan")
+        depth = [r["hand_depth"] for r in runs if r["hand_depth"] == r["hand_depth"]]
+        row["hand_depth"] = max(depth) if depth else float("nan")
         row["within"] = f"{sum(1 for r in runs if r['d_best'] <= 0.05)}/{len(runs)}"
         row["warned"] = f"{sum(1 for r in runs if r['warned'])}/{len(runs)}"
         out.append(row)
@@ -286,7 +304,7 @@ def cells(row) -> list:
     return [row["model"], row["input"], f(row["points"], ".0f"), f(row["noise"] * 1000, ".2f"),
             row.get("warned", "–"), f(row["loops"], ".0f"), f(row["length"], ".4f"),
             f(row["clearance"] * 1000, ".1f"), f(row["need"] * 1000, ".1f"), f(row["all_clear"] * 1000, ".1f"),
-            f(row["d_best"], ".4f"), row.get("within", "–"), f(row["d_near"], ".4f"), f(row["d_found"], ".4f"),
+            f(row["hand_depth"] * 1000, ".1f"), f(row["d_best"], ".4f"), row.get("within", "–"), f(row["d_near"], ".4f"), f(row["d_found"], ".4f"),
             f(row["seconds"], ".1f")]
 
 
