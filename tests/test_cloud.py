@@ -13,7 +13,7 @@ import trimesh
 from cageloop.cli import main
 from cageloop.cloud import (MIN_POINTS, Cloud, check_cloud, estimate_normals, neighbourhood_size, noise_level,
                             orient_by_propagation, orient_toward_viewpoints, ply_has_faces,
-                            project_to_planes, read_cloud, stray_points, write_cloud)
+                            project_to_planes, read_cloud, stray_points, undo_shrinkage, write_cloud)
 from cageloop.errors import CageloopInputError
 from cageloop.load import load_mesh, load_surface
 from cageloop.ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
@@ -216,6 +216,46 @@ def test_a_noisy_kitten_keeps_every_loop_clear_of_the_true_mesh():
     need = plan.gripper.finger_radius - plan.space.spacing
     for loop in plan.loops:
         assert trimesh.proximity.closest_point(mesh, loop.points)[1].min() >= need
+
+
+def test_undoing_the_projections_shrinkage_restores_a_noisy_spheres_radius():
+    """Projected onto neighbourhood planes, a sphere of 30 mm with 2 mm
+    noise comes out about 0.36 mm too small (the plane of a cap lies under
+    it); moved back by undo_shrinkage its mean radius is within 0.05 mm."""
+    rng = np.random.default_rng(0)
+    directions = rng.normal(size=(20000, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    noisy = 0.03 * directions + rng.normal(scale=0.002, size=directions.shape)
+    k = neighbourhood_size(noisy)
+    denoised, normals = project_to_planes(noisy, k)
+    normals *= np.sign(np.einsum("ij,ij->i", normals, denoised))[:, None]  # outward
+    before = np.linalg.norm(denoised, axis=1) - 0.03
+    after = np.linalg.norm(undo_shrinkage(denoised, normals, k), axis=1) - 0.03
+    assert before.mean() < -0.00025
+    assert abs(after.mean()) < 0.00005
+    assert np.sqrt(np.mean(after ** 2)) < np.sqrt(np.mean(before ** 2))
+
+
+def test_a_hand_posed_from_a_tucano_cloud_stays_within_tolerance_of_the_true_mesh():
+    """Tucano at 0.25 m, 20,000 samples with σ = 0.01 of its size, as in
+    benchmarks/noise.py (seed 0, y up): checked against the denoised
+    samples, which lie up to 3 mm inside its beak, the hand of the best
+    loop reached 8.4 mm into the true mesh (the check allows r/2 = 6.25 mm);
+    against the samples moved back out by their shrinkage, 3.7 mm."""
+    import cageloop
+    from cageloop.gripper import HandModel
+    from cageloop.grasp import ObjectDistance
+    from conftest import model_path
+
+    mesh = load_mesh(model_path("tucano.obj"), size=0.25).mesh
+    samples, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
+    noisy = samples + np.random.default_rng(1).normal(scale=0.01 * mesh.extents.max(), size=samples.shape)
+    plan = cageloop.plan(Cloud(noisy), gravity=(0, -1, 0))
+    grasp = plan.loops[0].grasp
+    assert grasp.feasible
+    axes, radii, _ = HandModel(plan.gripper).sample_points(grasp.wrapped, grasp.pose)
+    depth = (radii - ObjectDistance(mesh.vertices, mesh)(axes)).max()
+    assert depth <= 0.5 * plan.gripper.finger_radius
 
 
 def rough_sheet(z=0.0, seed=0):

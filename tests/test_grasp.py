@@ -174,7 +174,7 @@ def test_a_hand_stands_back_only_as_far_as_its_palm_needs():
     plan = planned("yoga.obj", 0.25)
     stood = [l for l in plan.loops if l.grasp.feasible and l.grasp.standoff > 0]
     assert stood, "no Yoga loop needed a stand-off"
-    distance = ObjectDistance(known_surface(plan.object, plan.space), plan.object.mesh)
+    distance = ObjectDistance(known_surface(plan.object, plan.space, plan.gripper.finger_radius), plan.object.mesh)
     model = HandModel(plan.gripper)
     for loop in stood:
         g = loop.grasp

@@ -15,6 +15,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
+from .cloud import undo_shrinkage
 from .errors import CageloopInputError
 from .files import compact_json
 from .grasp import ObjectDistance, configure
@@ -336,22 +337,36 @@ def centre_of_gravity(obj: Surface) -> np.ndarray:
     return obj.points.mean(axis=0) if centre is None else centre
 
 
-def known_surface(obj: Surface, space: GraspingSpace) -> np.ndarray:
+def known_surface(obj: Surface, space: GraspingSpace, r: float) -> np.ndarray:
     """Points (m, 3) of the object as the planner knows it, for the grasp
     checks: its surface samples, and for a cloud also the vertices of the
     fitted surface {f = 0} that lie farther than a voxel from every sample,
     where no sensor saw the object and the fit closed it. Without them a
     hand reaching under a two-view scan met nothing: on the torus, 12 of 30
     grasps passed the check but hit the true mesh (3 seeds); with them none.
+
+    A cloud's samples are also moved back out by the shrinkage of its
+    denoising (:func:`cageloop.cloud.undo_shrinkage`) unless it is very
+    noisy for the finger radius r (metres, :func:`is_very_noisy`). Without
+    that the hands posed on Tucano at noise 0.01 (benchmarks/noise.py)
+    reached 7.2–8.4 mm into the true mesh where the check measured
+    4.5–5.8 mm (tolerance r/2 = 6.25 mm); with it 3.7–4.2 mm, and no best
+    loop of the benchmark's 0.01 and scan plans changed. At 0.03 it
+    failed the hand of Fertility's clean best loop in two seeds (4.2–4.5 mm
+    into the true mesh), so very noisy clouds keep their samples as they are.
     """
     if obj.kind != "cloud":
         return obj.points
+    samples = obj.points
+    neighbours = (obj.cloud_info or {}).get("neighbours")
+    if neighbours and not is_very_noisy(obj, r):
+        samples = undo_shrinkage(obj.points, obj.normals, int(neighbours))
     surface = level_surface(space.field, space.origin, space.spacing, 0.0)
     if surface is None:
-        return obj.points
+        return samples
     vertices = surface[0]
     unseen = cKDTree(obj.points).query(vertices, distance_upper_bound=space.spacing)[0] > space.spacing
-    return np.vstack([obj.points, vertices[unseen]])
+    return np.vstack([samples, vertices[unseen]])
 
 
 def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: GraspingSpace, hand: Gripper,
@@ -366,7 +381,7 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
     gravity = np.asarray(options.gravity, float)
     cog = centre_of_gravity(obj) if cog is None else cog
     size = float(np.ptp(obj.bounds, axis=0).max())
-    samples = known_surface(obj, space)
+    samples = known_surface(obj, space, hand.finger_radius)
     distance = ObjectDistance(samples, obj.mesh)
     cone_samples = cKDTree(samples[:: max(1, len(samples) // 4000)])
     seen = cKDTree(obj.points)
