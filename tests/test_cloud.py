@@ -241,7 +241,7 @@ def test_a_hand_posed_from_a_tucano_cloud_stays_within_tolerance_of_the_true_mes
     benchmarks/noise.py (seed 0, y up): checked against the denoised
     samples, which lie up to 3 mm inside its beak, the hand of the best
     loop reached 8.4 mm into the true mesh (the check allows r/2 = 6.25 mm);
-    against the samples moved back out by their shrinkage, 3.7 mm."""
+    against the samples moved back out by their shrinkage, 3.6 mm."""
     import cageloop
     from cageloop.gripper import HandModel
     from cageloop.grasp import ObjectDistance

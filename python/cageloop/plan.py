@@ -350,7 +350,7 @@ def known_surface(obj: Surface, space: GraspingSpace, r: float) -> np.ndarray:
     noisy for the finger radius r (metres, :func:`is_very_noisy`). Without
     that the hands posed on Tucano at noise 0.01 (benchmarks/noise.py)
     reached 7.2–8.4 mm into the true mesh where the check measured
-    4.5–5.8 mm (tolerance r/2 = 6.25 mm); with it 3.7–4.2 mm, and no best
+    4.5–5.8 mm (tolerance r/2 = 6.25 mm); with it 3.6–4.8 mm, and no best
     loop of the benchmark's 0.01 and scan plans changed. At 0.03 it
     failed the hand of Fertility's clean best loop in two seeds (4.2–4.5 mm
     into the true mesh), so very noisy clouds keep their samples as they are.
