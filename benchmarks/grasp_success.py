@@ -30,8 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
+import cageloop
 from cageloop import shapes, sim
 from cageloop.decompose import mug_hole_probe
+from cageloop.scan import scan_mesh
 
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
 STAND = (0.02, 0.25)
@@ -74,9 +76,6 @@ def scanned_candidates(obj, seed: int) -> list:
     (front and back cameras, 30° above the object, Kinect-like depth noise:
     :func:`cageloop.scan.scan_mesh`'s defaults with gravity −z) of the
     resting object; `seed` seeds the scan and the plan."""
-    import cageloop
-    from cageloop.scan import scan_mesh
-
     scan = scan_mesh(obj.mesh, views=2, seed=seed)
     plan = cageloop.plan(scan.to_cloud(), gripper="bh8-282", seed=seed)  # simulate()'s default hand
     return sim.candidates_from_plan(plan, "cageloop", np.eye(4))

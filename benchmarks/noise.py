@@ -80,7 +80,7 @@ from scipy.spatial import cKDTree
 
 import cageloop
 from cageloop.cloud import Cloud
-from cageloop.grasp import ObjectDistance
+from cageloop.grasp import ObjectDistance, wrapped_penetration
 from cageloop.gripper import HandModel
 from cageloop.load import load_mesh
 from cageloop.scan import scan_mesh
@@ -222,9 +222,8 @@ def hand_depth_in(mesh: trimesh.Trimesh, plan) -> float:
     """Metres the wrapped hand of the plan's best loop reaches into `mesh`
     (0 when clear): the planner's interference check of the fingers
     (cageloop.grasp.check_interference) made against the true mesh."""
-    grasp = plan.loops[0].grasp
-    axes, radii, _ = HandModel(plan.gripper).sample_points(grasp.wrapped, grasp.pose)
-    return float(max(0.0, (radii - ObjectDistance(mesh.vertices, mesh)(axes)).max()))
+    return wrapped_penetration(plan.loops[0].grasp, HandModel(plan.gripper), ObjectDistance(mesh.vertices, mesh),
+                               exact_within=np.inf)
 
 
 def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True) -> list:

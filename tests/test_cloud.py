@@ -244,7 +244,7 @@ def test_a_hand_posed_from_a_tucano_cloud_stays_within_tolerance_of_the_true_mes
     against the samples moved back out by their shrinkage, 3.6 mm."""
     import cageloop
     from cageloop.gripper import HandModel
-    from cageloop.grasp import ObjectDistance
+    from cageloop.grasp import ObjectDistance, wrapped_penetration
     from conftest import model_path
 
     mesh = load_mesh(model_path("tucano.obj"), size=0.25).mesh
@@ -253,8 +253,7 @@ def test_a_hand_posed_from_a_tucano_cloud_stays_within_tolerance_of_the_true_mes
     plan = cageloop.plan(Cloud(noisy), gravity=(0, -1, 0))
     grasp = plan.loops[0].grasp
     assert grasp.feasible
-    axes, radii, _ = HandModel(plan.gripper).sample_points(grasp.wrapped, grasp.pose)
-    depth = (radii - ObjectDistance(mesh.vertices, mesh)(axes)).max()
+    depth = wrapped_penetration(grasp, HandModel(plan.gripper), ObjectDistance(mesh.vertices, mesh), np.inf)
     assert depth <= 0.5 * plan.gripper.finger_radius
 
 

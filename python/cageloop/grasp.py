@@ -474,6 +474,16 @@ def smallest_width(ring: np.ndarray, directions: int = 180) -> float:
     return float(np.ptp(proj, axis=0).min())
 
 
+def wrapped_penetration(grasp: Grasp, model: HandModel, distance: ObjectDistance,
+                        exact_within: float | None = None) -> float:
+    """Deepest reach (m, 0 when clear) of the grasp's wrapped fingers into
+    the object as `distance` measures it: against its mesh for finger
+    points within `exact_within` (m; default 2r) of its samples."""
+    axes, radii, _ = model.sample_points(grasp.wrapped, grasp.pose)
+    within = 2 * model.g.finger_radius if exact_within is None else exact_within
+    return float(max(0.0, (radii - distance(axes, exact_within=within)).max()))
+
+
 def check_interference(grasp: Grasp, model: HandModel, distance: ObjectDistance, clearance_tolerance: float,
                        penetration_tolerance: float) -> None:
     """Fill in feasible/reason/min_clearance/max_penetration."""
@@ -490,8 +500,7 @@ def check_interference(grasp: Grasp, model: HandModel, distance: ObjectDistance,
         reasons.append(f"the palm intersects the object ({palm_inside.sum()} of {len(palm)} palm samples inside)")
     elif grasp.palm_depth > distance.spacing:
         reasons.append(f"the palm reaches {grasp.palm_depth * 1000:.1f} mm into the object's samples")
-    axes_w, radii_w, _ = model.sample_points(grasp.wrapped, grasp.pose)
-    grasp.max_penetration = float(max(0.0, (radii_w - distance(axes_w, exact_within=reach)).max()))
+    grasp.max_penetration = wrapped_penetration(grasp, model, distance)
     if grasp.max_penetration > penetration_tolerance:
         reasons.append(f"the wrapped fingers penetrate the object by {grasp.max_penetration * 1000:.1f} mm")
     grasp.feasible = not reasons
