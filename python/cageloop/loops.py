@@ -151,9 +151,10 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     raw_loops = merge_duplicates(raw_loops, p.raw_merge_voxels * vox, samples=32)
     stats["raw_distinct"] = len(raw_loops)
     coarse = tighten(space, [l.points for l in raw_loops], p.coarse_spacing_voxels * vox, 2, p, min_length)
-    ok = [i for i, t in enumerate(coarse) if not t["collapsed"] and t["length"] <= 4.2 * finger_length]
+    ok = [i for i, t in enumerate(coarse) if is_loop(t) and t["length"] <= 4.2 * finger_length]
     stats["collapsed"] = sum(t["collapsed"] for t in coarse)
-    stats["too_long"] = len(coarse) - stats["collapsed"] - len(ok)
+    stats["diverged"] = sum(t["diverged"] for t in coarse)
+    stats["too_long"] = len(coarse) - stats["collapsed"] - stats["diverged"] - len(ok)
     candidates = [Loop(coarse[i]["points"], coarse[i]["length"], True, raw_loops[i].support,
                        raw_loops[i].from_maximum, raw_loops[i].critical, raw_loops[i].base) for i in ok]
     merged = merge_duplicates(candidates, 2 * p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
@@ -161,7 +162,8 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     for loop, t in zip(merged, fine):
         loop.points, loop.length = t["points"], t["length"]
         loop.violation = t["violation"]
-    merged = [l for l, t in zip(merged, fine) if not t["collapsed"] and t["length"] <= 4 * finger_length]
+    stats["diverged"] += sum(t["diverged"] for t in fine)
+    merged = [l for l, t in zip(merged, fine) if is_loop(t) and t["length"] <= 4 * finger_length]
     merged = merge_duplicates(merged, p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
     stats["distinct"] = len(merged)
     timings["tighten and merge"] = time.perf_counter() - clock
@@ -213,7 +215,12 @@ def trace(space: GraspingSpace, bases: np.ndarray, radius: float, min_value: flo
 def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: LoopParams,
             min_length: float, max_iterations: int | None = None) -> list:
     """Tighten closed polylines (list of (k, 3)) in parallel (Rust) to vertex
-    `spacing` (metres), coarse-to-fine over `levels` halvings."""
+    `spacing` (metres), coarse-to-fine over `levels` halvings. Each result
+    is a dict: ``points`` (m, 3), ``length`` (metres), ``collapsed`` (shorter
+    than `min_length`: it enclosed nothing), ``diverged`` (it grew past
+    ``GROWTH_LIMIT`` = 3 times its length and was given up: the field could
+    not hold it; see ``rust/core/src/tighten.rs``), ``converged``,
+    ``iterations`` and ``violation`` (metres)."""
     if not loops:
         return []
     return _core.tighten_loops(np.ascontiguousarray(space.field), np.asarray(space.origin, float),
@@ -221,6 +228,12 @@ def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: L
                                [np.ascontiguousarray(l, dtype=np.float64) for l in loops],
                                spacing, levels, max_iterations or p.max_iterations, p.tolerance,
                                min_length)
+
+
+def is_loop(tightened: dict) -> bool:
+    """Whether a result of :func:`tighten` is still a loop round something:
+    it neither collapsed nor diverged."""
+    return not (tightened["collapsed"] or tightened["diverged"])
 
 
 def merge_duplicates(loops: list, tolerance: float, samples: int = 48,
@@ -286,7 +299,7 @@ def slide_towards(space: GraspingSpace, loops: list, centre: np.ndarray, p: Loop
         for s, h, t in zip(active, shifts, res):
             loop, start_length = s["loop"], s["start"][1]
             forward = float((t["points"].mean(axis=0) - loop.points.mean(axis=0)) @ s["direction"])
-            if t["collapsed"] or not low * start_length <= t["length"] <= high * start_length or forward < 0.5 * h:
+            if not is_loop(t) or not low * start_length <= t["length"] <= high * start_length or forward < 0.5 * h:
                 s["ahead"] = 0.0  # stop here
                 continue
             loop.points, loop.length, loop.violation = t["points"], t["length"], t["violation"]
@@ -297,7 +310,7 @@ def slide_towards(space: GraspingSpace, loops: list, centre: np.ndarray, p: Loop
                       min_length)
     count = 0
     for s, t in zip(slid, settled):
-        if t["collapsed"] or t["length"] < s["loop"].length * (1 - p.probe_shortening):
+        if not is_loop(t) or t["length"] < s["loop"].length * (1 - p.probe_shortening):
             s["loop"].points, s["loop"].length, s["loop"].violation = s["start"]
         else:
             count += 1
@@ -311,5 +324,5 @@ def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float
     probes = [loop.points, loop.points + delta * n, loop.points - delta * n]
     res = tighten(space, probes, p.vertex_spacing_voxels * space.spacing, 1, p, min_length, max_iterations=60)
     ref = res[0]["length"]
-    shifted = [t["length"] if not t["collapsed"] else 0.0 for t in res[1:]]
+    shifted = [t["length"] if is_loop(t) else 0.0 for t in res[1:]]
     return min(shifted) >= ref * (1 - p.probe_shortening)

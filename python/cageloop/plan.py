@@ -105,7 +105,8 @@ class Plan:
         What the user should know about the result's reliability (a cloud
         noisier than :data:`NOISE_WARNING_FRACTION` of r); empty when none.
     counts : dict
-        Saddles, maxima, raw, collapsed, distinct and stable loops, how many
+        Saddles, maxima, raw, collapsed, diverged (given up by tightening:
+        :func:`cageloop.loops.tighten`), distinct and stable loops, how many
         slid towards the centre of gravity (``slid``) and the distinct loops
         after the slide (``distinct_after_slide``), and the loops dropped
         because tightening left them outside G_r (``off_space``: a pinch

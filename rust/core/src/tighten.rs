@@ -52,7 +52,20 @@ pub struct Tightened {
     pub iterations: usize,
     /// largest miss of a vertex (Constraints::violation, metres) after the last projection
     pub violation: f64,
+    /// the loop grew past GROWTH_LIMIT times its starting length and was
+    /// given up: it is no caging loop (`points` are where it stopped)
+    pub diverged: bool,
 }
+
+/// A loop being tightened only gets shorter, apart from the small changes
+/// of resampling; one that grows past this many times the length it was given is
+/// being pushed about by a field it cannot satisfy
+/// (vertices where f < r by more than the Newton steps can mend, each moved
+/// its own way) and would grow without end: every resampling adds vertices
+/// in proportion to the length. Measured: a noisy cloud of a lamp (σ = 10 mm)
+/// had loops 11 mm short of r whose length doubled every 10–20 steps; the
+/// plan ran out of memory (18 GB) before this limit.
+pub const GROWTH_LIMIT: f64 = 3.0;
 
 impl<'a> Constraints<'a> {
     /// The same constraints with only the hull planes that come within
@@ -171,11 +184,13 @@ fn vertex_count(length: f64, spacing: f64) -> usize {
 
 /// Tighten one closed polyline.
 pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tightened {
+    let start_length = closed_length(loop_points).max(p.min_length);
     let mut pts: Vec<V3> = loop_points.iter().map(|&x| c.project(x)).collect();
     let mut total_iterations = 0;
     let mut converged = false;
     let mut planes = Vec::new();
-    for level in (0..p.levels.max(1)).rev() {
+    let mut diverged = false;
+    'levels: for level in (0..p.levels.max(1)).rev() {
         let spacing = p.spacing * f64::from(1u32 << level);
         let mut length = closed_length(&pts);
         if level > 0 && length / spacing < 12.0 {
@@ -200,6 +215,11 @@ pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tighte
                 converged = false;
                 break;
             }
+            if !(new_length <= GROWTH_LIMIT * start_length) {
+                converged = false;
+                diverged = true;
+                break 'levels;
+            }
             pts = resample_closed(&pts, vertex_count(new_length, spacing));
             pts = pts.into_iter().map(|x| local.project(x)).collect();
             if (length - new_length).abs() < p.tolerance * new_length {
@@ -214,19 +234,22 @@ pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tighte
             break;
         }
     }
-    // even spacing for the caller: resample once more and project; where the
-    // projection spread points apart (round a sharp ridge of S_r), fill in
-    let count = vertex_count(closed_length(&pts), p.spacing);
-    pts = resample_closed(&pts, count).into_iter().map(|x| c.project(x)).collect();
-    pts = refine(c, pts, 1.5 * p.spacing);
+    if !diverged {
+        // even spacing for the caller: resample once more and project; where
+        // the projection spread points apart (round a sharp ridge of S_r), fill in
+        let count = vertex_count(closed_length(&pts), p.spacing);
+        pts = resample_closed(&pts, count).into_iter().map(|x| c.project(x)).collect();
+        pts = refine(c, pts, 1.5 * p.spacing);
+    }
     let length = closed_length(&pts);
     Tightened {
         violation: pts.iter().map(|&x| c.violation(x)).fold(0.0, f64::max),
-        collapsed: length < p.min_length,
+        collapsed: !diverged && length < p.min_length,
         points: pts,
         length,
         converged,
         iterations: total_iterations,
+        diverged,
     }
 }
 
@@ -270,9 +293,42 @@ mod tests {
         let p = TightenParams { spacing: h / 2.0, levels: 3, max_iterations: 3000, tolerance: 1e-6, min_length: 0.01 };
         let t = tighten(&c, &wobbly, &p);
         let exact = std::f64::consts::TAU * r;
-        assert!(!t.collapsed);
+        assert!(!t.collapsed && !t.diverged);
         assert!((t.length - exact).abs() / exact < 0.01, "{} vs {}", t.length, exact);
         assert!(t.violation < 1e-6);
+    }
+
+    /// A field everywhere below the level, rough from node to node (as a wild
+    /// fit of a very noisy cloud can be): every vertex is pushed its own way
+    /// and the loop grows; it must be given up, not grown without end.
+    #[test]
+    fn a_loop_the_field_cannot_hold_is_given_up() {
+        let n = 31;
+        let h = 0.01;
+        let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+        let v: Vec<f64> = (0..n * n * n)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                0.5 * h * (state >> 11) as f64 / (1u64 << 53) as f64 // 0 to 5 mm, level 12.5 mm
+            })
+            .collect();
+        let field = GridField { shape: [n, n, n], origin: [0.0; 3], h, values: &v };
+        let c = Constraints { field, level: 0.0125, level_max: f64::INFINITY, hull: &[] };
+        let ring: Vec<V3> = (0..40)
+            .map(|i| {
+                let t = i as f64 / 40.0 * std::f64::consts::TAU;
+                [0.15 + 0.05 * t.cos(), 0.15 + 0.05 * t.sin(), 0.15]
+            })
+            .collect();
+        let start = closed_length(&ring);
+        let p = TightenParams { spacing: 0.0025, levels: 2, max_iterations: 300, tolerance: 2e-4, min_length: 0.05 };
+        let t = tighten(&c, &ring, &p);
+        assert!(t.diverged && !t.collapsed && !t.converged);
+        assert!(t.length > GROWTH_LIMIT * start, "{} from {}", t.length, start);
+        // vertices were last resampled while the length was within the limit
+        assert!(t.points.len() as f64 <= GROWTH_LIMIT * start / p.spacing + 1.0, "{}", t.points.len());
     }
 
     #[test]

@@ -202,6 +202,7 @@ fn tighten_loops<'py>(
         d.set_item("converged", t.converged)?;
         d.set_item("iterations", t.iterations)?;
         d.set_item("violation", t.violation)?;
+        d.set_item("diverged", t.diverged)?;
         out.append(d)?;
     }
     Ok(out)
