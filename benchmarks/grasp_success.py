@@ -12,7 +12,10 @@ surface-shell loop baseline and a top-down power grasp at the centre of
 mass; ``--methods scan`` adds cageloop planned from a two-view scan of the
 resting object (``cageloop scan``'s cameras and noise: the planner knows
 only what the cameras saw) and executed on the true object, the paper's
-unknown-object experiment (§VI-C). Prints the table (object, size, success rates) and per object the
+unknown-object experiment (§VI-C); ``--methods noise`` adds cageloop
+planned from a cloud of the object with Gaussian noise of ``--noise`` of
+its size (default 0.03; the clouds of ``benchmarks/noise.py``) and executed
+on the true object: whether the grasp holds where the loop has changed. Prints the table (object, size, success rates) and per object the
 seconds of planning and of simulating the trials. Objects lying flat (the
 pliers, tweezers, and the shared models in their files' orientation) are
 presented on a fixture 25 cm above the table that lets go when the hand
@@ -29,9 +32,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 import cageloop
 from cageloop import shapes, sim
+from cageloop.cloud import Cloud
 from cageloop.decompose import mug_hole_probe
 from cageloop.scan import scan_mesh
 
@@ -67,8 +72,13 @@ OBJECTS = {
 }
 
 
-#: The benchmark's own method besides sim.METHODS: cageloop from a scan.
+#: The benchmark's own methods besides sim.METHODS: cageloop from a scan,
+#: and from a noisy cloud (``--noise`` of the size, default NOISE_LEVEL).
 SCAN_METHOD = "scan"
+NOISE_METHOD = "noise"
+NOISE_LEVEL = 0.03
+#: Samples of the noisy cloud, as in benchmarks/noise.py.
+NOISE_SAMPLES = 20000
 
 
 def scanned_candidates(obj, seed: int) -> list:
@@ -81,16 +91,27 @@ def scanned_candidates(obj, seed: int) -> list:
     return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
 
 
+def noisy_candidates(obj, seed: int, level: float = NOISE_LEVEL) -> list:
+    """Candidates (rest frame) of cageloop planned from a cloud of
+    NOISE_SAMPLES area-uniform samples of the resting object's surface with
+    isotropic Gaussian noise of σ = `level` × its size and no normals (the
+    clouds of benchmarks/noise.py, the paper's Fig. 8); `seed` seeds the
+    samples, the noise and the plan."""
+    points, _ = trimesh.sample.sample_surface(obj.mesh, NOISE_SAMPLES, seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    points = points + rng.normal(scale=level * float(obj.mesh.extents.max()), size=points.shape)
+    plan = cageloop.plan(Cloud(points), gripper="bh8-282", seed=seed)
+    return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
+
+
 def scale_of(source, size):
     if size is None:
         return 1.0
-    import trimesh
-
     mesh = source if isinstance(source, trimesh.Trimesh) else trimesh.load(str(source), force="mesh")
     return size / float(mesh.extents.max())
 
 
-def run(names, trials, seed, methods):
+def run(names, trials, seed, methods, noise=NOISE_LEVEL):
     rows, details = [], {}
     for name in names:
         source, size, mass, probes, stand = OBJECTS[name]
@@ -106,9 +127,9 @@ def run(names, trials, seed, methods):
         row = {"object": name, "size": float(np.ptp(obj.mesh.bounds, axis=0).max()), "mass": obj.body.mass,
                "prepare_s": prep}
         for method in methods:
-            if method == SCAN_METHOD:
+            if method in (SCAN_METHOD, NOISE_METHOD):
                 t1 = time.perf_counter()
-                cands = scanned_candidates(obj, seed)
+                cands = scanned_candidates(obj, seed) if method == SCAN_METHOD else noisy_candidates(obj, seed, noise)
                 plan_s = time.perf_counter() - t1
                 res = sim.simulate(None, method="cageloop", trials=trials, seed=seed, obj=obj, candidates=cands)
                 res.timings["plan"] = plan_s
@@ -132,21 +153,21 @@ def run(names, trials, seed, methods):
     return rows, details
 
 
-def table(rows, methods, trials) -> str:
+def table(rows, methods, trials, noise=NOISE_LEVEL) -> str:
     head = {"cageloop": "cageloop", "surface": "surface loops", "topdown": "top-down",
-            SCAN_METHOD: "cageloop from a 2-view scan"}
+            SCAN_METHOD: "cageloop from a 2-view scan", NOISE_METHOD: f"cageloop from a cloud, noise {noise:g}"}
+    timed = "cageloop" in methods  # the timing columns are those of cageloop on the mesh
     lines = [f"Grasp success over {trials} trials per object and method (MuJoCo, BH8-282 model)", "",
              "| object | size (m) | mass (kg) | " + " | ".join(head[m] for m in methods)
-             + " | cageloop plan (s) | 10 trials simulated (s) |",
-             "|---|---|---|" + "---|" * len(methods) + "---|---|"]
+             + (" | cageloop plan (s) | 10 trials simulated (s) |" if timed else " |"),
+             "|---|---|---|" + "---|" * len(methods) + ("---|---|" if timed else "")]
     for r in rows:
-        sim10 = r.get("cageloop_sim_s", float("nan")) * 10 / trials
+        times = f" {r['cageloop_plan_s']:.1f} | {r['cageloop_sim_s'] * 10 / trials:.1f} |" if timed else ""
         lines.append(f"| {r['object']} | {r['size']:.3f} | {r['mass']:.3f} | "
-                     + " | ".join(f"{100 * r[m]:.0f}%" for m in methods)
-                     + f" | {r.get('cageloop_plan_s', float('nan')):.1f} | {sim10:.1f} |")
+                     + " | ".join(f"{100 * r[m]:.0f}%" for m in methods) + " |" + times)
     if rows:
         lines.append("| **average** | | | " + " | ".join(f"**{100 * np.mean([r[m] for r in rows]):.0f}%**"
-                                                    for m in methods) + " | | |")
+                                                    for m in methods) + (" | | |" if timed else " |"))
     lines += ["", "Convex decomposition (CoACD) fidelity", "",
               "| object | parts | volume error | symmetric volume error | Hausdorff (mm) | mean distance (mm) "
               "| hole probes | chosen loop points inside parts |", "|---|---|---|---|---|---|---|---|"]
@@ -166,15 +187,22 @@ def table(rows, methods, trials) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--objects", nargs="+", default=list(OBJECTS), choices=list(OBJECTS))
-    ap.add_argument("--methods", nargs="+", default=list(sim.METHODS), choices=list(sim.METHODS) + [SCAN_METHOD],
-                    help=f"default: {' '.join(sim.METHODS)}; '{SCAN_METHOD}': cageloop planned from a two-view scan")
+    ap.add_argument("--methods", nargs="+", default=list(sim.METHODS),
+                    choices=list(sim.METHODS) + [SCAN_METHOD, NOISE_METHOD],
+                    help=f"default: {' '.join(sim.METHODS)}; '{SCAN_METHOD}': cageloop planned from a two-view scan; "
+                         f"'{NOISE_METHOD}': from a cloud with Gaussian noise of --noise of the size")
+    ap.add_argument("--noise", type=float, default=NOISE_LEVEL,
+                    help=f"σ of the '{NOISE_METHOD}' method's cloud, a fraction of the object's size "
+                         f"(default {NOISE_LEVEL})")
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="also write every trial's record here")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    rows, details = run(args.objects, args.trials, args.seed, args.methods)
-    print(table(rows, args.methods, args.trials))
+    if not 0.0 < args.noise < 1.0:
+        ap.error(f"--noise must be a fraction of the size between 0 and 1, got {args.noise}")
+    rows, details = run(args.objects, args.trials, args.seed, args.methods, args.noise)
+    print(table(rows, args.methods, args.trials, args.noise))
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
     if args.json:
         Path(args.json).write_text(json.dumps({"rows": rows, "trials": details}, indent=1, default=str) + "\n")
