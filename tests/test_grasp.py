@@ -187,3 +187,31 @@ def test_a_hand_stands_back_only_as_far_as_its_palm_needs():
         assert again.feasible and np.allclose(again.pose, g.pose)
         _, _, palm = model.sample_points(g.pregrasp, g.pose)
         assert not plan.object.mesh.contains(palm).any()
+
+
+def test_grown_distance_counts_each_sample_as_a_ball_of_its_uncertainty():
+    samples = np.array([[0.0, 0.0, 0.0], [0.1, 0.0, 0.0]])
+    distance = ObjectDistance(samples, uncertainty=np.array([0.0, 0.004]))
+    points = np.array([[0.0, 0.01, 0.0], [0.1, 0.01, 0.0], [0.05, 0.0, 0.0]])
+    assert distance(points) == pytest.approx([0.01, 0.01, 0.05])
+    assert distance(points, grown=True) == pytest.approx([0.01, 0.006, 0.046])
+    assert distance.approximate(points, grown=True) == pytest.approx([0.01, 0.006, 0.046])
+    assert ObjectDistance(samples).approximate(points, grown=True) == pytest.approx([0.01, 0.01, 0.05])
+
+
+def test_the_guess_is_uncertain_only_far_from_the_cloud_s_samples():
+    """0 at the samples; half the distance beyond a voxel 10 mm off the
+    sphere; the cap 0.1 m off; meshes have no guesses."""
+    from cageloop.cloud import Cloud
+    from cageloop.load import load_surface
+    from cageloop.plan import GUESS_GROWTH, GUESS_MAX_FRACTION, guess_uncertainty
+    from cageloop.shapes import sphere
+
+    obj = load_surface(Cloud(trimesh.sample.sample_surface(sphere(0.03), 5000, seed=0)[0]))
+    r, voxel = 0.0125, 0.004
+    known = np.vstack([obj.points[:10], [[0.0, 0.0, 0.03 + 0.010], [0.0, 0.0, 0.03 + 0.1]]])
+    u = guess_uncertainty(obj, known, voxel, r)
+    assert np.all(u[:10] == 0.0)
+    assert u[10] == pytest.approx(GUESS_GROWTH * (0.010 - voxel), abs=5e-4)
+    assert u[11] == pytest.approx(GUESS_MAX_FRACTION * r)
+    assert guess_uncertainty(load_surface(sphere(0.03)), known, voxel, r) is None

@@ -305,3 +305,22 @@ def test_pillar_loops_ignore_surface_detail(smooth_pillar_loop, detail, amplitud
     assert abs(loop.length - smooth_pillar_loop.length) < 0.05 * smooth_pillar_loop.length + 2 * np.pi * amplitude
     need = plan.gripper.finger_radius - plan.space.spacing
     assert clearance(mesh, loop.points).min() >= need
+
+
+def test_fingers_closed_round_a_limb_no_camera_saw_stay_within_tolerance_of_the_true_yoga():
+    """Yoga at 0.20 m, the noise benchmark's two-view scan (seed 1, y up):
+    the best loop's fingers close round a limb with no sample within 20 mm
+    of where they touch, on the fit's guess 5 mm inside the true limb; the
+    hand reached 11.2 mm into the true mesh (the check allows r/2). With
+    the guess grown by its uncertainty for the wrapped fingers
+    (plan.guess_uncertainty): 4.4 mm."""
+    from cageloop.grasp import ObjectDistance, wrapped_penetration
+    from cageloop.gripper import HandModel
+
+    mesh = load_mesh(model_path("yoga.obj"), size=0.20).mesh
+    scan = scan_mesh(mesh, views=2, seed=1, up=OBJ_UP, front=OBJ_FRONT)
+    plan = cageloop.plan(scan.to_cloud(), seed=1, gravity=(0, -1, 0))
+    grasp = plan.loops[0].grasp
+    assert grasp.feasible, grasp.reason
+    depth = wrapped_penetration(grasp, HandModel(plan.gripper), ObjectDistance(mesh.vertices, mesh), np.inf)
+    assert depth <= 0.5 * plan.gripper.finger_radius

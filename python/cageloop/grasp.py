@@ -32,7 +32,10 @@ into it, on one palm point of 2460); the wrapped fingers may penetrate the
 object by at most ``penetration_tolerance``. A hand whose palm alone meets
 the object stands back along Dir1 until it clears (:func:`configure_at`).
 Distances are to the exact mesh when the object is a mesh (trimesh), else
-to the nearest cloud sample.
+to the nearest cloud sample. Where a cloud's known surface is the fit's
+guess far from any sensor data, the wrapped fingers (closing and their
+check) keep off that guess grown by its ``uncertainty``
+(:class:`ObjectDistance`, :func:`cageloop.plan.guess_uncertainty`).
 """
 
 from __future__ import annotations
@@ -110,26 +113,46 @@ class Grasp:
 
 class ObjectDistance:
     """Distance from points to the object: exact mesh when given
-    (signed: negative inside a watertight mesh), else nearest sample."""
+    (signed: negative inside a watertight mesh), else nearest sample.
 
-    def __init__(self, samples: np.ndarray, mesh: trimesh.Trimesh | None = None):
+    ``uncertainty`` (n,) metres, or None (all 0): how far outside each
+    sample the true surface may lie (the fit's guesses where no sensor saw
+    the object, :func:`cageloop.plan.guess_uncertainty`). Asked for the
+    distance to the surface so grown (``grown=True``), each sample counts
+    as a ball of that radius (among its 8 nearest samples to a point)."""
+
+    #: Samples searched for the nearest grown ball.
+    GROWN_NEIGHBOURS = 8
+
+    def __init__(self, samples: np.ndarray, mesh: trimesh.Trimesh | None = None,
+                 uncertainty: np.ndarray | None = None):
         self.mesh = mesh if mesh is not None and len(mesh.faces) else None
         self.watertight = bool(self.mesh is not None and self.mesh.is_watertight)
         self.samples = np.asarray(samples, float).reshape(-1, 3)
         self.tree = cKDTree(self.samples)
         self.spacing = float(np.median(self.tree.query(samples[: min(len(samples), 2000)], k=2)[0][:, 1]))
+        self.uncertainty = None
+        if uncertainty is not None and np.any(np.asarray(uncertainty) > 0):
+            self.uncertainty = np.asarray(uncertainty, float).reshape(len(self.samples))
 
-    def approximate(self, points: np.ndarray) -> np.ndarray:
+    def approximate(self, points: np.ndarray, grown: bool = False) -> np.ndarray:
         """Distance to the nearest surface sample (n,): fast, unsigned,
-        within about a sample spacing of the true distance near the surface."""
-        return self.tree.query(np.asarray(points, float).reshape(-1, 3))[0]
+        within about a sample spacing of the true distance near the surface;
+        to the nearest sample's ball of its uncertainty when `grown`."""
+        points = np.asarray(points, float).reshape(-1, 3)
+        if grown and self.uncertainty is not None:
+            k = min(self.GROWN_NEIGHBOURS, len(self.samples))
+            dist, rows = self.tree.query(points, k=k)
+            return (dist.reshape(len(points), k) - self.uncertainty[rows.reshape(len(points), k)]).min(axis=1)
+        return self.tree.query(points)[0]
 
-    def __call__(self, points: np.ndarray, exact_within: float = np.inf) -> np.ndarray:
+    def __call__(self, points: np.ndarray, exact_within: float = np.inf, grown: bool = False) -> np.ndarray:
         """Distance (n,) from points (n, 3); exact (mesh) for the points whose
         sample distance is below `exact_within`, the sample distance for the
-        others (farther points need no precision)."""
+        others (farther points need no precision). `grown`: see
+        :meth:`approximate` (meshes have no uncertainty)."""
         points = np.asarray(points, float).reshape(-1, 3)
-        dist = self.tree.query(points)[0]
+        dist = self.approximate(points, grown)
         if self.mesh is None:
             return dist
         near = dist < exact_within
@@ -390,7 +413,7 @@ def configure_standing_off(loop, index, theta, hand, distance, up, voxel, cleara
     tol = 0.5 * hand.finger_radius if penetration_tolerance is None else penetration_tolerance
     # closing searches with the fast nearest-sample distance; the final check
     # below measures against the exact mesh
-    near = distance.approximate
+    near = lambda points: distance.approximate(points, grown=True)
     touches = lambda finger, angles: finger_penetration(model, finger, angles, pose, near) > 0.5 * tol
     pre, wrapped = model.open_pose(), wrap_pose(hand, loop, index, pose, touches)
     grasp = Grasp(o, d1, d2, n, pose, math.degrees(2 * theta), index, pre, wrapped, standoff=float(standoff))
@@ -477,11 +500,12 @@ def smallest_width(ring: np.ndarray, directions: int = 180) -> float:
 def wrapped_penetration(grasp: Grasp, model: HandModel, distance: ObjectDistance,
                         exact_within: float | None = None) -> float:
     """Deepest reach (m, 0 when clear) of the grasp's wrapped fingers into
-    the object as `distance` measures it: against its mesh for finger
-    points within `exact_within` (m; default 2r) of its samples."""
+    the object as `distance` measures it, grown by its uncertainty: against
+    its mesh for finger points within `exact_within` (m; default 2r) of its
+    samples."""
     axes, radii, _ = model.sample_points(grasp.wrapped, grasp.pose)
     within = 2 * model.g.finger_radius if exact_within is None else exact_within
-    return float(max(0.0, (radii - distance(axes, exact_within=within)).max()))
+    return float(max(0.0, (radii - distance(axes, exact_within=within, grown=True)).max()))
 
 
 def check_interference(grasp: Grasp, model: HandModel, distance: ObjectDistance, clearance_tolerance: float,

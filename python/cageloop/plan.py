@@ -370,6 +370,44 @@ def known_surface(obj: Surface, space: GraspingSpace, r: float) -> np.ndarray:
     return np.vstack([samples, vertices[unseen]])
 
 
+#: The fit's guess of a cloud's surface far from any sensor data may lie
+#: inside the true surface by this fraction of its distance beyond a voxel
+#: from the nearest datum (sample or shadow constraint), at most
+#: GUESS_MAX_FRACTION of r (guess_uncertainty).
+GUESS_GROWTH = 0.5
+GUESS_MAX_FRACTION = 0.4
+
+
+def guess_uncertainty(obj: Surface, known: np.ndarray, voxel: float, r: float) -> np.ndarray | None:
+    """How far outside each point of the known surface (m, 3) (from
+    :func:`known_surface`) the true surface may lie, metres (m,): 0 at and
+    within a voxel of the cloud's samples and of its shadow constraints
+    (seen surface, and solid assumed behind it), then GUESS_GROWTH of the
+    distance beyond, up to GUESS_MAX_FRACTION × r. None for meshes.
+
+    The grasp checks grow the guess by it for the wrapped fingers
+    (:class:`cageloop.grasp.ObjectDistance`). Why: from Yoga's two-view
+    scan (benchmarks/noise.py) the fingers closed round a limb no camera saw
+    (no sample within 20 mm of where they touch), as the fit guessed it,
+    5 mm inside the true one; they reached 9.3 and 11.2 mm into the true
+    mesh where the check measured 3.2 and 3.1 (tolerance r/2 = 6.25 mm).
+    With it 3.2, 4.4 and 3.4 mm, and no loop, clearance or best loop of the
+    benchmark's scans and noisy clouds changed. Not for the open hand's
+    clearance: grown there too, it failed a good grasp from Kitten's scan
+    (3.3 mm into the true mesh) in one seed of three. Without the shadow
+    constraints as data the same happened to Kitten, whose underside no
+    camera sees but the shadows close.
+    """
+    if obj.kind != "cloud":
+        return None
+    data = [obj.points]
+    if obj.constraints is not None and len(obj.constraints[1]):
+        where, value = obj.constraints
+        data.append(np.asarray(where)[np.asarray(value) <= 0])  # shadows; the far field is positive
+    gap = np.min([cKDTree(d).query(known, workers=-1)[0] for d in data if len(d)], axis=0)
+    return np.clip(GUESS_GROWTH * (gap - voxel), 0.0, GUESS_MAX_FRACTION * r)
+
+
 def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: GraspingSpace, hand: Gripper,
                        options: PlanOptions, progress=None, bases_used: int = 500,
                        cog: np.ndarray | None = None) -> list:
@@ -383,7 +421,7 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
     cog = centre_of_gravity(obj) if cog is None else cog
     size = float(np.ptp(obj.bounds, axis=0).max())
     samples = known_surface(obj, space, hand.finger_radius)
-    distance = ObjectDistance(samples, obj.mesh)
+    distance = ObjectDistance(samples, obj.mesh, guess_uncertainty(obj, samples, space.spacing, hand.finger_radius))
     cone_samples = cKDTree(samples[:: max(1, len(samples) // 4000)])
     seen = cKDTree(obj.points)
     for k, loop in enumerate(loops):
