@@ -394,9 +394,10 @@ def guess_uncertainty(obj: Surface, known: np.ndarray, voxel: float, r: float) -
     With it 3.2, 4.4 and 3.4 mm, and no loop, clearance or best loop of the
     benchmark's scans and noisy clouds changed. Not for the open hand's
     clearance: grown there too, it failed a good grasp from Kitten's scan
-    (3.3 mm into the true mesh) in one seed of three. Without the shadow
-    constraints as data the same happened to Kitten, whose underside no
-    camera sees but the shadows close.
+    (3.3 mm into the true mesh) in one seed of three. Counted from the
+    samples alone (tried with the growth starting r from them, at the full
+    distance beyond) it failed the same grasp: Kitten's underside, which
+    no camera sees but the shadow constraints close.
     """
     if obj.kind != "cloud":
         return None
