@@ -262,6 +262,16 @@ pub fn tighten_many(c: &Constraints, loops: &[Vec<V3>], p: &TightenParams) -> Ve
 mod tests {
     use super::*;
 
+    /// `count` points of the circle of `radius` round `centre` in the plane z = centre[2].
+    fn horizontal_ring(centre: V3, radius: f64, count: usize) -> Vec<V3> {
+        (0..count)
+            .map(|i| {
+                let t = i as f64 / count as f64 * std::f64::consts::TAU;
+                [centre[0] + radius * t.cos(), centre[1] + radius * t.sin(), centre[2]]
+            })
+            .collect()
+    }
+
     /// f = distance from the z axis, sampled on a grid: the offset surface
     /// f = r is a cylinder of radius r; a loose wobbly loop around the axis
     /// must tighten to the circle of length 2πr.
@@ -316,12 +326,7 @@ mod tests {
             .collect();
         let field = GridField { shape: [n, n, n], origin: [0.0; 3], h, values: &v };
         let c = Constraints { field, level: 0.0125, level_max: f64::INFINITY, hull: &[] };
-        let ring: Vec<V3> = (0..40)
-            .map(|i| {
-                let t = i as f64 / 40.0 * std::f64::consts::TAU;
-                [0.15 + 0.05 * t.cos(), 0.15 + 0.05 * t.sin(), 0.15]
-            })
-            .collect();
+        let ring = horizontal_ring([0.15; 3], 0.05, 40);
         let start = closed_length(&ring);
         let p = TightenParams { spacing: 0.0025, levels: 2, max_iterations: 300, tolerance: 2e-4, min_length: 0.05 };
         let t = tighten(&c, &ring, &p);
@@ -337,12 +342,7 @@ mod tests {
         let v = vec![1.0; n * n * n]; // f = 1 ≥ level everywhere: free space
         let field = GridField { shape: [n, n, n], origin: [0.0; 3], h: 0.01, values: &v };
         let c = Constraints { field, level: 0.5, level_max: f64::INFINITY, hull: &[] };
-        let ring: Vec<V3> = (0..40)
-            .map(|i| {
-                let t = i as f64 / 40.0 * std::f64::consts::TAU;
-                [0.1 + 0.05 * t.cos(), 0.1 + 0.05 * t.sin(), 0.1]
-            })
-            .collect();
+        let ring = horizontal_ring([0.1; 3], 0.05, 40);
         let p = TightenParams { spacing: 0.005, levels: 3, max_iterations: 5000, tolerance: 1e-7, min_length: 0.05 };
         assert!(tighten(&c, &ring, &p).collapsed);
     }
