@@ -90,6 +90,15 @@ def test_hand_beside_the_mug_fails(mug, mug_candidates):
     assert result.failure == "no closure"
 
 
+def test_executing_a_grasp_the_planner_failed_says_so(mug, mug_candidates):
+    cand, _ = sim.choose(HandModel(HAND), mug, mug_candidates)
+    failed = sim.Candidate(cand.index, cand.pose, cand.pregrasp, cand.wrapped, cand.length, feasible=False,
+                           label="cageloop loop 0")
+    res = sim.simulate(None, trials=1, obj=mug, candidates=[failed])
+    assert res.message.endswith("the grasp executed (cageloop loop 0) is one the planner's interference check failed")
+    assert "planner's" not in sim.simulate(None, trials=1, obj=mug, candidates=[cand]).message
+
+
 def test_pushing_through_the_mug_is_a_collision(mug, mug_candidates):
     cand, _ = sim.choose(HandModel(HAND), mug, mug_candidates)
     inside = sim.Candidate(cand.index, cand.pose.copy(), cand.pregrasp, cand.wrapped, cand.length)

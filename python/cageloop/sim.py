@@ -867,6 +867,9 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
                 "thresholds": {"approach_move": APPROACH_MOVE, "approach_turn_deg": APPROACH_TURN,
                                "approach_lag": APPROACH_LAG, "approach_force": APPROACH_FORCE, "min_rise": MIN_RISE, "max_slip": MAX_SLIP}}
     res = SimResult(obj, method, hand, results, seed, settings, timings)
+    unchecked = cand is not None and not cand.feasible
     res.message = (f"{sum(r.success for r in results)} of {trials} trials held ({100 * res.success_rate:.0f}%) "
-                   f"with {method} grasps" + (f"; {reason}" if reason else ""))
+                   f"with {method} grasps" + (f"; {reason}" if reason else "")
+                   + (f"; the grasp executed ({cand.label or f'loop {cand.index}'}) is one the planner's interference "
+                      "check failed" if unchecked else ""))
     return res
