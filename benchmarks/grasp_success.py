@@ -39,6 +39,7 @@ from cageloop import shapes, sim
 from cageloop.cloud import Cloud
 from cageloop.decompose import mug_hole_probe
 from cageloop.scan import scan_mesh
+from noise import noisy_cloud  # benchmarks/noise.py, beside this script
 
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
 STAND = (0.02, 0.25)
@@ -77,8 +78,6 @@ OBJECTS = {
 SCAN_METHOD = "scan"
 NOISE_METHOD = "noise"
 NOISE_LEVEL = 0.03
-#: Samples of the noisy cloud, as in benchmarks/noise.py.
-NOISE_SAMPLES = 20000
 
 
 def scanned_candidates(obj, seed: int) -> list:
@@ -92,15 +91,12 @@ def scanned_candidates(obj, seed: int) -> list:
 
 
 def noisy_candidates(obj, seed: int, level: float = NOISE_LEVEL) -> list:
-    """Candidates (rest frame) of cageloop planned from a cloud of
-    NOISE_SAMPLES area-uniform samples of the resting object's surface with
-    isotropic Gaussian noise of σ = `level` × its size and no normals (the
-    clouds of benchmarks/noise.py, the paper's Fig. 8); `seed` seeds the
-    samples, the noise and the plan."""
-    points, _ = trimesh.sample.sample_surface(obj.mesh, NOISE_SAMPLES, seed=seed)
-    rng = np.random.default_rng(seed + 1)
-    points = points + rng.normal(scale=level * float(obj.mesh.extents.max()), size=points.shape)
-    plan = cageloop.plan(Cloud(points), gripper="bh8-282", seed=seed)
+    """Candidates (rest frame) of cageloop planned from the noise
+    benchmark's cloud of the resting object (:func:`noise.noisy_cloud`:
+    area-uniform samples with isotropic Gaussian noise of σ = `level` × its
+    size, no normals; the paper's Fig. 8); `seed` seeds the samples, the
+    noise and the plan."""
+    plan = cageloop.plan(Cloud(noisy_cloud(obj.mesh, level, seed)), gripper="bh8-282", seed=seed)
     return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
 
 

@@ -378,9 +378,11 @@ GUESS_GROWTH = 0.5
 GUESS_MAX_FRACTION = 0.4
 
 
-def guess_uncertainty(obj: Surface, known: np.ndarray, voxel: float, r: float) -> np.ndarray | None:
+def guess_uncertainty(obj: Surface, known: np.ndarray, voxel: float, r: float,
+                      seen: cKDTree | None = None) -> np.ndarray | None:
     """How far outside each point of the known surface (m, 3) (from
-    :func:`known_surface`) the true surface may lie, metres (m,): 0 at and
+    :func:`known_surface`) the true surface may lie, metres (m,) (`seen`:
+    the k-d tree of the cloud's samples when the caller has it): 0 at and
     within a voxel of the cloud's samples and of its shadow constraints
     (seen surface, and solid assumed behind it), then GUESS_GROWTH of the
     distance beyond, up to GUESS_MAX_FRACTION × r. None for meshes.
@@ -401,11 +403,12 @@ def guess_uncertainty(obj: Surface, known: np.ndarray, voxel: float, r: float) -
     """
     if obj.kind != "cloud":
         return None
-    data = [obj.points]
+    gap = (seen or cKDTree(obj.points)).query(known, workers=-1)[0]
     if obj.constraints is not None and len(obj.constraints[1]):
         where, value = obj.constraints
-        data.append(np.asarray(where)[np.asarray(value) <= 0])  # shadows; the far field is positive
-    gap = np.min([cKDTree(d).query(known, workers=-1)[0] for d in data if len(d)], axis=0)
+        shadows = np.asarray(where)[np.asarray(value) <= 0]  # the far field's values are positive
+        if len(shadows):
+            gap = np.minimum(gap, cKDTree(shadows).query(known, workers=-1)[0])
     return np.clip(GUESS_GROWTH * (gap - voxel), 0.0, GUESS_MAX_FRACTION * r)
 
 
@@ -422,9 +425,10 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
     cog = centre_of_gravity(obj) if cog is None else cog
     size = float(np.ptp(obj.bounds, axis=0).max())
     samples = known_surface(obj, space, hand.finger_radius)
-    distance = ObjectDistance(samples, obj.mesh, guess_uncertainty(obj, samples, space.spacing, hand.finger_radius))
-    cone_samples = cKDTree(samples[:: max(1, len(samples) // 4000)])
     seen = cKDTree(obj.points)
+    distance = ObjectDistance(samples, obj.mesh,
+                              guess_uncertainty(obj, samples, space.spacing, hand.finger_radius, seen))
+    cone_samples = cKDTree(samples[:: max(1, len(samples) // 4000)])
     for k, loop in enumerate(loops):
         loop.reach = float(seen.query(loop.points)[0].min())
         loop.unseen = loop.reach > UNSEEN_REACH * hand.finger_radius
