@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from cageloop.grasp import ObjectDistance
+from cageloop.grasp import FRAME_TURNS, ObjectDistance
 from cageloop.gripper import HandModel
 from cageloop.ranking import DEFAULT_WEIGHTS
 
@@ -48,6 +48,12 @@ def test_feasible_grasp_frames_are_proper_and_the_open_hand_is_clear(name, size)
         assert np.allclose(g.pose[:3, 3], g.origin + g.standoff * g.dir1) and np.allclose(g.pose[3], [0, 0, 0, 1])
         assert np.min(np.linalg.norm(loop.points - g.origin, axis=1)) < 1e-12  # o is a loop point
         assert abs(g.dir1 @ g.normal) < 1e-9
+        # Dir1 is (o − c) in the loop plane (§V-B), turned about n by g.turn
+        toward_o = g.origin - loop.points.mean(axis=0)
+        toward_o -= (toward_o @ g.normal) * g.normal
+        toward_o /= np.linalg.norm(toward_o)
+        turned = math.degrees(math.atan2(np.cross(toward_o, g.dir1) @ g.normal, toward_o @ g.dir1))
+        assert g.turn in (0.0, *FRAME_TURNS) and turned == pytest.approx(g.turn, abs=1e-6)
         # the open hand at the pose, measured here against the exact mesh
         axes, radii, palm = model.sample_points(g.pregrasp, g.pose, spacing=0.003)
         _, gap, _ = trimesh.proximity.closest_point(mesh, axes)

@@ -324,3 +324,34 @@ def test_fingers_closed_round_a_limb_no_camera_saw_stay_within_tolerance_of_the_
     assert grasp.feasible, grasp.reason
     depth = wrapped_penetration(grasp, HandModel(plan.gripper), ObjectDistance(mesh.vertices, mesh), np.inf)
     assert depth <= 0.5 * plan.gripper.finger_radius
+
+
+def test_a_hand_that_cannot_close_from_the_loops_centre_approaches_turned():
+    """Kitten at 0.20 m, the noise benchmark's two-view scan with seed 3 (y
+    up): the clean best loop is found, but with the frame of §V-B (Dir1
+    from the loop's centre) its fingertips stop 46 mm apart round a part
+    43 mm wide at the one origin of four where the open hand clears the
+    object, and the plan ranked first a loop 0.55 of the size away. With
+    Dir1 turned in the loop plane (grasp.FRAME_TURNS; -20° here) the hand
+    closes round it, within r/2 of the true mesh."""
+    from cageloop.grasp import ObjectDistance, configure, wrapped_penetration
+    from cageloop.gripper import HandModel
+    from cageloop.plan import guess_uncertainty, known_surface
+    from conftest import mean_distance
+    from scipy.spatial import cKDTree
+
+    mesh = load_mesh(model_path("kitten.obj"), size=0.20).mesh
+    clean = cageloop.plan(mesh, seed=3, gravity=(0, -1, 0))
+    plan = cageloop.plan(scan_mesh(mesh, views=2, seed=3, up=OBJ_UP, front=OBJ_FRONT).to_cloud(), seed=3,
+                         gravity=(0, -1, 0))
+    best, r = plan.loops[0], plan.gripper.finger_radius
+    assert mean_distance(best.points, clean.loops[0].points) <= 0.05 * mesh.extents.max()
+    assert best.grasp.feasible and best.grasp.turn != 0.0, best.grasp.reason
+    truth = ObjectDistance(mesh.vertices, mesh)
+    assert wrapped_penetration(best.grasp, HandModel(plan.gripper), truth, np.inf) <= 0.5 * r
+    known = known_surface(plan.object, plan.space, r)
+    distance = ObjectDistance(known, None, guess_uncertainty(plan.object, known, plan.space.spacing, r))
+    cones = cKDTree(known[:: max(1, len(known) // 4000)])
+    untuned = configure(best.points, plan.offset, plan.gripper, cones, distance, np.array([0.0, 1.0, 0.0]),
+                        plan.space.spacing, turns=())
+    assert not untuned.feasible and untuned.turn == 0.0

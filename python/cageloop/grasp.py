@@ -31,6 +31,11 @@ Tucano grasp passed on the mesh 1.9 mm into it and failed on a cloud 2.9 mm
 into it, on one palm point of 2460); the wrapped fingers may penetrate the
 object by at most ``penetration_tolerance``. A hand whose palm alone meets
 the object stands back along Dir1 until it clears (:func:`configure_at`).
+When no origin candidate gives a feasible hand with Dir1 from c, those
+where only the closing failed are tried with Dir1 turned in the loop plane,
+about n, by each of :data:`FRAME_TURNS` in turn (``turn`` says by how
+much): the hand then approaches o from a side, not from the loop's centre
+(:func:`configure`).
 Distances are to the exact mesh when the object is a mesh (trimesh), else
 to the nearest cloud sample. Where a cloud's known surface is the fit's
 guess far from any sensor data, the wrapped fingers (closing and their
@@ -79,6 +84,9 @@ class Grasp:
         the object (0 unless the palm at o met it), metres.
     palm_depth : float
         How deep the object's samples reach into the palm at the pose, metres.
+    turn : float
+        Degrees by which Dir1 is turned about n from (o − c) (0 unless the
+        frame of §V-B gave no feasible hand: :data:`FRAME_TURNS`).
     """
 
     origin: np.ndarray
@@ -96,6 +104,7 @@ class Grasp:
     max_penetration: float = 0.0
     standoff: float = 0.0
     palm_depth: float = 0.0
+    turn: float = 0.0
     checks: dict = field(default_factory=dict)
 
     def to_dict(self, hand: Gripper) -> dict:
@@ -107,7 +116,7 @@ class Grasp:
             "feasible": bool(self.feasible), "reason": self.reason,
             "min_clearance": round(float(self.min_clearance), 7),
             "max_penetration": round(float(self.max_penetration), 7),
-            "standoff": round(float(self.standoff), 7),
+            "standoff": round(float(self.standoff), 7), "turn": round(float(self.turn), 4),
         }
 
 
@@ -232,14 +241,18 @@ def cone_openings(loop: np.ndarray, axes: np.ndarray, samples: cKDTree, reach: f
     return theta
 
 
-def hand_frame(loop: np.ndarray, o: np.ndarray, up: np.ndarray):
-    """(Dir1, Dir2, n, pose 4×4) of §V-B for origin o on the loop."""
+def hand_frame(loop: np.ndarray, o: np.ndarray, up: np.ndarray, turn: float = 0.0):
+    """(Dir1, Dir2, n, pose 4×4) of §V-B for origin o (3,) on the loop
+    (k, 3); Dir1 turned by `turn` degrees about n (towards Dir2 for
+    positive turns)."""
     n = oriented_plane_normal(loop, up)
     c = loop.mean(axis=0)
     d1 = (o - c) - ((o - c) @ n) * n
     if np.linalg.norm(d1) < 1e-12:  # o at the centre: any in-plane direction
         d1 = np.cross(n, np.eye(3)[np.argmin(np.abs(n))])
     d1 /= np.linalg.norm(d1)
+    a = math.radians(turn)
+    d1 = math.cos(a) * d1 + math.sin(a) * np.cross(n, d1)
     d2 = np.cross(n, d1)
     pose = np.eye(4)
     pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = d1, d2, n, o
@@ -348,15 +361,31 @@ def close_until_contact(penetrates, lo: float, target: float, step: float = 5.0,
     return lo
 
 
+#: Turns of Dir1 about n, degrees, tried in this order when no origin
+#: candidate gives a feasible hand with the frame of §V-B, at the origins
+#: where the open hand and palm clear the object (only the closing failed).
+#: Why: Dir1 from the loop's centre is one way in of many. From a two-view
+#: scan of Kitten (benchmarks/noise.py, seed 3) the clean best loop was
+#: found but its fingertips stopped 46 mm apart round a part 43 mm wide;
+#: turned by -20° they close round it (4.0 mm into the true mesh). Tried at
+#: every origin, not only those, the turns gave Tucano's clean mesh a best
+#: loop feasible from one frame of twenty, which its clouds do not rank first.
+FRAME_TURNS = (-10.0, 10.0, -20.0, 20.0)
+
+
 def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree, distance: ObjectDistance,
               up: np.ndarray, voxel: float, clearance_tolerance: float | None = None,
-              penetration_tolerance: float | None = None, candidates: int = 4) -> Grasp:
+              penetration_tolerance: float | None = None, candidates: int = 4,
+              turns=FRAME_TURNS) -> Grasp:
     """The §V-B configuration of one loop (k, 3) and its interference check.
 
     o is the loop point with the widest free cone; when the hand cannot cage
     the object from there, the next widest cones (at least an eighth of the
-    loop apart) are tried, up to `candidates` in all, and the first feasible
-    configuration is kept (else the widest-cone one, with its reasons)."""
+    loop apart) are tried, up to `candidates` in all, then those of them
+    where only the closing failed (the open hand and palm clear the object)
+    with Dir1 turned about n by each of `turns` (degrees), and the first
+    feasible configuration is kept (else the widest-cone one of §V-B, with
+    its reasons)."""
     n = oriented_plane_normal(loop, up)
     axes = cone_axes(loop, f, n, on_surface_tol=0.5 * voxel)
     theta = cone_openings(loop, axes, samples, hand.finger_length)
@@ -367,6 +396,13 @@ def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree,
         if grasp.feasible:
             return grasp
         tried.append(grasp)
+    closing_only = [g.origin_index for g in tried if g.checks.get("approach_clear")]
+    for turn in turns:
+        for index in closing_only:
+            grasp = configure_at(loop, index, theta[index], hand, distance, up, voxel, clearance_tolerance,
+                                 penetration_tolerance, turn)
+            if grasp.feasible:
+                return grasp
     return tried[0]
 
 
@@ -383,31 +419,33 @@ def origin_candidates(loop: np.ndarray, theta: np.ndarray, count: int) -> list:
     return out
 
 
-def configure_at(loop, index, theta, hand, distance, up, voxel, clearance_tolerance, penetration_tolerance):
+def configure_at(loop, index, theta, hand, distance, up, voxel, clearance_tolerance, penetration_tolerance,
+                 turn: float = 0.0):
     """Frame, hand postures and checks with o = loop[index]; when only the
     palm meets the object, once more with the hand stood back along Dir1
     by the palm's depth and a sample spacing (at most the finger radius):
     the palm's face at o is a disc 2·palm_radius wide in the plane of n and
     Dir2, which meets a body that leans out above or below the loop (on
     Tucano the loop round the body, 1.9 mm), while the fingers still follow
-    the loop from a few millimetres further out."""
+    the loop from a few millimetres further out. `turn`: see :func:`hand_frame`."""
     grasp = configure_standing_off(loop, index, theta, hand, distance, up, voxel, clearance_tolerance,
-                                   penetration_tolerance, 0.0)
+                                   penetration_tolerance, 0.0, turn)
     standoff = grasp.palm_depth + distance.spacing
     only_palm = grasp.reason.startswith("the palm") and ";" not in grasp.reason
     if grasp.feasible or not only_palm or standoff > hand.finger_radius:
         return grasp
     retry = configure_standing_off(loop, index, theta, hand, distance, up, voxel, clearance_tolerance,
-                                   penetration_tolerance, standoff)
+                                   penetration_tolerance, standoff, turn)
     return retry if retry.feasible else grasp
 
 
 def configure_standing_off(loop, index, theta, hand, distance, up, voxel, clearance_tolerance,
-                           penetration_tolerance, standoff: float) -> Grasp:
-    """Frame, hand postures and checks with o = loop[index] and the hand
-    `standoff` metres back from o along Dir1."""
+                           penetration_tolerance, standoff: float, turn: float = 0.0) -> Grasp:
+    """Frame, hand postures and checks with o = loop[index], Dir1 turned by
+    `turn` degrees about n, and the hand `standoff` metres back from o
+    along Dir1."""
     o = loop[index]
-    d1, d2, n, pose = hand_frame(loop, o, up)
+    d1, d2, n, pose = hand_frame(loop, o, up, turn)
     pose[:3, 3] = o + standoff * d1
     model = HandModel(hand)
     tol = 0.5 * hand.finger_radius if penetration_tolerance is None else penetration_tolerance
@@ -416,7 +454,8 @@ def configure_standing_off(loop, index, theta, hand, distance, up, voxel, cleara
     near = lambda points: distance.approximate(points, grown=True)
     touches = lambda finger, angles: finger_penetration(model, finger, angles, pose, near) > 0.5 * tol
     pre, wrapped = model.open_pose(), wrap_pose(hand, loop, index, pose, touches)
-    grasp = Grasp(o, d1, d2, n, pose, math.degrees(2 * theta), index, pre, wrapped, standoff=float(standoff))
+    grasp = Grasp(o, d1, d2, n, pose, math.degrees(2 * theta), index, pre, wrapped, standoff=float(standoff),
+                  turn=float(turn))
     check_interference(grasp, model, distance, voxel if clearance_tolerance is None else clearance_tolerance, tol)
     check_enclosure(grasp, model, loop)
     return grasp
@@ -524,6 +563,7 @@ def check_interference(grasp: Grasp, model: HandModel, distance: ObjectDistance,
         reasons.append(f"the palm intersects the object ({palm_inside.sum()} of {len(palm)} palm samples inside)")
     elif grasp.palm_depth > distance.spacing:
         reasons.append(f"the palm reaches {grasp.palm_depth * 1000:.1f} mm into the object's samples")
+    grasp.checks["approach_clear"] = not reasons  # the open hand and the palm clear the object
     grasp.max_penetration = wrapped_penetration(grasp, model, distance)
     if grasp.max_penetration > penetration_tolerance:
         reasons.append(f"the wrapped fingers penetrate the object by {grasp.max_penetration * 1000:.1f} mm")
