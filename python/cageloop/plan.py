@@ -323,8 +323,9 @@ def noise_warnings(obj: Surface, r: float) -> list:
     noise = obj.cloud_info["noise"]
     return [f"the cloud is noisy (about {1000 * noise:.1f} mm, {noise / r:.2f} of the finger radius): the fit may "
             f"close passages and thin parts a few noise widths across, so loops through or round them may be "
-            f"missing (in benchmarks/noise.py at noise 0.03 of the size, one of six models lost its clean best "
-            f"loop; at 0.05, three of six lost or misranked it); loops few base points found are ranked lower"]
+            f"missing (in benchmarks/noise.py at noise 0.03 of the size, one or two of six models lost their clean "
+            f"best loop, by the seeds; at 0.05, three of six lost or misranked it); loops few base points found "
+            f"are ranked lower"]
 
 
 def centre_of_gravity(obj: Surface) -> np.ndarray:
