@@ -177,3 +177,25 @@ def test_trial_motions_are_seeded_and_spread():
     angles = [m[0] for m in a]
     assert all(k * 36 <= x < (k + 1) * 36 for k, x in enumerate(angles))
     assert all(math.hypot(*m[1]) <= sim.SHIFT for m in a)
+
+
+def test_a_hand_approaching_turned_lifts_the_mug_by_its_handle():
+    """The mug's loops through its handle (0.125 m) get no feasible hand
+    from the frame of §V-B; with Dir1 turned in the loop plane
+    (grasp.FRAME_TURNS) some do. Presented on a fixture 0.25 m up (on the
+    table the hand would meet it), the first of them holds
+    (`cageloop simulate mug --fixture 0.25` with that loop first: 10 of 10)."""
+    from cageloop import plan
+
+    on_stand = sim.prepare_object("mug", stand=(0.0, 0.25))
+    planned = plan(on_stand.mesh.copy(), gripper=HAND, seed=0)
+    turned = [i for i, l in enumerate(planned.loops) if l.grasp.feasible and l.grasp.turn != 0.0]
+    assert turned, [(l.length, l.grasp.turn, l.grasp.reason) for l in planned.loops]
+    loop = planned.loops[turned[0]]
+    assert loop.length < 0.2  # round the handle, not the body (0.33 m)
+    cand = sim.candidates_from_plan(planned, "cageloop", np.eye(4))[turned[0]]
+    chosen, reason = sim.choose(HandModel(HAND), on_stand, [cand])
+    assert chosen is cand and reason == ""  # clear of the table, free approach
+    for angle in (0.0, 200.0):
+        result = sim.run_trial(on_stand, HAND, cand, angle=angle, shift=(-0.01, 0.005))
+        assert result.success, result.detail
