@@ -175,12 +175,12 @@ def test_a_hand_stands_back_only_as_far_as_its_palm_needs():
     same grasp with the hand at o is infeasible for the palm alone, and
     stood back by the reported stand-off its palm holds no mesh point."""
     from cageloop.grasp import configure_standing_off
-    from cageloop.plan import known_surface
+    from cageloop.plan import grasp_checks
 
     plan = planned("yoga.obj", 0.25)
     stood = [l for l in plan.loops if l.grasp.feasible and l.grasp.standoff > 0]
     assert stood, "no Yoga loop needed a stand-off"
-    distance = ObjectDistance(known_surface(plan.object, plan.space, plan.gripper.finger_radius), plan.object.mesh)
+    _, distance, _ = grasp_checks(plan.object, plan.space, plan.gripper.finger_radius)
     model = HandModel(plan.gripper)
     for loop in stood:
         g = loop.grasp

@@ -336,9 +336,8 @@ def test_a_hand_that_cannot_close_from_the_loops_centre_approaches_turned():
     closes round it, within r/2 of the true mesh."""
     from cageloop.grasp import ObjectDistance, configure, wrapped_penetration
     from cageloop.gripper import HandModel
-    from cageloop.plan import guess_uncertainty, known_surface
+    from cageloop.plan import grasp_checks
     from conftest import mean_distance
-    from scipy.spatial import cKDTree
 
     mesh = load_mesh(model_path("kitten.obj"), size=0.20).mesh
     clean = cageloop.plan(mesh, seed=3, gravity=(0, -1, 0))
@@ -349,9 +348,7 @@ def test_a_hand_that_cannot_close_from_the_loops_centre_approaches_turned():
     assert best.grasp.feasible and best.grasp.turn != 0.0, best.grasp.reason
     truth = ObjectDistance(mesh.vertices, mesh)
     assert wrapped_penetration(best.grasp, HandModel(plan.gripper), truth, np.inf) <= 0.5 * r
-    known = known_surface(plan.object, plan.space, r)
-    distance = ObjectDistance(known, None, guess_uncertainty(plan.object, known, plan.space.spacing, r))
-    cones = cKDTree(known[:: max(1, len(known) // 4000)])
+    _, distance, cones = grasp_checks(plan.object, plan.space, r)
     untuned = configure(best.points, plan.offset, plan.gripper, cones, distance, np.array([0.0, 1.0, 0.0]),
                         plan.space.spacing, turns=())
     assert not untuned.feasible and untuned.turn == 0.0

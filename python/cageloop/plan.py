@@ -413,6 +413,19 @@ def guess_uncertainty(obj: Surface, known: np.ndarray, voxel: float, r: float,
     return np.clip(GUESS_GROWTH * (gap - voxel), 0.0, GUESS_MAX_FRACTION * r)
 
 
+def grasp_checks(obj: Surface, space: GraspingSpace, r: float) -> tuple:
+    """(seen, distance, cones): what :func:`rank_and_configure` checks each
+    loop's hand against, for finger radius r (metres): the k-d tree of the
+    object's samples, the :class:`cageloop.grasp.ObjectDistance` to its
+    known surface (:func:`known_surface`, grown by
+    :func:`guess_uncertainty` for a cloud) and the k-d tree of about 4000
+    of those points for the cone openings."""
+    samples = known_surface(obj, space, r)
+    seen = cKDTree(obj.points)
+    distance = ObjectDistance(samples, obj.mesh, guess_uncertainty(obj, samples, space.spacing, r, seen))
+    return seen, distance, cKDTree(samples[:: max(1, len(samples) // 4000)])
+
+
 def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: GraspingSpace, hand: Gripper,
                        options: PlanOptions, progress=None, bases_used: int = 500,
                        cog: np.ndarray | None = None) -> list:
@@ -425,11 +438,7 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
     gravity = np.asarray(options.gravity, float)
     cog = centre_of_gravity(obj) if cog is None else cog
     size = float(np.ptp(obj.bounds, axis=0).max())
-    samples = known_surface(obj, space, hand.finger_radius)
-    seen = cKDTree(obj.points)
-    distance = ObjectDistance(samples, obj.mesh,
-                              guess_uncertainty(obj, samples, space.spacing, hand.finger_radius, seen))
-    cone_samples = cKDTree(samples[:: max(1, len(samples) // 4000)])
+    seen, distance, cone_samples = grasp_checks(obj, space, hand.finger_radius)
     for k, loop in enumerate(loops):
         loop.reach = float(seen.query(loop.points)[0].min())
         loop.unseen = loop.reach > UNSEEN_REACH * hand.finger_radius
