@@ -31,6 +31,9 @@ CASES = {
     "fertility-50": dict(source=FERTILITY, size=0.20, resolution=50),
     "fertility-100": dict(source=FERTILITY, size=0.20, resolution=100),
     "torus-50": dict(source="torus", size=None, resolution=50),
+    # the bundled mug: its loops round the handle need more than one hand
+    # frame, so its "grasps" stage shows the cost of the turned frames
+    "mug-50": dict(source="mug", size=None, resolution=50),
 }
 COMMON = dict(gripper="bh8-282", base_points=500, seed=0)
 
