@@ -57,7 +57,9 @@ closed: the planner runs on the clean mesh with the finger radius grown by
 1–6 mm, and the table gives Δ found of the clean best loop (≤ 0.05: still
 there). A fitted surface that errs outward by δ narrows the grasping space
 as a finger δ thicker does, so this is the accuracy a cloud's fit needs to
-keep that loop.
+keep that loop. The last column is the same loop's ``margin`` as
+``cageloop plan --margins`` measures it (the loop kept in place, f fitted
+again at r + 1 … 6 mm: :func:`cageloop.plan.measure_margins`).
 
 The figure shows each run's cloud (grey) with its best loop (red) and the
 clean mesh's best loop (blue). Progress goes to stderr, the table to stdout.
@@ -368,17 +370,20 @@ def draw(rows, path: str) -> None:
 MARGIN_STEPS = (0.001, 0.002, 0.003, 0.004, 0.006)
 
 
-def loop_margins(name: str, steps=MARGIN_STEPS, seed: int = 0, symmetry: bool = True) -> list:
-    """Δ found (over the size) of the clean mesh's best loop in plans of the
-    same clean mesh with the finger radius grown by each of ``steps`` (m).
+def loop_margins(name: str, steps=MARGIN_STEPS, seed: int = 0, symmetry: bool = True) -> tuple:
+    """(Δ found (over the size) of the clean mesh's best loop in plans of the
+    same clean mesh with the finger radius grown by each of ``steps`` (m),
+    that loop's own ``margin`` (m) from ``cageloop.plan(margins=True)``).
 
     A surface that errs outward by δ closes the grasping space like a finger
     δ thicker: a loop still found (Δ found ≤ 0.05) at r + δ survives such an
-    error; one lost at r + δ needs the object known to better than δ.
+    error; one lost at r + δ needs the object known to better than δ. The
+    planner's margin asks the same of the loop kept in place, without
+    planning again.
     """
     mesh, _, up, _ = model(name)
     gravity = tuple(-u for u in up)
-    clean = cageloop.plan(mesh, seed=seed, gravity=gravity)
+    clean = cageloop.plan(mesh, seed=seed, gravity=gravity, margins=True)
     planes = symmetry_planes(name) if symmetry else ()
     r = clean.gripper.finger_radius
     found = []
@@ -386,13 +391,17 @@ def loop_margins(name: str, steps=MARGIN_STEPS, seed: int = 0, symmetry: bool = 
         grown = cageloop.plan(mesh, seed=seed, gravity=gravity, finger_radius=r + step)
         found.append(measure(name, "grown", mesh, grown, clean.loops, mesh.vertices, 0.0, planes)["d_found"])
         print(f"{name}: r + {1000 * step:g} mm, Δ found {found[-1]:.4f}", file=sys.stderr, flush=True)
-    return found
+    return found, clean.loops[0].margin
 
 
 def print_margins(models, markdown: bool, symmetry: bool = True) -> None:
-    """The --margins table: Δ found per model and radius increase."""
-    header = ["model"] + [f"r + {1000 * s:g} mm" for s in MARGIN_STEPS]
-    rows = [[name] + [f"{d:.3f}" for d in loop_margins(name, symmetry=symmetry)] for name in models]
+    """The --margins table: Δ found per model and radius increase, and the
+    best loop's margin as the planner measures it."""
+    header = ["model"] + [f"r + {1000 * s:g} mm" for s in MARGIN_STEPS] + ["plan --margins (mm)"]
+    rows = []
+    for name in models:
+        found, margin = loop_margins(name, symmetry=symmetry)
+        rows.append([name] + [f"{d:.3f}" for d in found] + [f"{1000 * margin:.1f}"])
     print_rows(header, rows, markdown)
 
 

@@ -46,6 +46,18 @@ def test_plan_writes_the_contracted_json(tmp_path):
     for loop in doc["loops"]:
         assert set(loop["score_terms"]) == {"centre", "tilt", "length", "stability", "support"}
         assert np.asarray(loop["grasp"]["pose"]).shape == (4, 4)
+        assert loop["margin"] is None  # measured only with --margins
+    assert doc["options"]["margins"] is False
+
+
+def test_plan_margins_are_measured_on_request(tmp_path):
+    out = tmp_path / "plan.json"
+    assert main(["plan", "torus", *FAST, "--margins", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["options"]["margins"] is True
+    # the torus hole leaves 17.5 mm of slack: every loop reaches the largest step
+    assert [l["margin"] for l in doc["loops"]] == [pytest.approx(0.48 * 0.0125)] * len(doc["loops"])
+    assert "margins" in doc["timings"]
 
 
 def test_same_command_and_seed_give_identical_json(tmp_path):

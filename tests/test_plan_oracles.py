@@ -8,6 +8,7 @@ import pytest
 import trimesh
 
 import cageloop
+from cageloop.errors import CageloopInputError
 from cageloop.shapes import sphere, torus
 from cageloop.topology import circle, linking_number
 
@@ -117,3 +118,29 @@ def test_loops_adapt_to_the_hand_size_fig1():
     assert best_large.grasp.feasible and best_small.grasp.feasible
     assert enclosed_fraction(best_small.points, small.object.points, 0.01) > 0.95
     assert enclosed_fraction(best_large.points, large.object.points, 0.01) < 0.8
+
+
+@pytest.mark.parametrize("slack, low, high", [(0.0015, 0.08, 0.16), (0.0025, 0.16, 0.24)])
+def test_a_loops_margin_is_the_slack_of_the_hole_it_threads(slack, low, high):
+    # a fat torus whose hole is wider than 2r by 2·slack: grown by more than
+    # the slack the object closes the hole, so the loop round the tube is
+    # gone; the margin reads the slack to one step of MARGIN_STEPS (the fit
+    # in the hole reads up to a step high, 0.5 mm on these tori)
+    a = 0.05 - (R_BH8 + slack)
+    plan = cageloop.plan(torus(0.05, a), margins=True)
+    best = plan.loops[0]
+    assert round(abs(linking_number(best.points, core_circle()))) == 1
+    assert low * R_BH8 - 1e-9 <= best.margin <= high * R_BH8 + 1e-9
+    assert best.margin < slack + 0.5 * plan.space.spacing
+
+
+def test_a_hole_far_wider_than_the_finger_gives_the_largest_margin():
+    # the benchmark torus: hole radius 30 mm, 17.5 mm of slack for r = 12.5 mm
+    from cageloop.plan import MARGIN_STEPS
+
+    plan = cageloop.plan("torus", margins=True)
+    assert [l.margin for l in plan.loops] == [MARGIN_STEPS[-1] * R_BH8] * len(plan.loops)
+    assert "margin 6.0 mm or more" in plan.message
+    assert math.isnan(cached_plan("torus", gripper="bh8-282").loops[0].margin)
+    with pytest.raises(CageloopInputError, match="embedding"):
+        cageloop.plan("torus", grasping_space="surface", margins=True)

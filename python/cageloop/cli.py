@@ -44,6 +44,9 @@ def add_plan_command(sub) -> None:
     p.add_argument("--gravity", default="0,0,-1", help="gravity direction x,y,z for ranking (default 0,0,-1)")
     p.add_argument("--weights", help="ranking weights over the defaults centre=1,tilt=1,length=0.5,stability=0.5,support=1 "
                         "(support=3 on clouds noisier than a quarter of the finger radius)")
+    p.add_argument("--margins", action="store_true",
+                   help="also measure how far the object may grow with each loop still there (loops[].margin; "
+                        "a few seconds more)")
     p.add_argument("--out", help="write the JSON here instead of standard output")
     p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
     p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
@@ -154,7 +157,7 @@ def run_plan(args) -> int:
     result = plan(args.input, gripper=args.gripper, finger_radius=args.finger_radius,
                   finger_length=args.finger_length, size=args.size, resolution=args.resolution,
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
-                  gravity=args.gravity, weights=args.weights, progress=not args.quiet)
+                  gravity=args.gravity, weights=args.weights, margins=args.margins, progress=not args.quiet)
     text = result.to_json()
     if args.out:
         write_atomically(args.out, text)

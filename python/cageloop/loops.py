@@ -41,6 +41,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from scipy.spatial import cKDTree
+
 from . import _core
 from .space import GraspingSpace
 from .topology import plane_normal
@@ -77,6 +79,7 @@ class Loop:
     violation: float = 0.0        # metres: farthest vertex outside G_r after the last tightening
     reach: float = float("nan")   # metres: closest approach to the object's samples, set by the planner
     unseen: bool = False          # wraps only what no sensor saw (reach > UNSEEN_REACH·r), set by the planner
+    margin: float = float("nan")  # metres the object may grow and the loop still cage it (cageloop.plan.measure_margins)
 
 
 @dataclass
@@ -315,6 +318,28 @@ def slide_towards(space: GraspingSpace, loops: list, centre: np.ndarray, p: Loop
         else:
             count += 1
     return count
+
+
+def mean_apart(a: np.ndarray, b: np.ndarray) -> float:
+    """Symmetric mean closest-vertex distance (m) between polylines a (n, 3)
+    and b (m, 3), both sampled finely (tightened loops: half a voxel)."""
+    return 0.5 * (cKDTree(b).query(a)[0].mean() + cKDTree(a).query(b)[0].mean())
+
+
+def survives(space: GraspingSpace, loops: list, grown: float, p: LoopParams, min_length: float) -> np.ndarray:
+    """Whether each Loop of `loops` is still there in `space`, the grasping
+    space of an object grown by `grown` metres (the offset r + grown of the
+    same samples): tightened there it neither collapses nor diverges, ends
+    within :attr:`LoopParams.max_violation_voxels` of the space, and moves
+    no more than the growth plus a voxel (mean closest-vertex distance), as
+    a loop round the same part does; a loop whose passage the growth closed
+    jumps round a bigger part or is lost. Returns (len(loops),) bool."""
+    if not loops:
+        return np.zeros(0, dtype=bool)
+    res = tighten(space, [l.points for l in loops], p.vertex_spacing_voxels * space.spacing, 2, p, min_length)
+    return np.array([is_loop(t) and t["violation"] <= p.max_violation_voxels * space.spacing
+                     and mean_apart(t["points"], l.points) <= grown + space.spacing
+                     for t, l in zip(res, loops)], dtype=bool)
 
 
 def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float) -> bool:

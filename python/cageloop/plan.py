@@ -21,7 +21,7 @@ from .files import compact_json
 from .grasp import ObjectDistance, configure
 from .gripper import Gripper, load_gripper
 from .load import Surface, load_surface
-from .loops import LoopParams, find_loops
+from .loops import LoopParams, find_loops, min_loop_length, survives
 from .offset import OffsetField, fit_surface_offset
 from .outside import solid_centroid
 from .progress import Progress
@@ -54,6 +54,10 @@ NOISE_WARNING_FRACTION = 0.25
 #: every loop but those round the bulge a two-view scan's fit closes under
 #: the unseen bottom, 26–35 mm (2.1–2.8 r), three of them ranked first.
 UNSEEN_REACH = 1.5
+#: The growths tried by :func:`measure_margins`, fractions of r, smallest
+#: first (1, 2, 3, 4 and 6 mm for r = 12.5 mm). A loop's margin is the
+#: largest it survives with every smaller one; the largest caps it.
+MARGIN_STEPS = (0.08, 0.16, 0.24, 0.32, 0.48)
 
 
 @dataclass
@@ -67,11 +71,13 @@ class PlanOptions:
     rbf_centres: int = 1000
     gravity: tuple = (0.0, 0.0, -1.0)
     weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
+    margins: bool = False
 
     def to_dict(self) -> dict:
         d = {k: int(getattr(self, k)) for k in ("resolution", "base_points", "seed", "max_loops", "rbf_centres")}
         d["gravity"] = [float(x) for x in self.gravity]
         d["weights"] = {k: float(v) for k, v in self.weights.items()}
+        d["margins"] = bool(self.margins)
         return d
 
     def validate(self) -> None:
@@ -203,6 +209,7 @@ def _loop_dict(loop, hand: Gripper) -> dict:
         out["unseen"] = bool(loop.unseen)
         out["score"] = _num(loop.score)
         out["score_terms"] = {k: _num(v) for k, v in loop.score_terms.items()}
+        out["margin"] = None if np.isnan(loop.margin) else _num(loop.margin)
         out["grasp"] = loop.grasp.to_dict(hand)
     return out
 
@@ -223,7 +230,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
          finger_length: float | None = None, size: float | None = None, resolution: int = 50,
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
          gravity=(0.0, 0.0, -1.0), weights=None, grasping_space: str = "embedding",
-         progress: bool = False) -> Plan:
+         margins: bool = False, progress: bool = False) -> Plan:
     """Plan caging loops for an object and a gripper.
 
     Parameters
@@ -259,6 +266,12 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         ``"embedding"``: the paper's G_r. ``"surface"``: the comparison
         baseline of loops constrained to a thin shell on the surface
         (offset 0.2·r, shell 2 voxels), which ignore the finger thickness.
+    margins : bool
+        Also measure each reported loop's ``margin``: how far the object
+        may grow (a fatter scan, a finger thicker than its profile) and
+        the loop still be there (:func:`measure_margins`; five more fits of
+        f and of the grid, 3.3 s on the torus at the defaults). Embedding
+        space only.
     progress : bool
         Show progress on stderr.
 
@@ -267,13 +280,15 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     Plan
     """
     options = PlanOptions(resolution, base_points, seed, max_loops, rbf_centres, gravity,
-                          weights if weights is not None else dict(DEFAULT_WEIGHTS))
+                          weights if weights is not None else dict(DEFAULT_WEIGHTS), bool(margins))
     options.validate()
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     hand = hand.with_overrides(finger_radius, finger_length)
     if grasping_space not in GRASPING_SPACES:
         raise CageloopInputError(f"grasping space must be one of {', '.join(GRASPING_SPACES)}, got {grasping_space!r}")
     surface_mode = grasping_space == "surface"
+    if surface_mode and options.margins:
+        raise CageloopInputError("margins are measured in the embedding grasping space only")
     r_loops = hand.finger_radius * (SURFACE_OFFSET_FRACTION if surface_mode else 1.0)
     prog = Progress(progress)
     with prog.stage("load"):
@@ -296,10 +311,50 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         loops = rank_and_configure(search.loops[: 2 * max_loops], obj, f, space, hand, options, prog.update,
                                    bases_used=search.stats.get("bases_used", len(bases.points)), cog=cog)
     loops = loops[:max_loops]
+    if options.margins:
+        with prog.stage("margins", total=len(MARGIN_STEPS)):
+            measure_margins(loops, obj, r_loops, options, prog.update)
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
                 _message(loops, search.stats, hand), grasping_space, noise_warnings(obj, hand.finger_radius))
+
+
+def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, progress=None) -> None:
+    """Set each Loop's ``margin`` (metres): the largest growth g of
+    :data:`MARGIN_STEPS` × r such that, with f fitted again to the same
+    samples at the offset r + g, the loop survives (:func:`cageloop.loops.survives`)
+    every growth up to g; 0 when it does not survive the first.
+
+    The margin is the slack of the loop's tightest passage: how much
+    thicker the object (or the finger) may be than the fit says and the
+    loop still cage it. Measured on tori (core radius 0.05 m, r = 12.5 mm)
+    whose hole leaves 1.5, 2.5, 3.5 and 4.5 mm of slack: 2, 3, 4 and 4 mm
+    (the fit in the hole reads about 0.5 mm high, and the steps round
+    down). On the clean benchmark models (seeds 0–2) the best loops of
+    Fertility and Yoga have 3 mm, Kitten's and Tucano's 6 mm or more, the
+    Tweezers' 4–6 mm; noise of σ = 0.03 of the size (6 mm) is what loses
+    Fertility's and Yoga's (``benchmarks/noise.py``). `progress`
+    is called with (steps done, steps)."""
+    for loop in loops:
+        loop.margin = 0.0
+    alive = list(range(len(loops)))
+    params, min_length = LoopParams(), min_loop_length(r)
+    for done, step in enumerate(MARGIN_STEPS, start=1):
+        if not alive:
+            break
+        grown = step * r
+        f = fit_surface_offset(obj, r + grown, options.rbf_centres, options.seed)
+        try:
+            space = build_grasping_space(f, obj.bounds, options.resolution)
+        except CageloopInputError:  # S_r of the grown object off the grid: no larger margin to report
+            break
+        kept = survives(space, [loops[i] for i in alive], grown, params, min_length)
+        for i in np.asarray(alive)[kept]:
+            loops[i].margin = grown
+        alive = [i for i, k in zip(alive, kept) if k]
+        if progress is not None:
+            progress(done, len(MARGIN_STEPS))
 
 
 def noisy_above(r: float) -> float:
@@ -324,8 +379,8 @@ def noise_warnings(obj: Surface, r: float) -> list:
     return [f"the cloud is noisy (about {1000 * noise:.1f} mm, {noise / r:.2f} of the finger radius): the fit may "
             f"close passages and thin parts a few noise widths across, so loops through or round them may be "
             f"missing (in benchmarks/noise.py at noise 0.03 of the size, one or two of six models lost their clean "
-            f"best loop, by the seeds; at 0.05, three of six lost or misranked it); loops few base points found "
-            f"are ranked lower"]
+            f"best loop, by the seeds, those whose loop has 3 mm of margin on the mesh (--margins); at 0.05, three of "
+            f"six lost or misranked it); loops few base points found are ranked lower"]
 
 
 def centre_of_gravity(obj: Surface) -> np.ndarray:
@@ -457,8 +512,12 @@ def _message(loops: list, counts: dict, hand: Gripper) -> str:
         if loops[0].unseen:
             kind += ", round only what no sensor saw (a guess of the fit: see loops[].unseen)"
         feasible = sum(1 for l in loops if l.grasp is not None and l.grasp.feasible)
+        margin = ""
+        if not np.isnan(loops[0].margin):
+            most = loops[0].margin >= MARGIN_STEPS[-1] * hand.finger_radius - 1e-12
+            margin = f", margin {1000 * loops[0].margin:.1f} mm{' or more' if most else ''}"
         return (f"{len(loops)} caging loop(s), {feasible} with a feasible grasp; the best is "
-                f"{loops[0].length:.4f} m long, {kind}")
+                f"{loops[0].length:.4f} m long, {kind}{margin}")
     if counts.get("bases_used", 0) == 0:
         return "no base point lies in the grasping space: the object may be too small for the grid"
     return (f"no caging loop fits the hand: none of length at most 4h = {4 * hand.finger_length:.3f} m "
