@@ -221,3 +221,13 @@ def test_cloud_scene_draws_points(drawn):
     png = viz.render_png(scene)
     assert png[:4] == b"\x89PNG"
     assert any(t.name == "object (points)" for t in viz.html_figure(scene).data)
+
+
+def test_loop_labels_carry_the_margin_when_the_plan_measured_it():
+    doc = {"loops": [{"points": [[0, 0, 0], [1, 0, 0], [0, 1, 0]], "length": 3.414, "margin": 0.003},
+                     {"points": [[0, 0, 0], [1, 0, 0], [0, 1, 0]], "margin": None}]}
+    from cageloop.gripper import load_gripper
+
+    measured, unmeasured = viz.scene_loops(doc, load_gripper("bh8-282"))
+    assert viz.loop_label(0, measured) == "loop 1: 3.414 m, stable, no grasp, margin 3.0 mm"
+    assert viz.loop_facts(unmeasured) == "3.414 m, stable, no grasp"

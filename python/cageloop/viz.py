@@ -65,6 +65,9 @@ class SceneLoop:
         Finger capsules of the wrapped hand (a, b, radius), metres, world frame.
     palm : tuple or None
         (face centre (3,), unit axis (3,), radius, thickness) of the palm.
+    margin : float or None
+        How much thicker the object may be with the loop still there,
+        metres (``cageloop plan --margins``; None when not measured).
     """
 
     points: np.ndarray
@@ -77,6 +80,7 @@ class SceneLoop:
     frame: np.ndarray | None = None
     capsules: list = field(default_factory=list)
     palm: tuple | None = None
+    margin: float | None = None
 
 
 @dataclass
@@ -304,6 +308,8 @@ def scene_loops(doc: dict, hand, path: str = "<plan>") -> list:
                          None if "critical_point" not in loop else np.asarray(loop["critical_point"], float),
                          None if "base_point" not in loop else np.asarray(loop["base_point"], float),
                          None if grasp is None else bool(loop.get("feasible", grasp.get("feasible", True))))
+        if loop.get("margin") is not None:
+            item.margin = float(loop["margin"])
         if grasp is not None:
             item.frame = np.asarray(grasp["pose"], float)
             wrapped = hand_pose(grasp["wrapped"], hand, f"loops[{k}].grasp.wrapped", path)
@@ -322,9 +328,11 @@ def default_title(source: str, gripper: str) -> str:
 
 
 def loop_facts(loop: SceneLoop) -> str:
-    """'0.340 m, stable, feasible grasp': length, stability, grasp."""
+    """'0.340 m, stable, feasible grasp': length, stability, grasp, and
+    ', margin 3.0 mm' when the plan measured it."""
     grasp = {True: "feasible grasp", False: "infeasible grasp", None: "no grasp"}[loop.feasible]
-    return f"{loop.length:.3f} m, {'stable' if loop.stable else 'unstable'}, {grasp}"
+    margin = "" if loop.margin is None else f", margin {1000 * loop.margin:.1f} mm"
+    return f"{loop.length:.3f} m, {'stable' if loop.stable else 'unstable'}, {grasp}{margin}"
 
 
 def loop_label(k: int, loop: SceneLoop) -> str:
