@@ -34,11 +34,13 @@ CASES = {
     # the bundled mug: its loops round the handle need more than one hand
     # frame, so its "grasps" stage shows the cost of the turned frames
     "mug-50": dict(source="mug", size=None, resolution=50),
+    # plan --margins: five more fits and grids of f, at r + 0.08 ... 0.48 r
+    "fertility-50-margins": dict(source=FERTILITY, size=0.20, resolution=50, margins=True),
 }
 COMMON = dict(gripper="bh8-282", base_points=500, seed=0)
 
 STAGES = ["load", "offset surface", "grasping space", "base points", "loops",
-          "loops: trace", "loops: tighten and merge", "loops: stability", "loops: slide", "grasps"]
+          "loops: trace", "loops: tighten and merge", "loops: stability", "loops: slide", "grasps", "margins"]
 # the paper's loop computation (design stages 1-8), which the reference
 # figures time; "grasps" (stages 9-10, ranking and gripper configuration)
 # comes on top of it
@@ -77,7 +79,8 @@ def default_repeats(resolution: int) -> int:
 def run_once(case: dict):
     """One call of cageloop.plan for a case."""
     source = case["source"]
-    return cageloop.plan(str(source), size=case["size"], resolution=case["resolution"], **COMMON)
+    return cageloop.plan(str(source), size=case["size"], resolution=case["resolution"],
+                         margins=case.get("margins", False), **COMMON)
 
 
 def run_case(name: str, repeats: int | None) -> dict:
@@ -115,7 +118,7 @@ def summarise(name: str, plans: list) -> dict:
 def table_rows(results: list) -> tuple[list, list]:
     """Header and rows of the table: one row per measure, one column per case."""
     header = ["measure"] + [f"{r['case']} (n={r['runs']})" for r in results]
-    rows = [[f"{s} (s)"] + [f"{r['stages'][s]:.3f}" for r in results] for s in STAGES]
+    rows = [[f"{s} (s)"] + [seconds(r["stages"][s]) for r in results] for s in STAGES]
     rows.append(["stages 1–8 (loops), median (s)"] + [f"{r['loops_total']:.3f}" for r in results])
     rows.append(["end to end with grasps, median (s)"] + [f"{r['total']:.3f}" for r in results])
     rows.append(["end to end, min–max (s)"] + [f"{r['range'][0]:.2f}–{r['range'][1]:.2f}" for r in results])
@@ -123,6 +126,11 @@ def table_rows(results: list) -> tuple[list, list]:
                        ("raw_loops", "raw loops"), ("loops", "final loops")):
         rows.append([label] + [str(r[key]) for r in results])
     return header, rows
+
+
+def seconds(value: float) -> str:
+    """A stage time for the table; '–' for a stage the case does not run."""
+    return "–" if np.isnan(value) else f"{value:.3f}"
 
 
 def format_markdown(header: list, rows: list) -> str:

@@ -270,7 +270,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         Also measure each reported loop's ``margin``: how far the object
         may grow (a fatter scan, a finger thicker than its profile) and
         the loop still be there (:func:`measure_margins`; five more fits of
-        f and of the grid, 3.3 s on the torus at the defaults). Embedding
+        f and of the grid: 2.7 s on Fertility at 50³, median of 5 in
+        ``benchmarks/plan.py --cases fertility-50-margins``). Embedding
         space only.
     progress : bool
         Show progress on stderr.
