@@ -40,7 +40,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from scipy.spatial import cKDTree
 
 from . import _core
