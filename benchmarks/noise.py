@@ -6,6 +6,7 @@ Usage::
                                [--figure out/noise.png] [--markdown] [--smoothing L ...]
                                [--seeds 0 1 2] [--no-symmetry]
     python benchmarks/noise.py --margins [--models ...] [--markdown]
+    python benchmarks/noise.py --slack [--seeds 0 1 2 3 4 5] [--markdown]
 
 For every model (the torus, core radius 0.05 m and tube 0.02 m, and the
 shared models at 0.20 m) the pipeline runs on
@@ -61,6 +62,16 @@ keep that loop. The last column is the same loop's ``margin`` as
 ``cageloop plan --margins`` measures it (the loop kept in place, f fitted
 again at r + 1 … 6 mm: :func:`cageloop.plan.measure_margins`).
 
+``--slack`` measures how much noise a passage of known width takes: tori
+with core radius 0.05 m whose hole is wider than the finger's diameter by
+2 × ``SLACKS`` (tube 0.05 − r − slack), each as clouds of 20,000 samples with
+isotropic Gaussian noise of σ = ``SLACK_SIGMAS``. A row gives the slack, the
+clean torus's best-loop margin (``cageloop plan --margins``), per σ in how
+many seeds the best loop links the core circle (the loop through the hole;
+the column head gives the median noise the planner estimated at that σ),
+the smallest clearance of any loop of any seed from the true torus (mm)
+and r − one voxel.
+
 The figure shows each run's cloud (grey) with its best loop (red) and the
 clean mesh's best loop (blue). Progress goes to stderr, the table to stdout.
 ``--smoothing`` repeats the cloud runs with RBF smoothing λ (metres, see
@@ -87,6 +98,7 @@ from cageloop.gripper import HandModel
 from cageloop.load import load_mesh
 from cageloop.scan import scan_mesh
 from cageloop.shapes import torus
+from cageloop.topology import circle, linking_number
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "shared" / "models"
 SHARED = ["fertility", "kitten", "yoga", "tweezers", "tucano"]
@@ -114,6 +126,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--margins", action="store_true",
                    help="instead of the noise table, print how much the finger radius can grow on each clean "
                         "mesh before its best loop is lost (seed 0)")
+    p.add_argument("--slack", action="store_true",
+                   help="instead of the noise table, print in how many seeds the loop through a torus's hole "
+                        "survives noise, by the hole's slack and the noise σ")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
                    help="seeds of the samples, noise and plans; every run is repeated for each and the "
                         "table gives medians (default 0 1 2)")
@@ -405,8 +420,75 @@ def print_margins(models, markdown: bool, symmetry: bool = True) -> None:
     print_rows(header, rows, markdown)
 
 
+#: metres the torus hole is wider than the finger, on each side
+SLACKS = (0.0025, 0.0045, 0.0065, 0.0085)
+#: σ of the isotropic Gaussian noise, metres
+SLACK_SIGMAS = (0.001, 0.002, 0.003, 0.004, 0.006)
+
+
+def slack_torus(slack: float, r: float) -> trimesh.Trimesh:
+    """Torus with core radius 0.05 m whose hole (radius 0.05 − tube) leaves
+    `slack` metres beside a finger of radius r (metres) on each side."""
+    return torus(0.05, 0.05 - (r + slack))
+
+
+def threads_hole(plan, core: np.ndarray) -> bool:
+    """Whether the plan's best loop links the torus's core circle (n, 3)."""
+    return bool(plan.loops) and round(abs(linking_number(plan.loops[0].points, core))) == 1
+
+
+def slack_row(slack: float, seeds, r: float) -> tuple:
+    """One --slack row and the noise estimates it saw: (cells, {σ: [the
+    planner's noise estimate (m) of each seed's cloud]}). The cells are the
+    slack (mm), the clean torus's best-loop margin (mm), per σ in
+    SLACK_SIGMAS the seeds whose best loop threads the hole ("k/n"), the
+    smallest clearance (mm) of any loop of any noisy plan from the true
+    torus and r − one voxel (mm) of the noisiest plan."""
+    mesh = slack_torus(slack, r)
+    core = circle((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.05)
+    clean = cageloop.plan(mesh, margins=True)
+    margin = clean.loops[0].margin if threads_hole(clean, core) else 0.0
+    cells, clearance, need, estimates = [f"{1000 * margin:.1f}"], np.inf, float("nan"), {}
+    for sigma in SLACK_SIGMAS:
+        through = 0
+        for seed in seeds:
+            points, _ = trimesh.sample.sample_surface(mesh, SAMPLES, seed=seed)
+            points = points + np.random.default_rng(seed + 1).normal(scale=sigma, size=points.shape)
+            plan = cageloop.plan(Cloud(points), seed=seed)
+            through += threads_hole(plan, core)
+            estimates.setdefault(sigma, []).append(plan.object.cloud_info["noise"])
+            for loop in plan.loops:
+                clearance = min(clearance, float(trimesh.proximity.closest_point(mesh, loop.points)[1].min()))
+            need = r - plan.space.spacing
+            print(f"slack {1000 * slack:g} mm, σ {1000 * sigma:g} mm, seed {seed}: {len(plan.loops)} loops, "
+                  f"through the hole: {threads_hole(plan, core)}", file=sys.stderr, flush=True)
+        cells.append(f"{through}/{len(seeds)}")
+    cells = [f"{1000 * slack:g}"] + cells + [f"{1000 * clearance:.1f}" if np.isfinite(clearance) else "–",
+                                             f"{1000 * need:.1f}"]
+    return cells, estimates
+
+
+def print_slack(seeds, markdown: bool) -> None:
+    """The --slack table (see the module docstring); each σ's column head
+    also gives the median of the planner's noise estimates at that σ."""
+    r = cageloop.plan("torus").gripper.finger_radius
+    rows, estimates = [], {}
+    for slack in SLACKS:
+        cells, seen = slack_row(slack, seeds, r)
+        rows.append(cells)
+        for sigma, values in seen.items():
+            estimates.setdefault(sigma, []).extend(values)
+    header = (["slack (mm)", "clean margin (mm)"]
+              + [f"σ {1000 * s:g} mm (est. {1000 * np.median(estimates[s]):.1f})" for s in SLACK_SIGMAS]
+              + ["min clearance all (mm)", "r − voxel (mm)"])
+    print_rows(header, rows, markdown)
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.slack:
+        print_slack(args.seeds, args.markdown)
+        return 0
     if args.margins:
         print_margins(args.models, args.markdown, symmetry=not args.no_symmetry)
         return 0
