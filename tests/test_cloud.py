@@ -18,6 +18,7 @@ from cageloop.errors import CageloopInputError
 from cageloop.load import load_mesh, load_surface
 from cageloop.ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
 from cageloop.shapes import sphere, torus
+from cageloop.topology import circle, linking_number
 
 
 def torus_cloud(count=4000, seed=0, noise=0.0):
@@ -216,6 +217,50 @@ def test_a_noisy_kitten_keeps_every_loop_clear_of_the_true_mesh():
     need = plan.gripper.finger_radius - plan.space.spacing
     for loop in plan.loops:
         assert trimesh.proximity.closest_point(mesh, loop.points)[1].min() >= need
+
+
+def slack_torus_cloud(slack, sigma, seed=0):
+    """(true mesh, cloud (20000, 3)) of a torus with core radius 0.05 m whose
+    hole leaves `slack` metres beside a 12.5 mm finger on each side, sampled
+    and given isotropic Gaussian noise σ (m), as benchmarks/noise.py --slack."""
+    mesh = torus(0.05, 0.05 - (0.0125 + slack))
+    samples, _ = trimesh.sample.sample_surface(mesh, 20000, seed=seed)
+    return mesh, samples + np.random.default_rng(seed + 1).normal(scale=sigma, size=samples.shape)
+
+
+@pytest.mark.parametrize("slack,sigma", [(0.0065, 0.003), (0.0085, 0.004)])
+def test_a_hole_leaving_twice_the_noise_beside_the_finger_keeps_its_loop(slack, sigma):
+    import cageloop
+
+    mesh, points = slack_torus_cloud(slack, sigma)
+    plan = cageloop.plan(Cloud(points))
+    core = circle([0, 0, 0], [0, 0, 1], 0.05, 400)
+    assert plan.loops and round(abs(linking_number(plan.loops[0].points, core))) == 1
+    need = plan.gripper.finger_radius - plan.space.spacing
+    for loop in plan.loops:
+        assert trimesh.proximity.closest_point(mesh, loop.points)[1].min() >= need
+
+
+def test_a_hole_the_noise_closed_is_named_in_the_no_loop_message():
+    """2.5 mm of slack and σ = 3 mm (0.22 r, below the noise warning): the
+    clean torus has its loop through the hole (margin 3 mm), the cloud none
+    in six seeds of six (benchmarks/noise.py --slack); the message says the
+    noise may be why, with the slack it closes. If a better fit ever keeps
+    this hole, take a narrower one: the message is what is tested."""
+    import cageloop
+    from cageloop.plan import SLACK_PER_NOISE
+
+    mesh, points = slack_torus_cloud(0.0025, 0.003)
+    assert cageloop.plan(mesh).loops
+    plan = cageloop.plan(Cloud(points))
+    noise = plan.object.cloud_info["noise"]
+    assert plan.loops == [] and plan.warnings == []
+    assert 0.002 < noise < 0.0035
+    assert f"may have closed passages that leave less than about {1000 * SLACK_PER_NOISE * noise:.1f} mm" \
+        in plan.message
+    assert plan.to_dict()["message"] == plan.message
+    clean_message = cageloop.plan(torus(0.05, 0.045)).message  # its hole is narrower than the finger
+    assert "noise" not in clean_message and "no caging loop" in clean_message
 
 
 def test_undoing_the_projections_shrinkage_restores_a_noisy_spheres_radius():

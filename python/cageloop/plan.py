@@ -47,6 +47,16 @@ SURFACE_SHELL_VOXELS = 2.0
 #: rough offsets rule and the support weighting, Fertility and the Tweezers
 #: lost or misranked theirs too).
 NOISE_WARNING_FRACTION = 0.25
+#: A noisy cloud's fit keeps a passage (a hole, a gap between parts) when it
+#: leaves about this many times the cloud's noise beside the finger on each
+#: side. ``benchmarks/noise.py --slack`` (tori, six seeds): holes with 2.5 mm
+#: of slack kept at σ = 1 mm, lost at 2 mm and more; 4.5 mm kept at 2 mm,
+#: half the time at 3 mm; 6.5 and 8.5 mm kept in 5 or 6 seeds of 6 up to 6 mm.
+SLACK_PER_NOISE = 2.0
+#: When no loop fits and the cloud's noise exceeds this fraction of r (but
+#: not NOISE_WARNING_FRACTION, which warns anyway), the message says the
+#: noise may have closed the passages (SLACK_PER_NOISE).
+NO_LOOP_NOISE_FRACTION = 0.1
 #: A loop that comes no nearer than this many r to any sample of the object
 #: wraps only what the fit guessed where no sensor looked (``unseen``) and
 #: is ranked after every other. Measured over the noise benchmark (six
@@ -318,7 +328,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
-                _message(loops, search.stats, hand), grasping_space, noise_warnings(obj, hand.finger_radius))
+                _message(loops, search.stats, hand, obj), grasping_space, noise_warnings(obj, hand.finger_radius))
 
 
 def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, progress=None) -> None:
@@ -378,10 +388,15 @@ def noise_warnings(obj: Surface, r: float) -> list:
         return []
     noise = obj.cloud_info["noise"]
     return [f"the cloud is noisy (about {1000 * noise:.1f} mm, {noise / r:.2f} of the finger radius): the fit may "
-            f"close passages and thin parts a few noise widths across, so loops through or round them may be "
-            f"missing (in benchmarks/noise.py at noise 0.03 of the size, one or two of six models lost their clean "
-            f"best loop, by the seeds, those whose loop has 3 mm of margin on the mesh (--margins); at 0.05, three of "
-            f"six lost or misranked it); loops few base points found are ranked lower"]
+            f"close passages that leave less than {closing_slack(noise)} beside the finger and merge thin parts, "
+            f"so loops through or round them may be missing (benchmarks/noise.py --slack; --margins gives a "
+            f"loop's room on a clean object); loops few base points found are ranked lower"]
+
+
+def closing_slack(noise: float) -> str:
+    """'about X mm (2 × the noise)': the slack beside the finger below which
+    a cloud with this noise (metres) may lose a passage (SLACK_PER_NOISE)."""
+    return f"about {1000 * SLACK_PER_NOISE * noise:.1f} mm ({SLACK_PER_NOISE:g} × the noise)"
 
 
 def centre_of_gravity(obj: Surface) -> np.ndarray:
@@ -507,7 +522,7 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
     return sorted(loops, key=lambda l: (not l.grasp.feasible, l.unseen, l.score, l.length))
 
 
-def _message(loops: list, counts: dict, hand: Gripper) -> str:
+def _message(loops: list, counts: dict, hand: Gripper, obj: Surface) -> str:
     if loops:
         kind = "stable" if loops[0].stable else "unstable (no stable loop exists)"
         if loops[0].unseen:
@@ -521,5 +536,10 @@ def _message(loops: list, counts: dict, hand: Gripper) -> str:
                 f"{loops[0].length:.4f} m long, {kind}{margin}")
     if counts.get("bases_used", 0) == 0:
         return "no base point lies in the grasping space: the object may be too small for the grid"
+    noise = (obj.cloud_info or {}).get("noise", 0.0)
+    why = ""
+    if NO_LOOP_NOISE_FRACTION * hand.finger_radius < noise and not is_very_noisy(obj, hand.finger_radius):
+        why = (f"; the cloud's noise (about {1000 * noise:.1f} mm) may have closed passages that leave less than "
+               f"{closing_slack(noise)} beside the finger")
     return (f"no caging loop fits the hand: none of length at most 4h = {4 * hand.finger_length:.3f} m "
-            f"keeps clearance r = {hand.finger_radius:.4f} m")
+            f"keeps clearance r = {hand.finger_radius:.4f} m{why}")
