@@ -110,6 +110,7 @@ OBJ_UP, OBJ_FRONT = (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
 #: 0.0008-0.0014 (faceting), the symmetric models 0.0014-0.0035, Kitten and
 #: Yoga 0.021 and more
 SYMMETRY_TOLERANCE = 0.005
+DEFAULT_FIGURE = str(Path(__file__).resolve().parents[1] / "out" / "noise.png")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -117,8 +118,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--models", nargs="+", default=["torus"] + SHARED, help="torus and/or shared model names")
     p.add_argument("--levels", nargs="+", type=float, default=LEVELS, help="noise as fractions of the size")
-    p.add_argument("--figure", default=str(Path(__file__).resolve().parents[1] / "out" / "noise.png"),
-                   help="PNG to write (default out/noise.png in the checkout; '' for none)")
+    p.add_argument("--figure", default=DEFAULT_FIGURE,
+                   help="PNG to write (default out/noise.png in the checkout, out/slack.png with --slack; "
+                        "'' for none)")
     p.add_argument("--smoothing", nargs="*", type=float, default=[], help="also run clouds with these λ (m)")
     p.add_argument("--markdown", action="store_true", help="print a GitHub markdown table")
     p.add_argument("--no-symmetry", action="store_true",
@@ -468,9 +470,10 @@ def slack_row(slack: float, seeds, r: float) -> tuple:
     return cells, estimates
 
 
-def print_slack(seeds, markdown: bool) -> None:
+def print_slack(seeds, markdown: bool, figure: str = "") -> None:
     """The --slack table (see the module docstring); each σ's column head
-    also gives the median of the planner's noise estimates at that σ."""
+    also gives the median of the planner's noise estimates at that σ.
+    `figure`: PNG path of the same counts as a chart ('' for none)."""
     r = cageloop.plan("torus").gripper.finger_radius
     rows, estimates = [], {}
     for slack in SLACKS:
@@ -482,12 +485,51 @@ def print_slack(seeds, markdown: bool) -> None:
               + [f"σ {1000 * s:g} mm (est. {1000 * np.median(estimates[s]):.1f})" for s in SLACK_SIGMAS]
               + ["min clearance all (mm)", "r − voxel (mm)"])
     print_rows(header, rows, markdown)
+    if figure:
+        kept = np.array([[int(c.split("/")[0]) for c in row[2:2 + len(SLACK_SIGMAS)]] for row in rows])
+        draw_slack(kept, len(seeds), figure)
+
+
+def draw_slack(kept: np.ndarray, seeds: int, path: str) -> None:
+    """The --slack counts as a chart: kept (len(SLACKS), len(SLACK_SIGMAS))
+    int, seeds of `seeds` whose best loop threads the hole, with the line
+    slack = SLACK_PER_NOISE × σ the planner's warning quotes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from cageloop.plan import SLACK_PER_NOISE
+
+    sigmas, slacks = 1000 * np.array(SLACK_SIGMAS), 1000 * np.array(SLACKS)
+    fig, ax = plt.subplots(figsize=(5.2, 3.6))
+    grid_sigma, grid_slack = np.meshgrid(sigmas, slacks)
+    points = ax.scatter(grid_sigma.ravel(), grid_slack.ravel(), c=kept.ravel() / seeds, cmap="RdYlGn", vmin=0,
+                        vmax=1, s=900, marker="s", edgecolors="0.4")
+    for (i, j), k in np.ndenumerate(kept):
+        ax.text(sigmas[j], slacks[i], f"{k}/{seeds}", ha="center", va="center", fontsize=8)
+    x = np.array([0.0, sigmas.max() + 1.0])
+    ax.plot(x, SLACK_PER_NOISE * x, "k--", lw=1)
+    ax.text(0.2, slacks.max() + 1.0, f"dashed: slack = {SLACK_PER_NOISE:g} σ (the warning's rule)", fontsize=7,
+            ha="left", va="center")
+    ax.set_xlim(0, sigmas.max() + 1.0)
+    ax.set_ylim(slacks.min() - 1.5, slacks.max() + 1.5)
+    ax.set_xlabel("noise σ (mm)")
+    ax.set_ylabel("hole slack beside the finger (mm)")
+    ax.set_title("torus hole loop kept under noise (best loop through the hole)", fontsize=9)
+    fig.colorbar(points, ax=ax, label="fraction of seeds")
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    print(f"benchmarks/noise.py: figure written to {path}", file=sys.stderr)
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
     if args.slack:
-        print_slack(args.seeds, args.markdown)
+        figure = args.figure
+        if figure == DEFAULT_FIGURE:
+            figure = str(Path(DEFAULT_FIGURE).with_name("slack.png"))
+        print_slack(args.seeds, args.markdown, figure)
         return 0
     if args.margins:
         print_margins(args.models, args.markdown, symmetry=not args.no_symmetry)
