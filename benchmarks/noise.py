@@ -4,7 +4,7 @@ Usage::
 
     python benchmarks/noise.py [--models torus fertility ...] [--levels 0.01 0.03 ...]
                                [--figure out/noise.png] [--markdown] [--smoothing L ...]
-                               [--seeds 0 1 2] [--no-symmetry]
+                               [--seeds 0 1 2] [--no-symmetry] [--min-margin M]
     python benchmarks/noise.py --margins [--models ...] [--markdown]
     python benchmarks/noise.py --slack [--seeds 0 1 2 3 4 5] [--markdown]
 
@@ -131,6 +131,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--slack", action="store_true",
                    help="instead of the noise table, print in how many seeds the loop through a torus's hole "
                         "survives noise, by the hole's slack and the noise σ")
+    p.add_argument("--min-margin", type=float, metavar="M",
+                   help="plan every run with cageloop plan --min-margin M (metres): loops with less margin are "
+                        "ranked after the others")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
                    help="seeds of the samples, noise and plans; every run is repeated for each and the "
                         "table gives medians (default 0 1 2)")
@@ -245,13 +248,15 @@ def hand_depth_in(mesh: trimesh.Trimesh, plan) -> float:
                                exact_within=np.inf)
 
 
-def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True) -> list:
-    """All runs of one model."""
+def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True, min_margin=None) -> list:
+    """All runs of one model; `min_margin` (metres or None) is passed to
+    every plan, the clean mesh's too."""
     mesh, size, up, front = model(name)
     rows = []
     t = time.perf_counter()
     gravity = tuple(-u for u in up)
-    clean = cageloop.plan(mesh, seed=seed, gravity=gravity)
+    plan_with = functools.partial(cageloop.plan, seed=seed, gravity=gravity, min_margin=min_margin)
+    clean = plan_with(mesh)
     planes = symmetry_planes(name) if symmetry else ()
     rows.append(measure(name, "mesh", mesh, clean, clean.loops, mesh.vertices, time.perf_counter() - t, planes))
     print(f"{name} (seed {seed}): mesh, {len(clean.loops)} loops", file=sys.stderr, flush=True)
@@ -260,7 +265,7 @@ def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True) ->
         for lam in [None, *smoothing]:
             t = time.perf_counter()
             if lam is None:
-                plan = cageloop.plan(Cloud(cloud), seed=seed, gravity=gravity)
+                plan = plan_with(Cloud(cloud))
                 label = f"noise {level:.2f}"
             else:  # measurement hook: the same plan with another smoothing λ (metres)
                 from cageloop import offset
@@ -268,13 +273,13 @@ def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True) ->
                 fraction = lam / float(np.ptp(cloud, axis=0).max())
                 with mock.patch.object(offset, "CLOUD_SMOOTHING", fraction), \
                         mock.patch.object(offset, "FILTERED_CLOUD_SMOOTHING", fraction):
-                    plan = cageloop.plan(Cloud(cloud), seed=seed, gravity=gravity)
+                    plan = plan_with(Cloud(cloud))
                 label = f"noise {level:.2f} λ={lam:g}"
             rows.append(measure(name, label, mesh, plan, clean.loops, cloud, time.perf_counter() - t, planes))
             print(f"{name}: {label}, {len(plan.loops)} loops", file=sys.stderr, flush=True)
     scan = scan_mesh(mesh, views=2, seed=seed, up=up, front=front)
     t = time.perf_counter()
-    plan = cageloop.plan(scan.to_cloud(), seed=seed, gravity=gravity)
+    plan = plan_with(scan.to_cloud())
     rows.append(measure(name, "scan, 2 views", mesh, plan, clean.loops, scan.points, time.perf_counter() - t,
                         planes))
     print(f"{name}: two-view scan, {len(plan.loops)} loops", file=sys.stderr, flush=True)
@@ -537,7 +542,8 @@ def main(argv=None) -> int:
     rows = []
     for name in args.models:
         for seed in args.seeds:
-            rows += run_model(name, args.levels, args.smoothing, seed, symmetry=not args.no_symmetry)
+            rows += run_model(name, args.levels, args.smoothing, seed, symmetry=not args.no_symmetry,
+                              min_margin=args.min_margin)
     table = aggregate(rows)
     print_table(table, args.markdown)
     if args.figure:

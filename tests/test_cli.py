@@ -47,7 +47,7 @@ def test_plan_writes_the_contracted_json(tmp_path):
         assert set(loop["score_terms"]) == {"centre", "tilt", "length", "stability", "support"}
         assert np.asarray(loop["grasp"]["pose"]).shape == (4, 4)
         assert loop["margin"] is None  # measured only with --margins
-    assert doc["options"]["margins"] is False
+    assert doc["options"]["margins"] is False and doc["options"]["min_margin"] is None
 
 
 def test_plan_margins_are_measured_on_request(tmp_path):
@@ -104,6 +104,9 @@ def bad_inputs(tmp):
         ["plan", "torus", "--base-points", "0"],
         ["plan", "torus", "--gripper", "no-such-hand"],
         ["plan", "torus", "--resolution", "lots"],
+        ["plan", "torus", "--min-margin", "0.01"],  # above 0.48 r = 6 mm: never measured
+        ["plan", "torus", "--min-margin", "-0.001"],
+        ["plan", "torus", "--min-margin", "nan"],
         ["plan", "torus", "--out", str(tmp / "no" / "such" / "dir.json")],
         ["plan"],
         ["fly"],

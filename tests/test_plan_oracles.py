@@ -134,6 +134,44 @@ def test_a_loops_margin_is_the_slack_of_the_hole_it_threads(slack, low, high):
     assert best.margin < slack + 0.5 * plan.space.spacing
 
 
+def test_prefer_margin_ranks_thin_loops_after_the_others_and_keeps_the_rest_of_the_order():
+    from types import SimpleNamespace
+
+    from cageloop.plan import prefer_margin
+
+    def loop(name, margin, feasible=True, unseen=False):
+        return SimpleNamespace(name=name, margin=margin, unseen=unseen, grasp=SimpleNamespace(feasible=feasible))
+
+    ranked = [loop("a", 0.003), loop("b", 0.006), loop("c", 0.002), loop("d", 0.004),
+              loop("e", 0.006, unseen=True), loop("f", 0.006, feasible=False)]
+    order = [l.name for l in prefer_margin(ranked, 0.004)]
+    # feasibility, then unseen, as before; within each, margin ≥ 4 mm first, then the ranking
+    assert order == ["b", "d", "a", "c", "e", "f"]
+    assert [l.name for l in prefer_margin(ranked, 0.0)] == ["a", "b", "c", "d", "e", "f"]
+
+
+def test_a_minimum_margin_puts_first_the_loop_that_survives_a_fatter_object():
+    """Yoga at 0.20 m (as in benchmarks/noise.py), seed 0, y up: the
+    paper's ranking puts first the loop round a limb whose passage closes
+    3 mm fatter (margin 3 mm); asked for 4 mm, the plan puts first its loop
+    with 6 mm, which the 0.03 clouds of the benchmark rank first in two
+    seeds of three."""Yoga at 0.20 m (as in benchmarks/noise.py), seed 0, y up: the paper's ranking puts first the loop
+    round a limb whose passage closes 3 mm fatter (margin 3 mm); asked for
+    4 mm, the plan puts first its loop with 6 mm, which the 0.03 clouds of
+    benchmarks/noise.py rank first in two seeds of three."""
+    from conftest import model_path
+
+    path = model_path("yoga.obj")
+    default = cageloop.plan(path, size=0.20, gravity=(0, -1, 0), margins=True)
+    robust = cageloop.plan(path, size=0.20, gravity=(0, -1, 0), min_margin=0.004)
+    assert default.loops[0].margin < 0.004 <= robust.loops[0].margin
+    assert robust.options.margins and robust.to_dict()["options"]["min_margin"] == 0.004
+    # the same loops, reordered: the robust best is one of the default's loops
+    assert sorted(l.length for l in robust.loops) == pytest.approx(sorted(l.length for l in default.loops))
+    first_robust = next(l for l in default.loops if l.margin >= 0.004)
+    assert robust.loops[0].length == pytest.approx(first_robust.length)
+
+
 def test_a_hole_far_wider_than_the_finger_gives_the_largest_margin():
     # the benchmark torus: hole radius 30 mm, 17.5 mm of slack for r = 12.5 mm
     from cageloop.plan import MARGIN_STEPS

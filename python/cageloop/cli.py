@@ -47,6 +47,9 @@ def add_plan_command(sub) -> None:
     p.add_argument("--margins", action="store_true",
                    help="also measure how far the object may grow with each loop still there (loops[].margin; "
                         "a few seconds more)")
+    p.add_argument("--min-margin", type=float, metavar="M",
+                   help="measure the margins and rank loops with less than M metres of margin after the others "
+                        "(0 to 0.48 r, e.g. 0.004)")
     p.add_argument("--out", help="write the JSON here instead of standard output")
     p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
     p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
@@ -157,7 +160,8 @@ def run_plan(args) -> int:
     result = plan(args.input, gripper=args.gripper, finger_radius=args.finger_radius,
                   finger_length=args.finger_length, size=args.size, resolution=args.resolution,
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
-                  gravity=args.gravity, weights=args.weights, margins=args.margins, progress=not args.quiet)
+                  gravity=args.gravity, weights=args.weights, margins=args.margins, min_margin=args.min_margin,
+                  progress=not args.quiet)
     text = result.to_json()
     if args.out:
         write_atomically(args.out, text)

@@ -82,12 +82,14 @@ class PlanOptions:
     gravity: tuple = (0.0, 0.0, -1.0)
     weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     margins: bool = False
+    min_margin: float | None = None
 
     def to_dict(self) -> dict:
         d = {k: int(getattr(self, k)) for k in ("resolution", "base_points", "seed", "max_loops", "rbf_centres")}
         d["gravity"] = [float(x) for x in self.gravity]
         d["weights"] = {k: float(v) for k, v in self.weights.items()}
         d["margins"] = bool(self.margins)
+        d["min_margin"] = None if self.min_margin is None else float(self.min_margin)
         return d
 
     def validate(self) -> None:
@@ -240,7 +242,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
          finger_length: float | None = None, size: float | None = None, resolution: int = 50,
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
          gravity=(0.0, 0.0, -1.0), weights=None, grasping_space: str = "embedding",
-         margins: bool = False, progress: bool = False) -> Plan:
+         margins: bool = False, min_margin: float | None = None, progress: bool = False) -> Plan:
     """Plan caging loops for an object and a gripper.
 
     Parameters
@@ -283,6 +285,12 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         f and of the grid: 2.7 s on Fertility at 50³, median of 5 in
         ``benchmarks/plan.py --cases fertility-50-margins``). Embedding
         space only.
+    min_margin : float, optional
+        Metres: measure the margins (as ``margins``) and rank the loops
+        whose margin is below this after the others, feasibility and
+        ``unseen`` first as always (:func:`prefer_margin`). From 0 to
+        the largest growth measured (0.48 r). None (default): the
+        paper's ranking alone.
     progress : bool
         Show progress on stderr.
 
@@ -291,10 +299,12 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     Plan
     """
     options = PlanOptions(resolution, base_points, seed, max_loops, rbf_centres, gravity,
-                          weights if weights is not None else dict(DEFAULT_WEIGHTS), bool(margins))
+                          weights if weights is not None else dict(DEFAULT_WEIGHTS),
+                          bool(margins) or min_margin is not None, min_margin)
     options.validate()
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     hand = hand.with_overrides(finger_radius, finger_length)
+    check_min_margin(min_margin, hand.finger_radius)
     if grasping_space not in GRASPING_SPACES:
         raise CageloopInputError(f"grasping space must be one of {', '.join(GRASPING_SPACES)}, got {grasping_space!r}")
     surface_mode = grasping_space == "surface"
@@ -325,10 +335,42 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     if options.margins:
         with prog.stage("margins", total=len(MARGIN_STEPS)):
             measure_margins(loops, obj, r_loops, options, prog.update)
+        if options.min_margin is not None:
+            loops = prefer_margin(loops, options.min_margin)
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
                 _message(loops, search.stats, hand, obj), grasping_space, noise_warnings(obj, hand.finger_radius))
+
+
+def check_min_margin(min_margin, r: float) -> None:
+    """Refuse a ``min_margin`` (metres) that is not a number from 0 to the
+    largest growth :func:`measure_margins` tries for finger radius r."""
+    if min_margin is None:
+        return
+    cap = MARGIN_STEPS[-1] * r
+    if isinstance(min_margin, bool) or not isinstance(min_margin, (int, float, np.floating, np.integer)) \
+            or not 0.0 <= float(min_margin) <= cap + 1e-12:
+        raise CageloopInputError(f"min-margin must be a number of metres from 0 to {cap:g} (0.48 r), "
+                                 f"got {min_margin!r}")
+
+
+def prefer_margin(loops: list, min_margin: float) -> list:
+    """The loops (ranked, with margins measured) reordered so that, among
+    loops alike in feasibility and ``unseen``, those whose margin is at
+    least `min_margin` (metres) come first; the order is otherwise kept.
+
+    Why: a loop that closes when the object is a few millimetres fatter
+    than its fit depends on a passage the object's noise or a finger's
+    wear can take away. benchmarks/noise.py: the two models whose clean
+    best loop has 3 mm of margin lose it at noise 0.03 of the size, while
+    the clouds keep and rank first their next loop with 6 mm."""
+    def key(i):
+        loop = loops[i]
+        feasible = loop.grasp is not None and loop.grasp.feasible
+        return (not feasible, loop.unseen, not loop.margin >= min_margin - 1e-12, i)
+
+    return [loops[i] for i in sorted(range(len(loops)), key=key)]
 
 
 def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, progress=None) -> None:
