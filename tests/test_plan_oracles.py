@@ -155,10 +155,7 @@ def test_a_minimum_margin_puts_first_the_loop_that_survives_a_fatter_object():
     paper's ranking puts first the loop round a limb whose passage closes
     3 mm fatter (margin 3 mm); asked for 4 mm, the plan puts first its loop
     with 6 mm, which the 0.03 clouds of the benchmark rank first in two
-    seeds of three."""Yoga at 0.20 m (as in benchmarks/noise.py), seed 0, y up: the paper's ranking puts first the loop
-    round a limb whose passage closes 3 mm fatter (margin 3 mm); asked for
-    4 mm, the plan puts first its loop with 6 mm, which the 0.03 clouds of
-    benchmarks/noise.py rank first in two seeds of three."""
+    seeds of three."""
     from conftest import model_path
 
     path = model_path("yoga.obj")
