@@ -94,7 +94,7 @@ from scipy.spatial import cKDTree
 import cageloop
 from cageloop.cloud import Cloud
 from cageloop.grasp import ObjectDistance, wrapped_penetration
-from cageloop.gripper import HandModel
+from cageloop.gripper import HandModel, load_gripper
 from cageloop.load import load_mesh
 from cageloop.scan import scan_mesh
 from cageloop.shapes import torus
@@ -445,45 +445,48 @@ def threads_hole(plan, core: np.ndarray) -> bool:
 
 
 def slack_row(slack: float, seeds, r: float) -> tuple:
-    """One --slack row and the noise estimates it saw: (cells, {σ: [the
-    planner's noise estimate (m) of each seed's cloud]}). The cells are the
-    slack (mm), the clean torus's best-loop margin (mm), per σ in
-    SLACK_SIGMAS the seeds whose best loop threads the hole ("k/n"), the
-    smallest clearance (mm) of any loop of any noisy plan from the true
-    torus and r − one voxel (mm) of the noisiest plan."""
+    """One --slack row: (cells, kept, estimates). The cells are the slack
+    (mm), the clean torus's best-loop margin (mm), per σ in SLACK_SIGMAS
+    the seeds whose best loop threads the hole ("k/n"), the smallest
+    clearance (mm) of any loop of any noisy plan from the true torus and
+    r − one voxel (mm) of the noisiest plan; kept is those counts (list of
+    int, one per σ); estimates is {σ: [the planner's noise estimate (m) of
+    each seed's cloud]}."""
     mesh = slack_torus(slack, r)
     core = circle((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.05)
     clean = cageloop.plan(mesh, margins=True)
     margin = clean.loops[0].margin if threads_hole(clean, core) else 0.0
-    cells, clearance, need, estimates = [f"{1000 * margin:.1f}"], np.inf, float("nan"), {}
+    clearance, need, kept, estimates = np.inf, float("nan"), [], {}
     for sigma in SLACK_SIGMAS:
         through = 0
         for seed in seeds:
             points, _ = trimesh.sample.sample_surface(mesh, SAMPLES, seed=seed)
             points = points + np.random.default_rng(seed + 1).normal(scale=sigma, size=points.shape)
             plan = cageloop.plan(Cloud(points), seed=seed)
-            through += threads_hole(plan, core)
+            threads = threads_hole(plan, core)
+            through += threads
             estimates.setdefault(sigma, []).append(plan.object.cloud_info["noise"])
             for loop in plan.loops:
                 clearance = min(clearance, float(trimesh.proximity.closest_point(mesh, loop.points)[1].min()))
             need = r - plan.space.spacing
             print(f"slack {1000 * slack:g} mm, σ {1000 * sigma:g} mm, seed {seed}: {len(plan.loops)} loops, "
-                  f"through the hole: {threads_hole(plan, core)}", file=sys.stderr, flush=True)
-        cells.append(f"{through}/{len(seeds)}")
-    cells = [f"{1000 * slack:g}"] + cells + [f"{1000 * clearance:.1f}" if np.isfinite(clearance) else "–",
-                                             f"{1000 * need:.1f}"]
-    return cells, estimates
+                  f"through the hole: {threads}", file=sys.stderr, flush=True)
+        kept.append(through)
+    cells = ([f"{1000 * slack:g}", f"{1000 * margin:.1f}"] + [f"{k}/{len(seeds)}" for k in kept]
+             + [f"{1000 * clearance:.1f}" if np.isfinite(clearance) else "–", f"{1000 * need:.1f}"])
+    return cells, kept, estimates
 
 
 def print_slack(seeds, markdown: bool, figure: str = "") -> None:
     """The --slack table (see the module docstring); each σ's column head
     also gives the median of the planner's noise estimates at that σ.
     `figure`: PNG path of the same counts as a chart ('' for none)."""
-    r = cageloop.plan("torus").gripper.finger_radius
-    rows, estimates = [], {}
+    r = load_gripper("bh8-282").finger_radius  # cageloop.plan's default hand
+    rows, kept, estimates = [], [], {}
     for slack in SLACKS:
-        cells, seen = slack_row(slack, seeds, r)
+        cells, counts, seen = slack_row(slack, seeds, r)
         rows.append(cells)
+        kept.append(counts)
         for sigma, values in seen.items():
             estimates.setdefault(sigma, []).extend(values)
     header = (["slack (mm)", "clean margin (mm)"]
@@ -491,8 +494,7 @@ def print_slack(seeds, markdown: bool, figure: str = "") -> None:
               + ["min clearance all (mm)", "r − voxel (mm)"])
     print_rows(header, rows, markdown)
     if figure:
-        kept = np.array([[int(c.split("/")[0]) for c in row[2:2 + len(SLACK_SIGMAS)]] for row in rows])
-        draw_slack(kept, len(seeds), figure)
+        draw_slack(np.array(kept), len(seeds), figure)
 
 
 def draw_slack(kept: np.ndarray, seeds: int, path: str) -> None:

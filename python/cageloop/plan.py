@@ -351,8 +351,8 @@ def check_min_margin(min_margin, r: float) -> None:
     cap = MARGIN_STEPS[-1] * r
     if isinstance(min_margin, bool) or not isinstance(min_margin, (int, float, np.floating, np.integer)) \
             or not 0.0 <= float(min_margin) <= cap + 1e-12:
-        raise CageloopInputError(f"min-margin must be a number of metres from 0 to {cap:g} (0.48 r), "
-                                 f"got {min_margin!r}")
+        raise CageloopInputError(f"min-margin must be a number of metres from 0 to {cap:g} "
+                                 f"({MARGIN_STEPS[-1]:g} r), got {min_margin!r}")
 
 
 def prefer_margin(loops: list, min_margin: float) -> list:
@@ -365,12 +365,11 @@ def prefer_margin(loops: list, min_margin: float) -> list:
     wear can take away. benchmarks/noise.py: the two models whose clean
     best loop has 3 mm of margin lose it at noise 0.03 of the size, while
     the clouds keep and rank first their next loop with 6 mm."""
-    def key(i):
-        loop = loops[i]
+    def key(loop):  # sorted() is stable: ties keep the ranking's order
         feasible = loop.grasp is not None and loop.grasp.feasible
-        return (not feasible, loop.unseen, not loop.margin >= min_margin - 1e-12, i)
+        return (not feasible, loop.unseen, not loop.margin >= min_margin - 1e-12)
 
-    return [loops[i] for i in sorted(range(len(loops)), key=key)]
+    return sorted(loops, key=key)
 
 
 def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, progress=None) -> None:
