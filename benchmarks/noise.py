@@ -7,6 +7,7 @@ Usage::
                                [--seeds 0 1 2] [--no-symmetry] [--min-margin M]
     python benchmarks/noise.py --margins [--models ...] [--markdown]
     python benchmarks/noise.py --slack [--seeds 0 1 2 3 4 5] [--markdown]
+    python benchmarks/noise.py --seed-spread [--models ...] [--seeds 0 1 2 3 4 5] [--markdown]
 
 For every model (the torus, core radius 0.05 m and tube 0.02 m, and the
 shared models at 0.20 m) the pipeline runs on
@@ -60,7 +61,16 @@ there). A fitted surface that errs outward by δ narrows the grasping space
 as a finger δ thicker does, so this is the accuracy a cloud's fit needs to
 keep that loop. The last column is the same loop's ``margin`` as
 ``cageloop plan --margins`` measures it (the loop kept in place, f fitted
-again at r + 1 … 6 mm: :func:`cageloop.plan.measure_margins`).
+again at r + 1 … 6 mm: :func:`cageloop.plan.measure_margins`), and the
+part that loop wraps: the width and length (mm) of the mesh's section in
+the loop's plane inside the loop (a torus meridian wraps the tube: 40 × 40).
+
+``--seed-spread`` measures how much of Δ best the seed alone explains: each
+clean mesh is planned with every seed of ``--seeds`` and the table gives
+Δ best between the best loops of every pair (median, largest, how many
+pairs exceed the issue's 0.05), their lengths and the part they wrap. Where
+loops nearly tie in score, the seed (base points, RBF centres) decides
+which is first, with no noise at all.
 
 ``--slack`` measures how much noise a passage of known width takes: tori
 with core radius 0.05 m whose hole is wider than the finger's diameter by
@@ -89,7 +99,8 @@ from unittest import mock
 
 import numpy as np
 import trimesh
-from scipy.spatial import cKDTree
+from matplotlib.path import Path as MplPath
+from scipy.spatial import ConvexHull, cKDTree
 
 import cageloop
 from cageloop.cloud import Cloud
@@ -131,6 +142,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--slack", action="store_true",
                    help="instead of the noise table, print in how many seeds the loop through a torus's hole "
                         "survives noise, by the hole's slack and the noise σ")
+    p.add_argument("--seed-spread", action="store_true",
+                   help="instead of the noise table, print how far each clean mesh's best loop moves between "
+                        "the seeds (Δ best between the clean plans of every pair of --seeds)")
     p.add_argument("--min-margin", type=float, metavar="M",
                    help="plan every run with cageloop plan --min-margin M (metres): loops with less margin are "
                         "ranked after the others")
@@ -395,7 +409,8 @@ MARGIN_STEPS = (0.001, 0.002, 0.003, 0.004, 0.006)
 def loop_margins(name: str, steps=MARGIN_STEPS, seed: int = 0, symmetry: bool = True) -> tuple:
     """(Δ found (over the size) of the clean mesh's best loop in plans of the
     same clean mesh with the finger radius grown by each of ``steps`` (m),
-    that loop's own ``margin`` (m) from ``cageloop.plan(margins=True)``).
+    that loop's own ``margin`` (m) from ``cageloop.plan(margins=True)``,
+    the (width, length) in metres of the part it wraps: :func:`wrapped_section`).
 
     A surface that errs outward by δ closes the grasping space like a finger
     δ thicker: a loop still found (Δ found ≤ 0.05) at r + δ survives such an
@@ -413,17 +428,104 @@ def loop_margins(name: str, steps=MARGIN_STEPS, seed: int = 0, symmetry: bool = 
         grown = cageloop.plan(mesh, seed=seed, gravity=gravity, finger_radius=r + step)
         found.append(measure(name, "grown", mesh, grown, clean.loops, mesh.vertices, 0.0, planes)["d_found"])
         print(f"{name}: r + {1000 * step:g} mm, Δ found {found[-1]:.4f}", file=sys.stderr, flush=True)
-    return found, clean.loops[0].margin
+    return found, clean.loops[0].margin, wrapped_section(mesh, clean.loops[0].points)
+
+
+def wrapped_section(mesh: trimesh.Trimesh, loop: np.ndarray) -> tuple:
+    """(width, length) in metres of the part a loop wraps: the mesh's
+    section in the loop's best-fit plane, the points of it inside the loop
+    (n, 3 polyline), as the sides of the smallest rectangle round them
+    (width the smaller). (nan, nan) when no section lies inside the loop. A meridian
+    loop of a torus wraps its tube: both are the tube's diameter."""
+    loop = np.asarray(loop, float)
+    centre = loop.mean(axis=0)
+    axes = np.linalg.svd(loop - centre)[2]
+    section = mesh.section(plane_origin=centre, plane_normal=axes[2])
+    if section is None:
+        return float("nan"), float("nan")
+    flat = lambda p: (np.asarray(p, float) - centre) @ axes[:2].T
+    outline = np.vstack(section.discrete)  # the section's curves, at the mesh's edge crossings
+    inside = flat(outline)[MplPath(flat(loop)).contains_points(flat(outline))]
+    if len(inside) < 3:
+        return float("nan"), float("nan")
+    return smallest_rectangle(inside)
+
+
+def smallest_rectangle(points: np.ndarray) -> tuple:
+    """(width, length), width ≤ length, of the smallest-area rectangle
+    round 2-D points (n, 2): one of its sides lies along an edge of their
+    convex hull, so only those directions are tried."""
+    hull = points[ConvexHull(points).vertices]
+    edges = np.roll(hull, -1, axis=0) - hull
+    directions = edges / np.linalg.norm(edges, axis=1, keepdims=True)
+    along = hull @ directions.T  # (hull points, directions)
+    across = hull @ np.c_[-directions[:, 1], directions[:, 0]].T
+    sides = np.c_[np.ptp(along, axis=0), np.ptp(across, axis=0)]
+    best = sides[np.argmin(sides.prod(axis=1))]
+    return float(best.min()), float(best.max())
+
+
+def seed_spread(name: str, seeds, symmetry: bool = True) -> dict:
+    """How far the clean mesh's best loop moves when only the planner's seed
+    changes: Δ best (the benchmark's distance, over the size) between the
+    best loops of every pair of seeds. Keys: ``pairs`` (list of floats),
+    ``lengths`` (m, per seed) and ``wraps`` ((width, length) m per seed,
+    :func:`wrapped_section`)."""
+    mesh, _, up, _ = model(name)
+    size = float(mesh.extents.max())
+    gravity = tuple(-u for u in up)
+    planes = symmetry_planes(name) if symmetry else ()
+    best = []
+    for seed in seeds:
+        plan = cageloop.plan(mesh, seed=seed, gravity=gravity)
+        best.append(plan.loops[0].points if plan.loops else None)
+        print(f"{name} (seed {seed}): mesh, {len(plan.loops)} loops", file=sys.stderr, flush=True)
+    align = turned_onto if name == "torus" else (lambda loop, ref: loop)
+    found = [b for b in best if b is not None]
+    pairs = [min(polyline_distance(align(a, im), im) for im in images(b, planes)) / size
+             for i, a in enumerate(found) for b in found[i + 1:]]
+    return dict(pairs=pairs, lengths=[loop_length(b) for b in found],
+                wraps=[wrapped_section(mesh, b) for b in found], missing=len(best) - len(found))
+
+
+def loop_length(loop: np.ndarray) -> float:
+    """Length (m) of a closed polyline (n, 3)."""
+    return float(np.linalg.norm(np.roll(loop, -1, axis=0) - loop, axis=1).sum())
+
+
+def print_seed_spread(models, seeds, markdown: bool, symmetry: bool = True) -> None:
+    """The --seed-spread table: per model, Δ best between the clean plans of
+    every pair of seeds (median, largest, pairs above the issue's 0.05), the
+    best loops' lengths and the part they wrap."""
+    header = ["model", "seeds", "best length (m)", "Δ best between seeds, median", "largest",
+              "pairs > 0.05", "part wrapped (mm)"]
+    rows = []
+    for name in models:
+        s = seed_spread(name, seeds, symmetry)
+        pairs = np.array(s["pairs"], float)
+        def span(values, scale, fmt):
+            low, high = (format(scale * fn(values), fmt) for fn in (min, max)) if values else ("–", "–")
+            return low if low == high else f"{low}–{high}"
+
+        widths = [w for w, _ in s["wraps"] if w == w]
+        lengths = [l for _, l in s["wraps"] if l == l]
+        wraps = f"{span(widths, 1000, '.1f')} × {span(lengths, 1000, '.1f')}" if widths else "–"
+        stat = lambda fn: f"{fn(pairs):.3f}" if len(pairs) else "–"
+        rows.append([name, f"{len(seeds) - s['missing']}/{len(seeds)}", span(s["lengths"], 1, ".3f"),
+                     stat(np.median), stat(np.max), f"{int((pairs > 0.05).sum())}/{len(pairs)}", wraps])
+    print_rows(header, rows, markdown)
 
 
 def print_margins(models, markdown: bool, symmetry: bool = True) -> None:
-    """The --margins table: Δ found per model and radius increase, and the
-    best loop's margin as the planner measures it."""
-    header = ["model"] + [f"r + {1000 * s:g} mm" for s in MARGIN_STEPS] + ["plan --margins (mm)"]
+    """The --margins table: Δ found per model and radius increase, the
+    best loop's margin as the planner measures it and the part it wraps."""
+    header = ["model"] + [f"r + {1000 * s:g} mm" for s in MARGIN_STEPS] + ["plan --margins (mm)",
+                                                                           "part wrapped (mm)"]
     rows = []
     for name in models:
-        found, margin = loop_margins(name, symmetry=symmetry)
-        rows.append([name] + [f"{d:.3f}" for d in found] + [f"{1000 * margin:.1f}"])
+        found, margin, (width, length) = loop_margins(name, symmetry=symmetry)
+        wraps = "–" if width != width else f"{1000 * width:.1f} × {1000 * length:.1f}"
+        rows.append([name] + [f"{d:.3f}" for d in found] + [f"{1000 * margin:.1f}", wraps])
     print_rows(header, rows, markdown)
 
 
@@ -537,6 +639,9 @@ def main(argv=None) -> int:
         if figure == DEFAULT_FIGURE:
             figure = str(Path(DEFAULT_FIGURE).with_name("slack.png"))
         print_slack(args.seeds, args.markdown, figure)
+        return 0
+    if args.seed_spread:
+        print_seed_spread(args.models, args.seeds, args.markdown, symmetry=not args.no_symmetry)
         return 0
     if args.margins:
         print_margins(args.models, args.markdown, symmetry=not args.no_symmetry)

@@ -1,0 +1,58 @@
+"""Geometry helpers of the benchmark scripts, checked against closed forms
+(the benchmarks' tables are only as right as these)."""
+
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from cageloop.shapes import torus
+from cageloop.topology import circle
+
+NOISE_SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "noise.py"
+
+
+@pytest.fixture(scope="module")
+def noise_bench():
+    """benchmarks/noise.py as a module."""
+    spec = importlib.util.spec_from_file_location("noise_bench", NOISE_SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_meridian_loop_wraps_the_tube_of_a_torus(noise_bench):
+    """A circle of radius 30 mm round the tube (core radius 50 mm, tube
+    20 mm) in the plane y = 0 wraps one 40 mm disc of the section; the
+    other disc, at x = −50 mm, lies outside the loop."""
+    mesh = torus(0.05, 0.02)
+    loop = circle((0.05, 0.0, 0.0), (0.0, 1.0, 0.0), 0.03)
+    width, length = noise_bench.wrapped_section(mesh, loop)
+    assert width == pytest.approx(0.04, abs=3e-4)
+    assert length == pytest.approx(0.04, abs=3e-4)
+
+
+def test_a_loop_round_a_bar_gives_its_two_widths(noise_bench):
+    """A bar 10 × 30 × 200 mm cut by the plane of a loop round its middle:
+    the section inside the loop is the 10 × 30 mm rectangle."""
+    bar = trimesh.creation.box(extents=(0.01, 0.03, 0.2))
+    loop = circle((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.03)
+    width, length = noise_bench.wrapped_section(bar, loop)
+    assert width == pytest.approx(0.01, abs=1e-6)
+    assert length == pytest.approx(0.03, abs=1e-6)
+
+
+def test_a_loop_that_wraps_nothing_gives_nan(noise_bench):
+    """A circle beside the bar encloses none of its section."""
+    bar = trimesh.creation.box(extents=(0.01, 0.03, 0.2))
+    loop = circle((0.1, 0.0, 0.0), (0.0, 0.0, 1.0), 0.02)
+    assert all(math.isnan(v) for v in noise_bench.wrapped_section(bar, loop))
+
+
+def test_loop_length_of_a_circle(noise_bench):
+    """A 4096-gon of radius 0.1 m: 2π × 0.1 to the polygon's error."""
+    loop = circle((0.0, 0.0, 0.0), (1.0, 1.0, 0.0), 0.1, count=4096)
+    assert noise_bench.loop_length(loop) == pytest.approx(2 * math.pi * 0.1, rel=1e-6)
