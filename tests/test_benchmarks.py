@@ -56,3 +56,17 @@ def test_loop_length_of_a_circle(noise_bench):
     """A 4096-gon of radius 0.1 m: 2π × 0.1 to the polygon's error."""
     loop = circle((0.0, 0.0, 0.0), (1.0, 1.0, 0.0), 0.1, count=4096)
     assert noise_bench.loop_length(loop) == pytest.approx(2 * math.pi * 0.1, rel=1e-6)
+
+
+def test_the_torus_best_loop_is_the_same_meridian_for_every_seed(noise_bench):
+    """--seed-spread on the benchmark torus (core 0.05 m, tube 0.02 m): every
+    seed's best loop is a meridian of the offset torus, 2π(0.02 + r) long,
+    wrapping the 40 mm tube, and two seeds' best loops (turned onto each
+    other about the axis) lie within 0.01 of the size."""
+    spread = noise_bench.seed_spread("torus", [0, 1])
+    assert spread["missing"] == 0
+    assert spread["pairs"][0] < 0.01
+    for length in spread["lengths"]:
+        assert length == pytest.approx(2 * math.pi * (0.02 + 0.0125), rel=0.01)
+    for width, long_side in spread["wraps"]:
+        assert width == pytest.approx(0.04, abs=1e-3) and long_side == pytest.approx(0.04, abs=1e-3)
