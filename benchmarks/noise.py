@@ -243,15 +243,20 @@ def measure(name, label, mesh, plan, reference, cloud_points, seconds, planes=()
         row["clearance"] = float(trimesh.proximity.closest_point(mesh, best)[1].min())
         row["all_clear"] = min(float(trimesh.proximity.closest_point(mesh, l.points)[1].min()) for l in plan.loops)
         if reference:
-            align = (lambda l, ref: turned_onto(l, ref)) if name == "torus" else (lambda l, ref: l)
-
-            def apart(loop, ref):  # over the size, to the nearest mirror image of ref
-                return min(polyline_distance(align(loop, im), im) for im in images(ref, planes)) / size
-
+            apart = functools.partial(loop_apart, name, planes=planes, size=size)
             row["d_best"] = apart(best, reference[0].points)
             row["d_near"] = min(apart(best, r.points) for r in reference)
             row["d_found"] = min(apart(l.points, reference[0].points) for l in plan.loops)
     return row
+
+
+def loop_apart(name: str, loop: np.ndarray, ref: np.ndarray, planes=(), size: float = 1.0) -> float:
+    """The benchmark's distance between loops (n, 3) and ref (m, 3): the
+    symmetric mean closest-point distance to the nearest of ref's mirror
+    images in `planes`, over `size` (on the torus after turning the loop
+    onto each image's azimuth: every meridian is the same loop)."""
+    align = turned_onto if name == "torus" else (lambda l, r: l)
+    return min(polyline_distance(align(loop, im), im) for im in images(ref, planes)) / size
 
 
 def hand_depth_in(mesh: trimesh.Trimesh, plan) -> float:
@@ -469,28 +474,29 @@ def seed_spread(name: str, seeds, symmetry: bool = True) -> dict:
     """How far the clean mesh's best loop moves when only the planner's seed
     changes: Δ best (the benchmark's distance, over the size) between the
     best loops of every pair of seeds. Keys: ``pairs`` (list of floats),
-    ``lengths`` (m, per seed) and ``wraps`` ((width, length) m per seed,
-    :func:`wrapped_section`)."""
+    ``lengths`` (m) and ``wraps`` ((width, length) m, :func:`wrapped_section`)
+    per seed whose plan found a loop, and ``missing`` (seeds that found none)."""
     mesh, _, up, _ = model(name)
     size = float(mesh.extents.max())
     gravity = tuple(-u for u in up)
     planes = symmetry_planes(name) if symmetry else ()
-    best = []
+    found = []
     for seed in seeds:
         plan = cageloop.plan(mesh, seed=seed, gravity=gravity)
-        best.append(plan.loops[0].points if plan.loops else None)
+        found += plan.loops[:1]
         print(f"{name} (seed {seed}): mesh, {len(plan.loops)} loops", file=sys.stderr, flush=True)
-    align = turned_onto if name == "torus" else (lambda loop, ref: loop)
-    found = [b for b in best if b is not None]
-    pairs = [min(polyline_distance(align(a, im), im) for im in images(b, planes)) / size
-             for i, a in enumerate(found) for b in found[i + 1:]]
-    return dict(pairs=pairs, lengths=[loop_length(b) for b in found],
-                wraps=[wrapped_section(mesh, b) for b in found], missing=len(best) - len(found))
+    pairs = [loop_apart(name, a.points, b.points, planes, size) for i, a in enumerate(found) for b in found[i + 1:]]
+    return dict(pairs=pairs, lengths=[b.length for b in found],
+                wraps=[wrapped_section(mesh, b.points) for b in found], missing=len(seeds) - len(found))
 
 
-def loop_length(loop: np.ndarray) -> float:
-    """Length (m) of a closed polyline (n, 3)."""
-    return float(np.linalg.norm(np.roll(loop, -1, axis=0) - loop, axis=1).sum())
+def value_span(values, scale: float, fmt: str) -> str:
+    """'low–high' of values × scale in format fmt, one value when both
+    print alike, '–' for none."""
+    if not values:
+        return "–"
+    low, high = (format(scale * fn(values), fmt) for fn in (min, max))
+    return low if low == high else f"{low}–{high}"
 
 
 def print_seed_spread(models, seeds, markdown: bool, symmetry: bool = True) -> None:
@@ -503,15 +509,11 @@ def print_seed_spread(models, seeds, markdown: bool, symmetry: bool = True) -> N
     for name in models:
         s = seed_spread(name, seeds, symmetry)
         pairs = np.array(s["pairs"], float)
-        def span(values, scale, fmt):
-            low, high = (format(scale * fn(values), fmt) for fn in (min, max)) if values else ("–", "–")
-            return low if low == high else f"{low}–{high}"
-
         widths = [w for w, _ in s["wraps"] if w == w]
         lengths = [l for _, l in s["wraps"] if l == l]
-        wraps = f"{span(widths, 1000, '.1f')} × {span(lengths, 1000, '.1f')}" if widths else "–"
+        wraps = f"{value_span(widths, 1000, '.1f')} × {value_span(lengths, 1000, '.1f')}" if widths else "–"
         stat = lambda fn: f"{fn(pairs):.3f}" if len(pairs) else "–"
-        rows.append([name, f"{len(seeds) - s['missing']}/{len(seeds)}", span(s["lengths"], 1, ".3f"),
+        rows.append([name, f"{len(seeds) - s['missing']}/{len(seeds)}", value_span(s["lengths"], 1, ".3f"),
                      stat(np.median), stat(np.max), f"{int((pairs > 0.05).sum())}/{len(pairs)}", wraps])
     print_rows(header, rows, markdown)
 

@@ -52,12 +52,6 @@ def test_a_loop_that_wraps_nothing_gives_nan(noise_bench):
     assert all(math.isnan(v) for v in noise_bench.wrapped_section(bar, loop))
 
 
-def test_loop_length_of_a_circle(noise_bench):
-    """A 4096-gon of radius 0.1 m: 2π × 0.1 to the polygon's error."""
-    loop = circle((0.0, 0.0, 0.0), (1.0, 1.0, 0.0), 0.1, count=4096)
-    assert noise_bench.loop_length(loop) == pytest.approx(2 * math.pi * 0.1, rel=1e-6)
-
-
 def test_the_torus_best_loop_is_the_same_meridian_for_every_seed(noise_bench):
     """--seed-spread on the benchmark torus (core 0.05 m, tube 0.02 m): every
     seed's best loop is a meridian of the offset torus, 2π(0.02 + r) long,
