@@ -1,12 +1,14 @@
 """Stage 7's tightening (cageloop.loops.tighten, Rust tighten.rs) through the
-Python wrapper: a loop round a cylinder of f against its closed-form length,
-and a loop in a field that cannot hold it given up with a bounded size."""
+Python wrapper, on closed-form fields: a loop round a cylinder of f against
+its closed-form length, a loop in a field that cannot hold it given up with
+a bounded size, and a contractible circle on a sphere that the iteration
+limit leaves sliding."""
 
 import math
 
 import numpy as np
 
-from cageloop.loops import LoopParams, is_loop, tighten
+from cageloop.loops import LoopParams, finish_tightening, is_loop, min_loop_length, tighten
 from cageloop.space import GraspingSpace
 from cageloop.topology import circle
 
@@ -43,3 +45,29 @@ def test_a_loop_the_field_cannot_hold_is_given_up_not_grown():
     assert t["diverged"] and not t["collapsed"] and not is_loop(t)
     assert t["length"] > 3.0 * start
     assert len(t["points"]) <= 3.0 * start / 0.0025 + 1
+
+
+def space_of(distance, half: float, spacing: float, r: float = R) -> GraspingSpace:
+    """G_r = {f ≥ r} for f = `distance`(x, y, z) (metres, from the object's
+    surface) on a cubic grid over [−half, half]³, no hull."""
+    axis = spacing * np.arange(int(round(2 * half / spacing)) + 1) - half
+    f = distance(*np.meshgrid(axis, axis, axis, indexing="ij"))
+    return GraspingSpace(np.full(3, -half), spacing, f, f >= r, np.zeros((0, 4)), r)
+
+
+def ball(x, y, z):
+    """Distance from a sphere of 50 mm radius at the origin."""
+    return np.sqrt(x * x + y * y + z * z) - 0.05
+
+
+def test_a_contractible_circle_left_sliding_is_tightened_until_it_collapses():
+    # a grid as fine as a sphere's at 100³: the Laplacian steps move a
+    # circle of the offset sphere (radius 62.5 mm) so little that it is
+    # still 0.22 m long at the iteration limit, a "loop" the plan reported
+    space = space_of(ball, 0.08, 0.00125)
+    p, shortest = LoopParams(), min_loop_length(R)
+    small = circle([0, 0, 0.05], [0, 0, 1], math.sqrt(0.0625 ** 2 - 0.05 ** 2), 200)
+    (t,) = tighten(space, [small], 0.5 * space.spacing, 2, p, shortest)
+    assert is_loop(t) and not t["converged"] and t["length"] > 0.2
+    (done,) = finish_tightening(space, [t], p, shortest)
+    assert done["collapsed"]

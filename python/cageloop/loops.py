@@ -10,7 +10,10 @@ each through two different lower components. Here the raw loops are
    finely once duplicates are merged (Laplacian shortening alternated
    with projection onto {f ≥ r} ∩ H_r) — loops that enclose nothing collapse
    and are dropped: together with the separation test in the tracer this is
-   the paper's "locally shortest" filter (Definition 2), also at p;
+   the paper's "locally shortest" filter (Definition 2), also at p; a
+   loop still moving when the iteration limit is reached is tightened on
+   from a coarser level, and dropped if it still does not settle
+   (:func:`finish_tightening`);
 2. kept when no longer than 4h (the sweep of 2h finds all of those);
 3. merged when two are the same loop found from different base points
    (symmetric mean closest-point distance below a voxel and a half, and,
@@ -92,6 +95,12 @@ class LoopParams:
     vertex_spacing_voxels: float = 0.5   # phase B: merged loops, levels 1 and 0.5 voxel
     max_iterations: int = 300
     tolerance: float = 2e-4
+    # loops phase B leaves still moving at max_iterations are tightened on
+    # from a coarser level: at 100³ a small circle on a sphere (contractible)
+    # took 1,000–2,800 more steps at 0.5 voxel, 3 levels (2, 1, 0.5 voxel)
+    # collapse it in well under 1,000
+    finish_levels: int = 3
+    finish_iterations: int = 1000
     merge_voxels: float = 1.5
     raw_merge_voxels: float = 2.0
     # tightened copies of one loop agree in length to 1-3% (measured over
@@ -161,11 +170,13 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
                        raw_loops[i].from_maximum, raw_loops[i].critical, raw_loops[i].base) for i in ok]
     merged = merge_duplicates(candidates, 2 * p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
     fine = tighten(space, [l.points for l in merged], p.vertex_spacing_voxels * vox, 2, p, min_length)
+    fine = finish_tightening(space, fine, p, min_length)
+    stats["unconverged"] = sum(is_loop(t) and not t["converged"] for t in fine)
     for loop, t in zip(merged, fine):
         loop.points, loop.length = t["points"], t["length"]
         loop.violation = t["violation"]
     stats["diverged"] += sum(t["diverged"] for t in fine)
-    merged = [l for l, t in zip(merged, fine) if is_loop(t) and t["length"] <= 4 * finger_length]
+    merged = [l for l, t in zip(merged, fine) if is_loop(t) and t["converged"] and t["length"] <= 4 * finger_length]
     merged = merge_duplicates(merged, p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
     stats["distinct"] = len(merged)
     timings["tighten and merge"] = time.perf_counter() - clock
@@ -230,6 +241,27 @@ def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: L
                                [np.ascontiguousarray(l, dtype=np.float64) for l in loops],
                                spacing, levels, max_iterations or p.max_iterations, p.tolerance,
                                min_length)
+
+
+def finish_tightening(space: GraspingSpace, results: list, p: LoopParams, min_length: float) -> list:
+    """Results of :func:`tighten` with every loop that stopped at the
+    iteration limit still moving tightened on, coarse to fine
+    (:attr:`LoopParams.finish_levels`), from where it stopped.
+
+    Laplacian shortening moves a polyline of n vertices by O(1/n²) per
+    step, so at fine grids a loop that encloses nothing can still be
+    sliding when the limit is reached and would be reported as a caging
+    loop (at 100³ the best loop of a sphere was a 0.14 m small circle).
+    Loops still unconverged after this are left marked so."""
+    todo = [i for i, t in enumerate(results) if is_loop(t) and not t["converged"]]
+    if not todo:
+        return results
+    again = tighten(space, [results[i]["points"] for i in todo], p.vertex_spacing_voxels * space.spacing,
+                    p.finish_levels, p, min_length, max_iterations=p.finish_iterations)
+    results = list(results)
+    for i, t in zip(todo, again):
+        results[i] = t
+    return results
 
 
 def is_loop(tightened: dict) -> bool:

@@ -128,7 +128,9 @@ class Plan:
         slid towards the centre of gravity (``slid``) and the distinct loops
         after the slide (``distinct_after_slide``), and the loops dropped
         because tightening left them outside G_r (``off_space``: a pinch
-        narrower than a voxel, see :class:`cageloop.loops.LoopParams`).
+        narrower than a voxel, see :class:`cageloop.loops.LoopParams`) or
+        still moving (``unconverged``: see
+        :func:`cageloop.loops.finish_tightening`).
     timings : dict
         Seconds per stage.
     message : str
