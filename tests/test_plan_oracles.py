@@ -37,6 +37,7 @@ def test_torus_best_loop_threads_the_hole_with_the_exact_length(torus_plan):
 def test_every_torus_loop_links_the_core_circle(torus_plan):
     for loop in torus_plan.loops:
         assert round(abs(linking_number(loop.points, core_circle()))) == 1
+        assert loop.stable
 
 
 def test_fingers_thicker_than_the_hole_never_thread_it():
@@ -48,10 +49,11 @@ def test_fingers_thicker_than_the_hole_never_thread_it():
 
 def test_sphere_loops_are_great_circles_of_the_offset_sphere():
     plan = cageloop.plan(sphere(0.05))
-    assert plan.loops
+    assert plan.loops and "unstable" in plan.message
     exact = 2 * math.pi * (0.05 + R_BH8)
     for loop in plan.loops:
         assert abs(loop.length - exact) / exact < 0.05
+        assert not loop.stable  # the design notes' oracle: the paper's unstable grasp
         # a great circle: its centre is the sphere's centre
         assert np.linalg.norm(loop.points.mean(axis=0)) < 0.1 * 0.05
 

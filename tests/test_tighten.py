@@ -1,14 +1,16 @@
 """Stage 7's tightening (cageloop.loops.tighten, Rust tighten.rs) through the
-Python wrapper, on closed-form fields: a loop round a cylinder of f against
-its closed-form length, a loop in a field that cannot hold it given up with
-a bounded size, and a contractible circle on a sphere that the iteration
-limit leaves sliding."""
+Python wrapper, and stage 8's stability probe, on closed-form fields: a loop
+round a cylinder of f against its closed-form length, a loop in a field
+that cannot hold it given up with a bounded size, a contractible circle on
+a sphere that the iteration limit leaves sliding, and the stable and
+unstable loops of a sphere and a torus."""
 
 import math
 
 import numpy as np
 
-from cageloop.loops import LoopParams, finish_tightening, is_loop, min_loop_length, tighten
+from cageloop.loops import (Loop, LoopParams, finish_tightening, is_loop, is_stable, min_loop_length,
+                            tighten)
 from cageloop.space import GraspingSpace
 from cageloop.topology import circle
 
@@ -60,6 +62,17 @@ def ball(x, y, z):
     return np.sqrt(x * x + y * y + z * z) - 0.05
 
 
+def ring(x, y, z):
+    """Distance from a torus about z: core radius 50 mm, tube 20 mm."""
+    return np.sqrt((np.hypot(x, y) - 0.05) ** 2 + z * z) - 0.02
+
+
+def tightened_loop(space: GraspingSpace, points: np.ndarray) -> Loop:
+    (t,) = tighten(space, [points], 0.5 * space.spacing, 2, LoopParams(), min_loop_length(space.r))
+    assert is_loop(t)
+    return Loop(t["points"], t["length"], True, 1)
+
+
 def test_a_contractible_circle_left_sliding_is_tightened_until_it_collapses():
     # a grid as fine as a sphere's at 100³: the Laplacian steps move a
     # circle of the offset sphere (radius 62.5 mm) so little that it is
@@ -71,3 +84,35 @@ def test_a_contractible_circle_left_sliding_is_tightened_until_it_collapses():
     assert is_loop(t) and not t["converged"] and t["length"] > 0.2
     (done,) = finish_tightening(space, [t], p, shortest)
     assert done["collapsed"]
+
+
+def test_a_great_circle_of_a_sphere_is_unstable():
+    # §III-A: a great circle round a sphere is the unstable kind. Shifted by
+    # 1.5 voxels it shortens by δ²/2R² = 0.2%, within the probe's scatter;
+    # the girth probe's 0.15 R shortens it by 1.1% on both sides
+    space = space_of(ball, 0.08, 0.0027)
+    loop = tightened_loop(space, circle([0, 0, 0], [0.3, 0.2, 0.93], 0.0625, 200))
+    assert abs(loop.length - 2 * math.pi * 0.0625) / (2 * math.pi * 0.0625) < 0.01
+    shortest = min_loop_length(R)
+    assert not is_stable(space, loop, LoopParams(), shortest)
+    assert is_stable(space, loop, LoopParams(probe_girth_fraction=0.0, probe_girth_levels=1), shortest)
+
+
+def test_a_torus_meridian_is_stable_and_a_loop_round_its_outside_is_not():
+    space = space_of(ring, 0.09, 0.0034)
+    shortest, tube = min_loop_length(R), 0.02 + R
+    meridian = tightened_loop(space, circle([0.05, 0, 0], [0, 1, 0], tube, 200))
+    assert abs(meridian.length - 2 * math.pi * tube) / (2 * math.pi * tube) < 0.01
+    assert is_stable(space, meridian, LoopParams(), shortest)
+    # round both tube sections in the xz plane: 4 × 50 mm + 2π(a + r); moved
+    # along y either way it meets thinner sections and gets shorter
+    straight = np.linspace(-0.05, 0.05, 60)
+    turn = np.linspace(np.pi / 2, -np.pi / 2, 60)
+    outside = np.concatenate([np.c_[straight, 0 * straight, tube + 0 * straight],
+                              np.c_[0.05 + tube * np.cos(turn), 0 * turn, tube * np.sin(turn)],
+                              np.c_[-straight, 0 * straight, -tube + 0 * straight],
+                              np.c_[-0.05 - tube * np.cos(turn), 0 * turn, -tube * np.sin(turn)]])
+    loop = tightened_loop(space, outside)
+    exact = 4 * 0.05 + 2 * math.pi * tube
+    assert abs(loop.length - exact) / exact < 0.01
+    assert not is_stable(space, loop, LoopParams(), shortest)

@@ -18,12 +18,14 @@ each through two different lower components. Here the raw loops are
 3. merged when two are the same loop found from different base points
    (symmetric mean closest-point distance below a voxel and a half, and,
    once tightened, lengths within :attr:`LoopParams.merge_length_ratio`);
-4. probed for stability: the loop is shifted by ±1.5 voxels along the normal
-   of its best-fit plane and re-tightened; if either side comes back shorter
-   the loop holds only by symmetry (a great circle of a sphere, a loop round
-   the outside of a torus): the paper's *unstable* kind. Unstable loops are
-   reported only when no stable loop exists (then they are the paper's
-   acceptable unstable grasps, as on a sphere);
+4. probed for stability (:func:`is_stable`): the loop is shifted both ways
+   along the normal of its best-fit plane and re-tightened. If either side
+   comes back shorter after ±1.5 voxels, or both sides after a shift of
+   0.15 of its radius, the loop can be shortened by a slight perturbation
+   (a great circle of a sphere, a loop round the outside of a torus): the
+   paper's *unstable* kind. Unstable loops are reported only when no
+   stable loop exists (then they are the paper's acceptable unstable
+   grasps, as on a sphere);
 5. slid towards the object's centre of gravity, when one is given, as far
    as they go keeping their length (within 1%): a loop round a uniform
    bar is as short anywhere along it, and where it sits would otherwise
@@ -110,6 +112,13 @@ class LoopParams:
     merge_length_ratio: float = 0.05
     probe_voxels: float = 1.5
     probe_shortening: float = 0.004  # relative length drop that marks a loop unstable
+    # the girth-maximum probe: shift by this fraction of the loop's radius
+    # L/2π (at least probe_voxels), tightened on over these levels. A great
+    # circle shifted by δ shortens by δ²/2R², 1.1% at 0.15 R: a shift of
+    # 1.5 voxels (0.2% on a sphere filling a 50³ grid) is lost in the
+    # probe's own scatter of ±0.3%
+    probe_girth_fraction: float = 0.15
+    probe_girth_levels: int = 3
     slide_voxels: float = 1.0        # step of the slide towards the centre of gravity
     # a sliding loop keeps its starting length to within this fraction: the
     # Tweezers' arms vary by 1.2% in girth over 10 cm; a loop slipping off
@@ -374,11 +383,35 @@ def survives(space: GraspingSpace, loops: list, grown: float, p: LoopParams, min
 
 
 def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float) -> bool:
-    """Shift ±δ along the plane normal, re-tighten, compare lengths."""
+    """Whether no slight perturbation shortens `loop` (§III-A's stable grasp).
+
+    Two probes shift the loop both ways along the normal of its best-fit
+    plane and tighten the shifted copies beside the loop itself:
+
+    1. by :attr:`LoopParams.probe_voxels`: either side coming back shorter
+       (by more than :attr:`LoopParams.probe_shortening`) means the loop
+       slides, off a taper or the end of a part;
+    2. by :attr:`LoopParams.probe_girth_fraction` of its radius, coarse to
+       fine: both sides coming back shorter means the loop sits on a girth
+       maximum, a great circle of a sphere or a loop round the outside of a
+       torus, which the small shift cannot tell from a neutral loop.
+    """
     n = plane_normal(loop.points)
-    delta = p.probe_voxels * space.spacing
-    probes = [loop.points, loop.points + delta * n, loop.points - delta * n]
-    res = tighten(space, probes, p.vertex_spacing_voxels * space.spacing, 1, p, min_length, max_iterations=60)
+    spacing = p.vertex_spacing_voxels * space.spacing
+    small = p.probe_voxels * space.spacing
+    if min(shifted_lengths(space, loop.points, n, small, spacing, 1, p, min_length)) < 1 - p.probe_shortening:
+        return False
+    large = max(small, p.probe_girth_fraction * loop.length / (2 * np.pi))
+    both = shifted_lengths(space, loop.points, n, large, spacing, p.probe_girth_levels, p, min_length)
+    return max(both) >= 1 - p.probe_shortening
+
+
+def shifted_lengths(space: GraspingSpace, points: np.ndarray, normal: np.ndarray, shift: float, spacing: float,
+                    levels: int, p: LoopParams, min_length: float) -> tuple:
+    """Lengths of `points` (k, 3) shifted by ±`shift` metres along `normal`
+    (3,) and tightened (60 steps per level), over the length of the loop
+    itself tightened alike; 0 for a copy that collapsed or diverged."""
+    res = tighten(space, [points, points + shift * normal, points - shift * normal], spacing, levels, p,
+                  min_length, max_iterations=60)
     ref = res[0]["length"]
-    shifted = [t["length"] if is_loop(t) else 0.0 for t in res[1:]]
-    return min(shifted) >= ref * (1 - p.probe_shortening)
+    return tuple(t["length"] / ref if is_loop(t) else 0.0 for t in res[1:])
