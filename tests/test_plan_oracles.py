@@ -58,6 +58,17 @@ def test_sphere_loops_are_great_circles_of_the_offset_sphere():
         assert np.linalg.norm(loop.points.mean(axis=0)) < 0.1 * 0.05
 
 
+def test_sphere_loops_are_unstable_great_circles_on_a_finer_grid_too():
+    # at 100³ the tightening used to stop circles 5–9% short of a great
+    # circle, or a 0.14 m contractible one, and call them stable loops
+    plan = cageloop.plan(sphere(0.05), resolution=100)
+    assert plan.loops and "unstable" in plan.message
+    exact = 2 * math.pi * (0.05 + R_BH8)
+    for loop in plan.loops:
+        assert abs(loop.length - exact) / exact < 0.01
+        assert not loop.stable
+
+
 def clearance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """Distance (n,) from points to the exact mesh surface."""
     _, dist, _ = trimesh.proximity.closest_point(mesh, points)

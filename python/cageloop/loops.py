@@ -42,7 +42,7 @@ each through two different lower components. Here the raw loops are
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -93,7 +93,7 @@ class LoopParams:
     min_separation_voxels: float = 2.5
     suppress_voxels: float = 2.0
     max_per_base: int = 3
-    coarse_spacing_voxels: float = 2.0   # phase A: every raw loop, levels 4 and 2 voxels
+    coarse_spacing_voxels: float = 2.0   # phase A: every raw loop, levels 4 and 2 voxels (at 50³: coarse_flow)
     vertex_spacing_voxels: float = 0.5   # phase B: merged loops, levels 1 and 0.5 voxel
     max_iterations: int = 300
     tolerance: float = 2e-4
@@ -170,7 +170,9 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
                                             raw["base"])]
     raw_loops = merge_duplicates(raw_loops, p.raw_merge_voxels * vox, samples=32)
     stats["raw_distinct"] = len(raw_loops)
-    coarse = tighten(space, [l.points for l in raw_loops], p.coarse_spacing_voxels * vox, 2, p, min_length)
+    levels, coarse_p = coarse_flow(space, p)
+    coarse = tighten(space, [l.points for l in raw_loops], p.coarse_spacing_voxels * vox, levels, coarse_p,
+                     min_length)
     ok = [i for i, t in enumerate(coarse) if is_loop(t) and t["length"] <= 4.2 * finger_length]
     stats["collapsed"] = sum(t["collapsed"] for t in coarse)
     stats["diverged"] = sum(t["diverged"] for t in coarse)
@@ -250,6 +252,30 @@ def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: L
                                [np.ascontiguousarray(l, dtype=np.float64) for l in loops],
                                spacing, levels, max_iterations or p.max_iterations, p.tolerance,
                                min_length)
+
+
+#: Cells along the longest axis of a 50³ grid (50, the corner cell and three
+#: margin cells on each side: :func:`cageloop.space.grid_for`), the grid
+#: phase A's levels, tolerance and iteration limit were set on.
+REFERENCE_CELLS = 57
+
+
+def coarse_flow(space: GraspingSpace, p: LoopParams) -> tuple:
+    """(levels, params) of phase A, the coarse tightening of every raw loop,
+    on `space`: on a grid finer than 50³, one more level per doubling (so
+    the coarsest vertex spacing stays about the same in metres), and the
+    tolerance divided and the iteration limit multiplied by k² for a grid k
+    times finer. A Laplacian step at vertex spacing h moves a loop by about
+    h²κ/2 (κ its curvature in G_r): without this, at 100³ loops that enclose
+    nothing, or circles round a sphere 5–9% short of a great circle, were
+    still sliding when the tolerance called them converged. Unchanged at
+    50³ and below."""
+    ratio = max(space.shape) / REFERENCE_CELLS
+    if ratio <= 1.0:
+        return 2, p
+    k2 = ratio ** 2
+    levels = 2 + max(0, int(round(np.log2(ratio))))
+    return levels, replace(p, tolerance=p.tolerance / k2, max_iterations=int(round(p.max_iterations * k2)))
 
 
 def finish_tightening(space: GraspingSpace, results: list, p: LoopParams, min_length: float) -> list:
