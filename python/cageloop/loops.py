@@ -48,7 +48,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import _core
-from .space import GraspingSpace
+from .space import GraspingSpace, cells_along_longest
 from .topology import plane_normal
 
 
@@ -254,10 +254,9 @@ def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: L
                                min_length)
 
 
-#: Cells along the longest axis of a 50³ grid (50, the corner cell and three
-#: margin cells on each side: :func:`cageloop.space.grid_for`), the grid
-#: phase A's levels, tolerance and iteration limit were set on.
-REFERENCE_CELLS = 57
+#: Cells along the longest axis of a 50³ grid, the grid phase A's levels,
+#: tolerance and iteration limit were set on.
+REFERENCE_CELLS = cells_along_longest(50)
 
 
 def coarse_flow(space: GraspingSpace, p: LoopParams) -> tuple:

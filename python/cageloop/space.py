@@ -64,7 +64,16 @@ class GraspingSpace:
         return _centres(self.origin, self.spacing, self.shape)
 
 
-def grid_for(bounds: np.ndarray, r: float, resolution: int, margin_cells: int = 3):
+#: Cells added beyond the box of S_r on every side of the grid.
+MARGIN_CELLS = 3
+
+
+def cells_along_longest(resolution: int, margin_cells: int = MARGIN_CELLS) -> int:
+    """Cells of :func:`grid_for`'s grid along the box's longest axis."""
+    return resolution + 1 + 2 * margin_cells
+
+
+def grid_for(bounds: np.ndarray, r: float, resolution: int, margin_cells: int = MARGIN_CELLS):
     """Origin, spacing and shape of a grid with `resolution` cells along the
     longest axis of the box of S_r (object bounds (2, 3) grown by r), plus
     `margin_cells` on every side."""
