@@ -58,10 +58,13 @@ def test_sphere_loops_are_great_circles_of_the_offset_sphere():
         assert np.linalg.norm(loop.points.mean(axis=0)) < 0.1 * 0.05
 
 
-def test_sphere_loops_are_unstable_great_circles_on_a_finer_grid_too():
+@pytest.mark.parametrize("resolution", [70, 100])
+def test_sphere_loops_are_unstable_great_circles_on_finer_grids_too(resolution):
     # at 100³ the tightening used to stop circles 5–9% short of a great
-    # circle, or a 0.14 m contractible one, and call them stable loops
-    plan = cageloop.plan(sphere(0.05), resolution=100)
+    # circle, or a 0.14 m contractible one, and call them stable loops; at
+    # 60³–70³ it left great circles 3–5 mm off the centre, which the girth
+    # probe called stable, and a contractible circle 20 mm off it
+    plan = cageloop.plan(sphere(0.05), resolution=resolution)
     assert plan.loops and "unstable" in plan.message
     exact = 2 * math.pi * (0.05 + R_BH8)
     for loop in plan.loops:

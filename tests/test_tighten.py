@@ -3,14 +3,15 @@ Python wrapper, and stage 8's stability probe, on closed-form fields: a loop
 round a cylinder of f against its closed-form length, a loop in a field
 that cannot hold it given up with a bounded size, a contractible circle on
 a sphere that the iteration limit leaves sliding, and the stable and
-unstable loops of a sphere and a torus."""
+unstable loops of a sphere and a torus, among them a circle left a little
+off a sphere's great circle."""
 
 import math
 
 import numpy as np
 
-from cageloop.loops import (Loop, LoopParams, finish_tightening, is_loop, is_stable, min_loop_length,
-                            tighten)
+from cageloop.loops import (Loop, LoopParams, bends_like_a_parabola, finish_tightening, is_loop, is_stable,
+                            min_loop_length, peaks_between, shifted_lengths, tighten)
 from cageloop.space import GraspingSpace
 from cageloop.topology import circle
 
@@ -96,6 +97,57 @@ def test_a_great_circle_of_a_sphere_is_unstable():
     shortest = min_loop_length(R)
     assert not is_stable(space, loop, LoopParams(), shortest)
     assert is_stable(space, loop, LoopParams(probe_girth_fraction=0.0, probe_girth_levels=1), shortest)
+
+
+def test_a_circle_left_off_a_great_circle_is_unstable():
+    # tightening stops great circles of a sphere 3–5 mm off its centre on a
+    # 60³–70³ grid (their creep off the ridge is too slow to see). One 4 mm
+    # off, at 70³ spacing: shifted by 1.5 voxels it shortens by 0.27% one
+    # way and lengthens the other, and by 0.15 R it shortens by 2.1% one way
+    # but only 0.16% the other, which the both-sides rule read as stable
+    space = space_of(ball, 0.08, 0.0017)
+    off, radius = 0.004, 0.0625
+    small = math.sqrt(radius ** 2 - off ** 2)
+    loop = Loop(circle([0, 0, off], [0, 0, 1], small, 200), 2 * math.pi * small, True, 1)
+    p, shortest = LoopParams(), min_loop_length(R)
+    shift = p.probe_girth_fraction * loop.length / (2 * math.pi)
+    plus, minus = shifted_lengths(space, loop.points, np.array([0.0, 0, 1]), shift, 0.5 * space.spacing,
+                                  p.probe_girth_levels, p, shortest)
+    assert min(plus, minus) < 1 - p.probe_shortening < max(plus, minus)  # not both sides
+    assert not is_stable(space, loop, p, shortest)
+
+
+def exact_circle_lengths(length_at, shift: float) -> tuple:
+    """(plus, minus) at ±shift and (plus, minus) at ±shift/2, relative to
+    length_at(0), from a closed-form length of the loop moved by z."""
+    at = lambda z: length_at(z) / length_at(0.0)
+    return (at(shift), at(-shift)), (at(shift / 2), at(-shift / 2))
+
+
+def test_the_three_lengths_tell_a_ridge_from_a_plateau_beside_a_drop():
+    # a circle 4 mm above a great circle of a sphere of radius R (length ∝
+    # the circle's radius √(R² − z²)) and a circle round a cylinder of
+    # radius R that becomes a 45° cone 0.6 s above it (flat to +s/2, then
+    # shorter): both bend down across ±s, only the first like a parabola
+    big, shortening = 0.0625, LoopParams().probe_shortening
+    s = 0.15 * big
+    ridge = exact_circle_lengths(lambda z: math.sqrt(big ** 2 - (z + 0.004) ** 2), s)
+    plateau = exact_circle_lengths(lambda z: big - max(0.0, z - 0.6 * s), s)
+    for full, half in (ridge, plateau):
+        assert max(full) > 1 - shortening and peaks_between(*full, shortening)
+    assert bends_like_a_parabola(ridge[1], ridge[0])
+    assert not bends_like_a_parabola(plateau[1], plateau[0])
+    # a girth maximum 0.5 s from the loop, and flanks of ones 0.85 s and 1.5 s away
+    assert peaks_between(*parabola_lengths(0.5), shortening)
+    assert not peaks_between(*parabola_lengths(0.85), shortening)
+    assert not peaks_between(*parabola_lengths(1.5), shortening)
+
+
+def parabola_lengths(peak: float, bend: float = 0.01) -> tuple:
+    """(plus, minus): lengths at ±s, relative to the length at 0, of loops
+    whose length is 1 − bend·(u − peak)² + bend·peak² at shifts u·s."""
+    at = lambda u: 1 - bend * ((u - peak) ** 2 - peak ** 2)
+    return at(1.0), at(-1.0)
 
 
 def test_a_torus_meridian_is_stable_and_a_loop_round_its_outside_is_not():

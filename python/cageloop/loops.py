@@ -20,10 +20,10 @@ each through two different lower components. Here the raw loops are
    once tightened, lengths within :attr:`LoopParams.merge_length_ratio`);
 4. probed for stability (:func:`is_stable`): the loop is shifted both ways
    along the normal of its best-fit plane and re-tightened. If either side
-   comes back shorter after ±1.5 voxels, or both sides after a shift of
-   0.15 of its radius, the loop can be shortened by a slight perturbation
-   (a great circle of a sphere, a loop round the outside of a torus): the
-   paper's *unstable* kind. Unstable loops are reported only when no
+   comes back shorter after ±1.5 voxels, or the lengths after a shift of
+   0.15 of its radius peak between the two sides, the loop can be
+   shortened by a slight perturbation (a great circle of a sphere, a loop
+   round the outside of a torus): the paper's *unstable* kind. Unstable loops are reported only when no
    stable loop exists (then they are the paper's acceptable unstable
    grasps, as on a sphere);
 5. slid towards the object's centre of gravity, when one is given, as far
@@ -261,8 +261,10 @@ REFERENCE_CELLS = cells_along_longest(50)
 
 def coarse_flow(space: GraspingSpace, p: LoopParams) -> tuple:
     """(levels, params) of phase A, the coarse tightening of every raw loop,
-    on `space`: on a grid finer than 50³, one more level per doubling (so
-    the coarsest vertex spacing stays about the same in metres), and the
+    on `space`: on a grid finer than 50³, one more level per doubling or
+    part of one (so the coarsest vertex spacing is never finer in metres
+    than at 50³: with the levels rounded instead, at 70³ a circle 20 mm
+    off a sphere's centre was still creeping when called converged), and the
     tolerance divided and the iteration limit multiplied by k² for a grid k
     times finer. A Laplacian step at vertex spacing h moves a loop by about
     h²κ/2 (κ its curvature in G_r): without this, at 100³ loops that enclose
@@ -273,7 +275,7 @@ def coarse_flow(space: GraspingSpace, p: LoopParams) -> tuple:
     if ratio <= 1.0:
         return 2, p
     k2 = ratio ** 2
-    levels = 2 + max(0, int(round(np.log2(ratio))))
+    levels = 2 + int(np.ceil(np.log2(ratio)))
     return levels, replace(p, tolerance=p.tolerance / k2, max_iterations=int(round(p.max_iterations * k2)))
 
 
@@ -417,9 +419,12 @@ def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float
        (by more than :attr:`LoopParams.probe_shortening`) means the loop
        slides, off a taper or the end of a part;
     2. by :attr:`LoopParams.probe_girth_fraction` of its radius, coarse to
-       fine: both sides coming back shorter means the loop sits on a girth
-       maximum, a great circle of a sphere or a loop round the outside of a
-       torus, which the small shift cannot tell from a neutral loop.
+       fine: both sides shorter, or lengths that peak between the sides
+       (:func:`peaks_between`) and bend like a parabola when shifted half
+       as far (:func:`bends_like_a_parabola`), mean the loop sits on a
+       girth maximum, a great circle of a sphere or a loop round the
+       outside of a torus, which the small shift cannot tell from a
+       neutral loop.
     """
     n = plane_normal(loop.points)
     spacing = p.vertex_spacing_voxels * space.spacing
@@ -427,8 +432,58 @@ def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float
     if min(shifted_lengths(space, loop.points, n, small, spacing, 1, p, min_length)) < 1 - p.probe_shortening:
         return False
     large = max(small, p.probe_girth_fraction * loop.length / (2 * np.pi))
-    both = shifted_lengths(space, loop.points, n, large, spacing, p.probe_girth_levels, p, min_length)
-    return max(both) >= 1 - p.probe_shortening
+    full = shifted_lengths(space, loop.points, n, large, spacing, p.probe_girth_levels, p, min_length)
+    if max(full) < 1 - p.probe_shortening:  # both sides shorter
+        return False
+    if not peaks_between(*full, p.probe_shortening):
+        return True
+    half = shifted_lengths(space, loop.points, n, large / 2, spacing, p.probe_girth_levels, p, min_length)
+    return not bends_like_a_parabola(half, full)
+
+
+#: How near the loop (in shifts s) the parabola of :func:`peaks_between`
+#: must peak.
+PEAK_WITHIN = 0.75
+
+
+def peaks_between(plus: float, minus: float, shortening: float) -> bool:
+    """Whether the parabola through 1 at 0 and the lengths ``plus`` and
+    ``minus`` (relative to the loop's own) of the loop shifted by ±s bends
+    down by more than ``shortening`` at ±s (their mean is that much shorter)
+    and peaks within :data:`PEAK_WITHIN` s of the loop: a loop left a
+    little off a girth maximum.
+
+    A circle 4 mm above a sphere's great circle, still creeping when
+    tightening stops on a 60³ grid, comes back 2.3% shorter on one side and
+    only 0.2% on the other (peak 0.4 s away; 0.5 s at 70³, 5 mm). Loops on
+    a flank bend down as much but peak farther: in the fit of Fertility's
+    cloud at noise 0.01 (seed 1) its clean best loop, 1.9% shorter one way
+    and 0.5% longer the other, peaks 0.85 s away; one in a dip of the clean
+    mesh, 1.6% shorter and 0.8% longer, 1.5 s away. A copy that collapsed
+    (0) gives no parabola.
+    """
+    if min(plus, minus) == 0.0:
+        return False
+    bend = (plus + minus) / 2 - 1  # the parabola b·u + c·u² at u = ±1: c = bend, b = slope
+    slope = (plus - minus) / 2
+    return bend < -shortening and abs(slope) <= 2 * PEAK_WITHIN * -bend  # |peak| = |b| / 2|c|
+
+
+
+#: A parabola bends at half the shift a quarter as much as at the shift; a
+#: loop on a plateau beside a drop (one of Yoga's: flat to ±s/2, then 4.6%
+#: shorter on one side) bends a fifteenth as much. Below this fraction the
+#: three lengths of :func:`peaks_between` are not read as a girth maximum.
+PARABOLA_HALF_BEND = 1 / 8
+
+
+def bends_like_a_parabola(half: tuple, full: tuple) -> bool:
+    """Whether the loop's lengths shifted by ±s/2 (``half``, a pair relative
+    to its own) bend down at least :data:`PARABOLA_HALF_BEND` as much as
+    those shifted by ±s (``full``), as they do across a girth maximum."""
+    if min(half) == 0.0:
+        return False
+    return 1 - sum(half) / 2 >= PARABOLA_HALF_BEND * (1 - sum(full) / 2)
 
 
 def shifted_lengths(space: GraspingSpace, points: np.ndarray, normal: np.ndarray, shift: float, spacing: float,
