@@ -639,12 +639,11 @@ def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
 NEIGHBOURHOODS = (30, 60, 120, 240)
 
 
-def _neighbourhoods(points: np.ndarray, k: int, query: np.ndarray | None = None, chunk: int = 20000):
-    """Yield (start, centroids (m, 3), normals (m, 3), thickness (m,),
-    radius (m,)) of the k-nearest-neighbour sets of the query points (all
-    points by default), ``chunk`` queries at a time. ``thickness`` is the RMS
-    distance of the neighbours from their best-fit plane, ``radius`` the
-    distance to the farthest of them; the normal is unoriented."""
+def _principal_axes(points: np.ndarray, k: int, query: np.ndarray | None = None, chunk: int = 20000):
+    """Yield (start, centroid (m, 3), eigenvalues (m, 3) ascending, metres²,
+    eigenvectors (m, 3, 3) as columns, distance to the k-th neighbour (m,))
+    of the covariance of the k-nearest-neighbour sets of the query points
+    (all points by default), ``chunk`` queries at a time."""
     tree = cKDTree(points)
     query = points if query is None else query
     for s in range(0, len(query), chunk):
@@ -653,7 +652,17 @@ def _neighbourhoods(points: np.ndarray, k: int, query: np.ndarray | None = None,
         centroid = nb.mean(axis=1)
         nb = nb - centroid[:, None, :]
         vals, vecs = np.linalg.eigh(np.matmul(nb.transpose(0, 2, 1), nb) / k)
-        yield s, centroid, vecs[:, :, 0], np.sqrt(np.maximum(vals[:, 0], 0.0)), dist[:, -1]
+        yield s, centroid, vals, vecs, dist[:, -1]
+
+
+def _neighbourhoods(points: np.ndarray, k: int, query: np.ndarray | None = None, chunk: int = 20000):
+    """Yield (start, centroids (m, 3), normals (m, 3), thickness (m,),
+    radius (m,)) of the k-nearest-neighbour sets of the query points (all
+    points by default), ``chunk`` queries at a time. ``thickness`` is the RMS
+    distance of the neighbours from their best-fit plane, ``radius`` the
+    distance to the farthest of them; the normal is unoriented."""
+    for s, centroid, vals, vecs, radius in _principal_axes(points, k, query, chunk):
+        yield s, centroid, vecs[:, :, 0], np.sqrt(np.maximum(vals[:, 0], 0.0)), radius
 
 
 def neighbourhood_size(points: np.ndarray, sizes=NEIGHBOURHOODS, ratio: float = 4.0,
@@ -717,19 +726,58 @@ def estimate_normals(points: np.ndarray, k: int = NORMAL_NEIGHBOURS) -> np.ndarr
     return normals
 
 
-def project_to_planes(points: np.ndarray, k: int) -> tuple:
+#: A neighbourhood is read as a piece of a thin tube (a limb thinner than
+#: the noise is wide) when its covariance is round across, smallest over
+#: middle eigenvalue above TUBE_ROUNDNESS, and long, middle over largest
+#: below TUBE_ELONGATION. Its best-fit plane then cuts along the tube at a
+#: random angle; the direction from the tube's axis is the better normal.
+#: Measured on Yoga's cloud at noise 0.03 (seed 0, k = 240), against the
+#: normal of the true mesh at each point's closest point: 7% of the points
+#: are read so, 44% of those within 20 mm of the clean best loop round its
+#: limb, and there their normals are off by 16° median instead of 34° (12°
+#: instead of 21° elsewhere). Only very noisy clouds (:func:`prepare`'s
+#: ``stray_noise``) are read for tubes. Measured and not kept: 0.6 for the
+#: roundness (10% of Yoga's points, 15% of the Tweezers', 14% of
+#: Fertility's at seed 3) with every cloud read for tubes: the Tweezers'
+#: clean best loop was lost at noise 0.03 in two seeds of 3–5 instead of
+#: one, and Fertility's at noise 0.01 in two instead of one.
+TUBE_ROUNDNESS = 0.7
+TUBE_ELONGATION = 0.7
+
+
+def project_to_planes(points: np.ndarray, k: int, tubes: bool = False) -> tuple:
     """Denoised points (n, 3) and unoriented normals (n, 3): every point
     moved along the normal onto the best-fit plane of its k nearest
     neighbours (one step of a moving-least-squares projection, which
     divides Gaussian noise by about √k and flattens curvature below the
-    neighbourhood's width)."""
+    neighbourhood's width). With ``tubes``, where the neighbourhood is a
+    piece of a thin tube (:data:`TUBE_ROUNDNESS`, :data:`TUBE_ELONGATION`)
+    the normal is the point's direction from the tube's axis instead."""
     points = np.asarray(points, dtype=np.float64)
     out, normals = np.empty_like(points), np.empty_like(points)
-    for s, centroid, n, _, _ in _neighbourhoods(points, int(min(k, len(points)))):
-        p = points[s:s + len(n)]
+    for s, centroid, vals, vecs, _ in _principal_axes(points, int(min(k, len(points)))):
+        p = points[s:s + len(vals)]
+        n = vecs[:, :, 0].copy()
         out[s:s + len(n)] = p - np.einsum("ij,ij->i", p - centroid, n)[:, None] * n
-        normals[s:s + len(n)] = n
+        normals[s:s + len(n)] = _tube_normals(p, centroid, vals, vecs, n) if tubes else n
     return out, normals
+
+
+def _tube_normals(p: np.ndarray, centroid: np.ndarray, vals: np.ndarray, vecs: np.ndarray,
+                  plane: np.ndarray) -> np.ndarray:
+    """Normals (m, 3) of points p (m, 3): their unit direction from the axis
+    (the largest principal axis through the centroid) of neighbourhoods
+    that are pieces of a thin tube, the plane normals (m, 3) elsewhere."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tube = (vals[:, 0] > TUBE_ROUNDNESS * vals[:, 1]) & (vals[:, 1] < TUBE_ELONGATION * vals[:, 2])
+    axis = vecs[:, :, 2]
+    away = p - centroid
+    away -= np.einsum("ij,ij->i", away, axis)[:, None] * axis
+    length = np.linalg.norm(away, axis=1)
+    tube &= length > 1e-12
+    out = plane.copy()
+    out[tube] = away[tube] / length[tube, None]
+    return out
 
 
 def undo_shrinkage(points: np.ndarray, normals: np.ndarray, k: int, sample: int = 2000,
@@ -911,18 +959,20 @@ def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0,
     The neighbourhood size is ``neighbours`` or chosen from the cloud's own
     noise (:func:`neighbourhood_size`); every point is projected onto its
     neighbourhood plane (:func:`project_to_planes`). When the noise exceeds
-    ``stray_noise`` (metres; None: never), the points denoising left off
-    the surface are dropped (:func:`stray_points`) and ``kept`` (n,) says
-    which of the cloud's points remain. Normals are the cloud's own when it
+    ``stray_noise`` (metres; None: never), neighbourhoods that are pieces
+    of thin tubes take their normals from the tube's axis, the points
+    denoising left off the surface are dropped (:func:`stray_points`) and
+    ``kept`` (n,) says which of the cloud's points remain. Normals are the cloud's own when it
     has them, otherwise the planes' normals oriented toward the view points
     when known, else by propagation corrected by the empty space outside the
     cloud (:func:`orient_without_views`).
     """
     k = neighbours or neighbourhood_size(cloud.points, seed=seed)
     noise = noise_level(cloud.points, k, seed=seed)
-    points, normals = project_to_planes(cloud.points, k)
+    very_noisy = stray_noise is not None and noise > stray_noise
+    points, normals = project_to_planes(cloud.points, k, tubes=very_noisy)
     kept = None
-    if stray_noise is not None and noise > stray_noise:
+    if very_noisy:
         kept = ~stray_points(points)
         points, normals, cloud = points[kept], normals[kept], _subset(cloud, kept)
     ready = _oriented(cloud, points, normals, k)
