@@ -21,16 +21,17 @@ from cageloop.shapes import sphere, torus
 from cageloop.topology import circle, linking_number
 
 
-def torus_cloud(count=4000, seed=0, noise=0.0):
-    """Area-uniform samples of the default torus (R 0.05, a 0.02) with their
-    exact outward normals, optionally with isotropic Gaussian noise (m)."""
+def torus_cloud(count=4000, seed=0, noise=0.0, core=0.05, tube=0.02):
+    """Area-uniform samples of a torus about z (by default the default
+    torus, core radius 0.05, tube 0.02) with their exact outward normals,
+    optionally with isotropic Gaussian noise (m)."""
     rng = np.random.default_rng(seed)
     # rejection sampling of the torus parametrisation for uniform area
     u, v = rng.uniform(0, 2 * np.pi, (2, 4 * count))
-    keep = rng.uniform(0, 1, 4 * count) < (0.05 + 0.02 * np.cos(v)) / 0.07
+    keep = rng.uniform(0, 1, 4 * count) < (core + tube * np.cos(v)) / (core + tube)
     u, v = u[keep][:count], v[keep][:count]
     normals = np.column_stack([np.cos(v) * np.cos(u), np.cos(v) * np.sin(u), np.sin(v)])
-    points = np.column_stack([np.cos(u) * 0.05, np.sin(u) * 0.05, np.zeros_like(u)]) + 0.02 * normals
+    points = np.column_stack([np.cos(u) * core, np.sin(u) * core, np.zeros_like(u)]) + tube * normals
     return points + noise * rng.standard_normal(points.shape), normals
 
 
@@ -167,19 +168,12 @@ def test_neighbourhood_grows_with_noise_and_projection_removes_most_of_it():
     assert np.median(error(denoised)) < 0.5 * np.median(error(noisy))
 
 
-
 def thin_torus_cloud(tube: float, noise: float, core: float = 0.1, count: int = 20000, seed: int = 0):
-    """Area-uniform samples (n, 3) of a torus about z (core radius `core`,
-    tube radius `tube`, metres) with isotropic Gaussian noise (m), and the
-    normals (n, 3) of the true torus at each noisy sample's closest point:
-    its direction from the core circle, which an offset point needs."""
-    rng = np.random.default_rng(seed)
-    u, v = rng.uniform(0, 2 * np.pi, (2, 4 * count))
-    keep = rng.uniform(0, 1, 4 * count) < (core + tube * np.cos(v)) / (core + tube)
-    u, v = u[keep][:count], v[keep][:count]
-    outward = np.column_stack([np.cos(v) * np.cos(u), np.cos(v) * np.sin(u), np.sin(v)])
-    points = core * np.column_stack([np.cos(u), np.sin(u), 0 * u]) + tube * outward
-    points = points + noise * rng.standard_normal(points.shape)
+    """:func:`torus_cloud` samples (n, 3) of a torus about z (radii metres)
+    with isotropic Gaussian noise (m), and the normals (n, 3) of the true
+    torus at each noisy sample's closest point: its direction from the core
+    circle, which an offset point needs."""
+    points, _ = torus_cloud(count, seed, noise, core=core, tube=tube)
     on_core = points * [1.0, 1.0, 0.0]
     on_core = core * on_core / np.linalg.norm(on_core, axis=1, keepdims=True)
     away = points - on_core

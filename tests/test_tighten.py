@@ -146,8 +146,7 @@ def test_the_three_lengths_tell_a_ridge_from_a_plateau_beside_a_drop():
 def parabola_lengths(peak: float, bend: float = 0.01) -> tuple:
     """(plus, minus): lengths at ±s, relative to the length at 0, of loops
     whose length is 1 − bend·(u − peak)² + bend·peak² at shifts u·s."""
-    at = lambda u: 1 - bend * ((u - peak) ** 2 - peak ** 2)
-    return at(1.0), at(-1.0)
+    return exact_circle_lengths(lambda u: 1 - bend * ((u - peak) ** 2 - peak ** 2), 1.0)[0]
 
 
 def test_a_torus_meridian_is_stable_and_a_loop_round_its_outside_is_not():

@@ -757,7 +757,7 @@ def project_to_planes(points: np.ndarray, k: int, tubes: bool = False) -> tuple:
     out, normals = np.empty_like(points), np.empty_like(points)
     for s, centroid, vals, vecs, _ in _principal_axes(points, int(min(k, len(points)))):
         p = points[s:s + len(vals)]
-        n = vecs[:, :, 0].copy()
+        n = vecs[:, :, 0]
         out[s:s + len(n)] = p - np.einsum("ij,ij->i", p - centroid, n)[:, None] * n
         normals[s:s + len(n)] = _tube_normals(p, centroid, vals, vecs, n) if tubes else n
     return out, normals
@@ -768,8 +768,7 @@ def _tube_normals(p: np.ndarray, centroid: np.ndarray, vals: np.ndarray, vecs: n
     """Normals (m, 3) of points p (m, 3): their unit direction from the axis
     (the largest principal axis through the centroid) of neighbourhoods
     that are pieces of a thin tube, the plane normals (m, 3) elsewhere."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tube = (vals[:, 0] > TUBE_ROUNDNESS * vals[:, 1]) & (vals[:, 1] < TUBE_ELONGATION * vals[:, 2])
+    tube = (vals[:, 0] > TUBE_ROUNDNESS * vals[:, 1]) & (vals[:, 1] < TUBE_ELONGATION * vals[:, 2])
     axis = vecs[:, :, 2]
     away = p - centroid
     away -= np.einsum("ij,ij->i", away, axis)[:, None] * axis
@@ -962,10 +961,10 @@ def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0,
     ``stray_noise`` (metres; None: never), neighbourhoods that are pieces
     of thin tubes take their normals from the tube's axis, the points
     denoising left off the surface are dropped (:func:`stray_points`) and
-    ``kept`` (n,) says which of the cloud's points remain. Normals are the cloud's own when it
-    has them, otherwise the planes' normals oriented toward the view points
-    when known, else by propagation corrected by the empty space outside the
-    cloud (:func:`orient_without_views`).
+    ``kept`` (n,) says which of the cloud's points remain. Normals are the
+    cloud's own when it has them, otherwise the planes' normals oriented
+    toward the view points when known, else by propagation corrected by the
+    empty space outside the cloud (:func:`orient_without_views`).
     """
     k = neighbours or neighbourhood_size(cloud.points, seed=seed)
     noise = noise_level(cloud.points, k, seed=seed)

@@ -21,11 +21,12 @@ each through two different lower components. Here the raw loops are
 4. probed for stability (:func:`is_stable`): the loop is shifted both ways
    along the normal of its best-fit plane and re-tightened. If either side
    comes back shorter after ±1.5 voxels, or the lengths after a shift of
-   0.15 of its radius peak between the two sides, the loop can be
-   shortened by a slight perturbation (a great circle of a sphere, a loop
-   round the outside of a torus): the paper's *unstable* kind. Unstable loops are reported only when no
-   stable loop exists (then they are the paper's acceptable unstable
-   grasps, as on a sphere);
+   0.15 of its radius show a girth maximum (both shorter, or a parabola
+   peaking near the loop), the loop can be shortened by a slight
+   perturbation (a great circle of a sphere, a loop round the outside of a
+   torus): the paper's *unstable* kind. Unstable loops are reported only
+   when no stable loop exists (then they are the paper's acceptable
+   unstable grasps, as on a sphere);
 5. slid towards the object's centre of gravity, when one is given, as far
    as they go keeping their length (within 1%): a loop round a uniform
    bar is as short anywhere along it, and where it sits would otherwise
@@ -93,7 +94,7 @@ class LoopParams:
     min_separation_voxels: float = 2.5
     suppress_voxels: float = 2.0
     max_per_base: int = 3
-    coarse_spacing_voxels: float = 2.0   # phase A: every raw loop, levels 4 and 2 voxels (at 50³: coarse_flow)
+    coarse_spacing_voxels: float = 2.0   # phase A: every raw loop, levels 4 and 2 voxels (finer grids: coarse_flow)
     vertex_spacing_voxels: float = 0.5   # phase B: merged loops, levels 1 and 0.5 voxel
     max_iterations: int = 300
     tolerance: float = 2e-4
@@ -467,7 +468,6 @@ def peaks_between(plus: float, minus: float, shortening: float) -> bool:
     bend = (plus + minus) / 2 - 1  # the parabola b·u + c·u² at u = ±1: c = bend, b = slope
     slope = (plus - minus) / 2
     return bend < -shortening and abs(slope) <= 2 * PEAK_WITHIN * -bend  # |peak| = |b| / 2|c|
-
 
 
 #: A parabola bends at half the shift a quarter as much as at the shift; a
