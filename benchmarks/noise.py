@@ -8,6 +8,7 @@ Usage::
     python benchmarks/noise.py --margins [--models ...] [--markdown]
     python benchmarks/noise.py --slack [--seeds 0 1 2 3 4 5] [--markdown]
     python benchmarks/noise.py --seed-spread [--models ...] [--seeds 0 1 2 3 4 5] [--markdown]
+    python benchmarks/noise.py --verdicts [--models ...] [--levels 0.01 0.03] [--seeds ...] [--markdown]
 
 For every model (the torus, core radius 0.05 m and tube 0.02 m, and the
 shared models at 0.20 m) the pipeline runs on
@@ -71,6 +72,18 @@ clean mesh is planned with every seed of ``--seeds`` and the table gives
 pairs exceed the issue's 0.05), their lengths and the part they wrap. Where
 loops nearly tie in score, the seed (base points, RBF centres) decides
 which is first, with no noise at all.
+
+``--verdicts`` shows where each best loop went in the other plans of its
+seed: for the best loop of the clean mesh, of each noise level and of the
+scan, one row, and per plan the loop within ``VERDICT_MATCH`` of the size
+(the issue's bound) that is nearest to it, among the loops reported and
+those the stability probe dropped (:attr:`cageloop.Plan.unstable`): its
+rank, or "dropped", and the probe's largest shortening (the shortest of
+its shifted copies, small and girth shifts, relative to the loop:
+:func:`cageloop.loops.probe_stability`), or "–" when no loop is that
+near. A loop whose shortening sits near the probe's thresholds is a
+marginal one: its verdict, and with it the best loop, can flip with the
+seed or the noise, and the row shows it.
 
 ``--slack`` measures how much noise a passage of known width takes: tori
 with core radius 0.05 m whose hole is wider than the finger's diameter by
@@ -145,6 +158,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--seed-spread", action="store_true",
                    help="instead of the noise table, print how far each clean mesh's best loop moves between "
                         "the seeds (Δ best between the clean plans of every pair of --seeds)")
+    p.add_argument("--verdicts", action="store_true",
+                   help="instead of the noise table, print where each plan's best loop is in the other plans of "
+                        "its seed (rank, or dropped by the stability probe) and the probe's shortening")
     p.add_argument("--min-margin", type=float, metavar="M",
                    help="plan every run with cageloop plan --min-margin M (metres): loops with less margin are "
                         "ranked after the others")
@@ -518,6 +534,72 @@ def print_seed_spread(models, seeds, markdown: bool, symmetry: bool = True) -> N
     print_rows(header, rows, markdown)
 
 
+#: Loops nearer than this fraction of the size are the same loop (the issue's bound).
+VERDICT_MATCH = 0.05
+
+
+def verdict_plans(name: str, levels, seed: int) -> dict:
+    """Plans of one seed, keyed by input label: the clean mesh ("mesh"), each
+    noise level ("noise 0.03") and the two-view scan ("scan")."""
+    mesh, _, up, front = model(name)
+    plan_with = functools.partial(cageloop.plan, seed=seed, gravity=tuple(-u for u in up))
+    plans = {"mesh": plan_with(mesh)}
+    for level in levels:
+        plans[f"noise {level:.2f}"] = plan_with(Cloud(noisy_cloud(mesh, level, seed)))
+    plans["scan"] = plan_with(scan_mesh(mesh, views=2, seed=seed, up=up, front=front).to_cloud())
+    print(f"{name} (seed {seed}): {len(plans)} plans", file=sys.stderr, flush=True)
+    return plans
+
+
+def probe_shortening(probe: dict) -> float:
+    """The largest relative shortening of the probe's shifted copies (small
+    and girth shifts; negative when every copy came back longer)."""
+    copies = [v for key in ("small", "girth") if probe.get(key) for v in probe[key] if v > 0]
+    return 1.0 - min(copies) if copies else float("nan")
+
+
+def where_in(plan, loop: np.ndarray, name: str, planes, size: float) -> str:
+    """The cell of --verdicts for `loop` (n, 3) in `plan`: the rank of the
+    nearest reported or dropped loop within VERDICT_MATCH, or "dropped", with
+    its probe's largest shortening; "–" when none is that near."""
+    found = [(loop_apart(name, l.points, loop, planes, size), f"{rank}", l)
+             for rank, l in enumerate(plan.loops, start=1)]
+    found += [(loop_apart(name, l.points, loop, planes, size), "dropped", l) for l in plan.unstable]
+    near = [f for f in found if f[0] <= VERDICT_MATCH]
+    if not near:
+        return "–"
+    _, where, l = min(near, key=lambda f: f[0])
+    return f"{where} ({100 * -probe_shortening(l.probe):+.1f}%)" if l.probe else where
+
+
+def verdict_rows(name: str, levels, seed: int, symmetry: bool = True) -> list:
+    """Rows of --verdicts for one model and seed: one per distinct best loop."""
+    mesh = model(name)[0]
+    size = float(mesh.extents.max())
+    planes = symmetry_planes(name) if symmetry else ()
+    plans = verdict_plans(name, levels, seed)
+    rows, seen = [], []
+    for label, plan in plans.items():
+        if not plan.loops:
+            continue
+        best = plan.loops[0].points
+        if any(loop_apart(name, best, other, planes, size) <= VERDICT_MATCH for other in seen):
+            continue
+        seen.append(best)
+        firsts = [k for k, p in plans.items() if p.loops and loop_apart(name, p.loops[0].points, best, planes, size)
+                  <= VERDICT_MATCH]
+        rows.append([name, str(seed), f"{plan.loops[0].length:.3f}", ", ".join(firsts)]
+                    + [where_in(p, best, name, planes, size) for p in plans.values()])
+    return rows
+
+
+def print_verdicts(models, levels, seeds, markdown: bool, symmetry: bool = True) -> None:
+    """The --verdicts table (see the module docstring)."""
+    header = ["model", "seed", "loop length (m)", "best in"] + ["mesh"] + [f"noise {l:.2f}" for l in levels] + ["scan"]
+    rows = [row for name in models for seed in seeds for row in verdict_rows(name, levels, seed, symmetry)]
+    print_rows(header, rows, markdown)
+
+
 def print_margins(models, markdown: bool, symmetry: bool = True) -> None:
     """The --margins table: Δ found per model and radius increase, the
     best loop's margin as the planner measures it and the part it wraps."""
@@ -647,6 +729,9 @@ def main(argv=None) -> int:
         return 0
     if args.margins:
         print_margins(args.models, args.markdown, symmetry=not args.no_symmetry)
+        return 0
+    if args.verdicts:
+        print_verdicts(args.models, args.levels, args.seeds, args.markdown, symmetry=not args.no_symmetry)
         return 0
     rows = []
     for name in args.models:

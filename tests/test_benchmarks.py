@@ -64,3 +64,29 @@ def test_the_torus_best_loop_is_the_same_meridian_for_every_seed(noise_bench):
         assert length == pytest.approx(2 * math.pi * (0.02 + 0.0125), rel=0.01)
     for width, long_side in spread["wraps"]:
         assert width == pytest.approx(0.04, abs=1e-3) and long_side == pytest.approx(0.04, abs=1e-3)
+
+
+def test_verdicts_find_a_torus_loop_in_its_plan_and_among_the_dropped(noise_bench):
+    """--verdicts on the benchmark torus: its best loop (a meridian) is rank 1
+    of its own plan with no probe copy shorter by the probe's threshold,
+    the longest dropped loop (round both tube sections in one plane,
+    4 × 50 mm + 2π(a + r) long: a girth maximum) is found among the
+    dropped loops, and a circle far from every loop is found nowhere."""
+    mesh = noise_bench.model("torus")[0]
+    size = float(mesh.extents.max())
+    plan = noise_bench.cageloop.plan(mesh, seed=0, gravity=(0, 0, -1))
+    cell = noise_bench.where_in(plan, plan.loops[0].points, "torus", (), size)
+    assert cell.startswith("1 (")
+    assert noise_bench.probe_shortening(plan.loops[0].probe) < 0.004
+    outside = max(plan.unstable, key=lambda l: l.length)
+    assert outside.length == pytest.approx(4 * 0.05 + 2 * math.pi * (0.02 + 0.0125), rel=0.01)
+    assert noise_bench.where_in(plan, outside.points, "torus", (), size).startswith("dropped (")
+    far = circle((0.0, 0.0, 0.2), (0.0, 0.0, 1.0), 0.01)
+    assert noise_bench.where_in(plan, far, "torus", (), size) == "–"
+
+
+def test_probe_shortening_is_the_shortest_copy_of_the_probes_that_ran(noise_bench):
+    probe = {"small": (1.002, 0.999), "girth": (1.01, 0.982), "half": None, "stable": True}
+    assert noise_bench.probe_shortening(probe) == pytest.approx(0.018)
+    probe = {"small": (1.003, 1.001), "girth": None, "half": None, "stable": False}
+    assert noise_bench.probe_shortening(probe) == pytest.approx(-0.001)

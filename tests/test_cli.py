@@ -10,6 +10,7 @@ import pytest
 import trimesh
 
 from cageloop.cli import main
+from cageloop.loops import LoopParams
 from cageloop.shapes import torus
 
 FAST = ["--resolution", "30", "--base-points", "150", "--quiet"]
@@ -45,6 +46,8 @@ def test_plan_writes_the_contracted_json(tmp_path):
     assert keys == sorted(keys)
     for loop in doc["loops"]:
         assert set(loop["score_terms"]) == {"centre", "tilt", "length", "stability", "support"}
+        probe = loop["stability_probe"]  # the torus's loops are stable: the girth probe ran, both sides longer
+        assert set(probe) == {"small", "girth", "half"} and min(probe["small"] + probe["girth"]) >= 1 - LoopParams().probe_shortening
         assert np.asarray(loop["grasp"]["pose"]).shape == (4, 4)
         assert loop["margin"] is None  # measured only with --margins
     assert doc["options"]["margins"] is False and doc["options"]["min_margin"] is None

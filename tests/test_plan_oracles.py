@@ -9,6 +9,7 @@ import trimesh
 
 import cageloop
 from cageloop.errors import CageloopInputError
+from cageloop.loops import LoopParams
 from cageloop.shapes import sphere, torus
 from cageloop.topology import circle, linking_number
 
@@ -38,6 +39,22 @@ def test_every_torus_loop_links_the_core_circle(torus_plan):
     for loop in torus_plan.loops:
         assert round(abs(linking_number(loop.points, core_circle()))) == 1
         assert loop.stable
+
+
+def test_the_loops_the_stability_probe_dropped_are_kept_for_diagnosis(torus_plan):
+    # loops round the torus's outside are girth maxima: probed, dropped,
+    # and handed back with what the probe measured
+    dropped, reported = torus_plan.unstable, torus_plan.loops
+    assert dropped and not any(l.stable or l.probe["stable"] for l in dropped)
+    reported_points = [l.points.tobytes() for l in reported]
+    assert not any(l.points.tobytes() in reported_points for l in dropped)
+    shortening = LoopParams().probe_shortening
+    for loop in dropped:
+        small, girth = loop.probe["small"], loop.probe["girth"]
+        assert min(small) < 1 - shortening or max(girth) < 1 - shortening or loop.probe["half"] is not None
+    for loop in reported:  # stable: neither side shorter at either shift
+        assert loop.probe["stable"] and min(loop.probe["small"] + loop.probe["girth"]) >= 1 - shortening
+        assert round(abs(linking_number(loop.points, core_circle()))) == 1
 
 
 def test_fingers_thicker_than_the_hole_never_thread_it():

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from cageloop.loops import (Loop, LoopParams, bends_like_a_parabola, finish_tightening, is_loop, is_stable,
-                            min_loop_length, peaks_between, shifted_lengths, tighten)
+                            min_loop_length, peaks_between, probe_stability, shifted_lengths, tighten)
 from cageloop.space import GraspingSpace
 from cageloop.topology import circle
 
@@ -99,6 +99,22 @@ def test_a_great_circle_of_a_sphere_is_unstable():
     assert is_stable(space, loop, LoopParams(probe_girth_fraction=0.0, probe_girth_levels=1), shortest)
 
 
+def test_the_probe_reports_a_great_circles_shifted_lengths_against_closed_form():
+    # a great circle of radius R shifted by δ along its normal is the circle
+    # of radius √(R² − δ²); tightening the copy slides it a little further
+    # off the ridge, so the girth shift's copies come back at most that long
+    space = space_of(ball, 0.08, 0.0027)
+    big = 0.0625
+    loop = tightened_loop(space, circle([0, 0, 0], [0.3, 0.2, 0.93], big, 200))
+    p = LoopParams()
+    probe = probe_stability(space, loop, p, min_loop_length(R))
+    small = math.sqrt(1 - (p.probe_voxels * space.spacing / big) ** 2)
+    assert np.allclose(probe["small"], small, atol=5e-4)
+    girth = math.sqrt(1 - p.probe_girth_fraction ** 2)
+    assert all(girth - 0.005 < v < girth + 5e-4 for v in probe["girth"])
+    assert probe["half"] is None and probe["stable"] is False  # both sides shorter decided it
+
+
 def test_a_circle_left_off_a_great_circle_is_unstable():
     # tightening stops great circles of a sphere 3–5 mm off its centre on a
     # 60³–70³ grid (their creep off the ridge is too slow to see). One 4 mm
@@ -155,6 +171,10 @@ def test_a_torus_meridian_is_stable_and_a_loop_round_its_outside_is_not():
     meridian = tightened_loop(space, circle([0.05, 0, 0], [0, 1, 0], tube, 200))
     assert abs(meridian.length - 2 * math.pi * tube) / (2 * math.pi * tube) < 0.01
     assert is_stable(space, meridian, LoopParams(), shortest)
+    # shifted along its normal it is the same meridian turned about the core
+    # axis: tightened, it comes back as long, both sides and both shifts
+    probe = probe_stability(space, meridian, LoopParams(), shortest)
+    assert np.allclose(probe["small"] + probe["girth"], 1.0, atol=0.005)
     # round both tube sections in the xz plane: 4 × 50 mm + 2π(a + r); moved
     # along y either way it meets thinner sections and gets shorter
     straight = np.linspace(-0.05, 0.05, 60)

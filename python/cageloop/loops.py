@@ -85,6 +85,7 @@ class Loop:
     reach: float = float("nan")   # metres: closest approach to the object's samples, set by the planner
     unseen: bool = False          # wraps only what no sensor saw (reach > UNSEEN_REACH·r), set by the planner
     margin: float = float("nan")  # metres the object may grow and the loop still cage it (cageloop.plan.measure_margins)
+    probe: dict | None = None     # what the stability probe measured (probe_stability), before the slide
 
 
 @dataclass
@@ -134,11 +135,15 @@ class LoopParams:
 
 @dataclass
 class LoopSearch:
-    """Result of :func:`find_loops`: final loops plus counts for reporting."""
+    """Result of :func:`find_loops`: final loops plus counts for reporting.
+    ``unstable`` holds the loops the stability probe dropped because stable
+    ones exist (empty when every loop is unstable: then those are reported),
+    as they were probed, for diagnosis."""
 
     loops: list
     stats: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    unstable: list = field(default_factory=list)
 
 
 def min_loop_length(r: float) -> float:
@@ -194,11 +199,13 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     timings["tighten and merge"] = time.perf_counter() - clock
     clock = time.perf_counter()
     for loop in merged:
-        loop.stable = is_stable(space, loop, p, min_length)
+        loop.probe = probe_stability(space, loop, p, min_length)
+        loop.stable = loop.probe["stable"]
     timings["stability"] = time.perf_counter() - clock
     stable = [l for l in merged if l.stable]
     stats["stable"] = len(stable)
     final = stable if stable else merged
+    dropped = [l for l in merged if not l.stable] if stable else []
     if centre is not None:
         clock = time.perf_counter()
         stats["slid"] = slide_towards(space, final, np.asarray(centre, float), p, min_length)
@@ -209,7 +216,7 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     stats["off_space"] = sum(l.violation > limit for l in final)
     final = [l for l in final if l.violation <= limit]
     final.sort(key=lambda l: l.length)
-    return LoopSearch(final, stats, timings)
+    return LoopSearch(final, stats, timings, sorted(dropped, key=lambda l: l.length))
 
 
 def trace(space: GraspingSpace, bases: np.ndarray, radius: float, min_value: float, p: LoopParams,
@@ -411,7 +418,13 @@ def survives(space: GraspingSpace, loops: list, grown: float, p: LoopParams, min
 
 
 def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float) -> bool:
-    """Whether no slight perturbation shortens `loop` (§III-A's stable grasp).
+    """Whether no slight perturbation shortens `loop` (§III-A's stable
+    grasp): :func:`probe_stability`'s verdict."""
+    return probe_stability(space, loop, p, min_length)["stable"]
+
+
+def probe_stability(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float) -> dict:
+    """The stability probe of `loop` and its verdict.
 
     Two probes shift the loop both ways along the normal of its best-fit
     plane and tighten the shifted copies beside the loop itself:
@@ -426,20 +439,33 @@ def is_stable(space: GraspingSpace, loop: Loop, p: LoopParams, min_length: float
        girth maximum, a great circle of a sphere or a loop round the
        outside of a torus, which the small shift cannot tell from a
        neutral loop.
+
+    Returns a dict: ``stable`` (bool), and the lengths of the shifted
+    copies over the loop's own, each a pair (+ side, − side along the
+    normal; 0 for a copy that collapsed): ``small`` (probe 1), ``girth``
+    (probe 2, shift ±s) and ``half`` (±s/2); a probe that the verdict did
+    not need is None. A loop near a threshold (one side 1–2% shorter at the
+    girth shift, say) is a marginal one whose verdict can flip with the
+    seed or the noise (see docs/noise.md).
     """
     n = plane_normal(loop.points)
     spacing = p.vertex_spacing_voxels * space.spacing
     small = p.probe_voxels * space.spacing
-    if min(shifted_lengths(space, loop.points, n, small, spacing, 1, p, min_length)) < 1 - p.probe_shortening:
-        return False
+    out = {"stable": False, "small": shifted_lengths(space, loop.points, n, small, spacing, 1, p, min_length),
+           "girth": None, "half": None}
+    if min(out["small"]) < 1 - p.probe_shortening:
+        return out
     large = max(small, p.probe_girth_fraction * loop.length / (2 * np.pi))
-    full = shifted_lengths(space, loop.points, n, large, spacing, p.probe_girth_levels, p, min_length)
+    full = out["girth"] = shifted_lengths(space, loop.points, n, large, spacing, p.probe_girth_levels, p,
+                                          min_length)
     if max(full) < 1 - p.probe_shortening:  # both sides shorter
-        return False
+        return out
     if not peaks_between(*full, p.probe_shortening):
-        return True
-    half = shifted_lengths(space, loop.points, n, large / 2, spacing, p.probe_girth_levels, p, min_length)
-    return not bends_like_a_parabola(half, full)
+        out["stable"] = True
+        return out
+    out["half"] = shifted_lengths(space, loop.points, n, large / 2, spacing, p.probe_girth_levels, p, min_length)
+    out["stable"] = not bends_like_a_parabola(out["half"], full)
+    return out
 
 
 #: How near the loop (in shifts s) the parabola of :func:`peaks_between`

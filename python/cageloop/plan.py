@@ -134,6 +134,11 @@ class Plan:
     timings : dict
         Seconds per stage.
     message : str
+    unstable : list of cageloop.loops.Loop
+        Loops the stability probe dropped because stable ones exist (not
+        ranked, not in the JSON), each with its ``probe``
+        (:func:`cageloop.loops.probe_stability`): for diagnosing a loop
+        that is missing from the plan.
     """
 
     loops: list
@@ -148,6 +153,7 @@ class Plan:
     message: str = ""
     grasping_space: str = "embedding"
     warnings: list = field(default_factory=list)
+    unstable: list = field(default_factory=list)
 
     def to_dict(self, timings: bool = True) -> dict:
         """The JSON document as a dict (schema ``cageloop.plan/1``)."""
@@ -214,6 +220,9 @@ def _loop_dict(loop, hand: Gripper) -> dict:
         "support": int(loop.support),
         "critical": "maximum" if loop.from_maximum else "saddle",
     }
+    if loop.probe is not None:
+        out["stability_probe"] = {k: None if loop.probe[k] is None else [_num(v) for v in loop.probe[k]]
+                                  for k in ("small", "girth", "half")}
     if loop.critical is not None:
         out["critical_point"] = _round(loop.critical)
         out["base_point"] = _round(loop.base)
@@ -342,7 +351,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
-                _message(loops, search.stats, hand, obj), grasping_space, noise_warnings(obj, hand.finger_radius))
+                _message(loops, search.stats, hand, obj), grasping_space, noise_warnings(obj, hand.finger_radius),
+                search.unstable)
 
 
 def check_min_margin(min_margin, r: float) -> None:
