@@ -538,10 +538,10 @@ def print_seed_spread(models, seeds, markdown: bool, symmetry: bool = True) -> N
 VERDICT_MATCH = 0.05
 
 
-def verdict_plans(name: str, levels, seed: int) -> dict:
-    """Plans of one seed, keyed by input label: the clean mesh ("mesh"), each
-    noise level ("noise 0.03") and the two-view scan ("scan")."""
-    mesh, _, up, front = model(name)
+def verdict_plans(name: str, mesh: trimesh.Trimesh, up, front, levels, seed: int) -> dict:
+    """Plans of one seed of the model `name` (`mesh`, `up`, `front` as
+    :func:`model` gives them), keyed by input label: the clean mesh ("mesh"),
+    each noise level ("noise 0.03") and the two-view scan ("scan")."""
     plan_with = functools.partial(cageloop.plan, seed=seed, gravity=tuple(-u for u in up))
     plans = {"mesh": plan_with(mesh)}
     for level in levels:
@@ -574,10 +574,10 @@ def where_in(plan, loop: np.ndarray, name: str, planes, size: float) -> str:
 
 def verdict_rows(name: str, levels, seed: int, symmetry: bool = True) -> list:
     """Rows of --verdicts for one model and seed: one per distinct best loop."""
-    mesh = model(name)[0]
+    mesh, _, up, front = model(name)
     size = float(mesh.extents.max())
     planes = symmetry_planes(name) if symmetry else ()
-    plans = verdict_plans(name, levels, seed)
+    plans = verdict_plans(name, mesh, up, front, levels, seed)
     rows, seen = [], []
     for label, plan in plans.items():
         if not plan.loops:

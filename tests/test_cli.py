@@ -46,8 +46,10 @@ def test_plan_writes_the_contracted_json(tmp_path):
     assert keys == sorted(keys)
     for loop in doc["loops"]:
         assert set(loop["score_terms"]) == {"centre", "tilt", "length", "stability", "support"}
-        probe = loop["stability_probe"]  # the torus's loops are stable: the girth probe ran, both sides longer
-        assert set(probe) == {"small", "girth", "half"} and min(probe["small"] + probe["girth"]) >= 1 - LoopParams().probe_shortening
+        # the torus's loops are stable: the girth probe ran, no copy came back shorter
+        probe = loop["stability_probe"]
+        assert set(probe) == {"small", "girth", "half"}
+        assert min(probe["small"] + probe["girth"]) >= 1 - LoopParams().probe_shortening
         assert np.asarray(loop["grasp"]["pose"]).shape == (4, 4)
         assert loop["margin"] is None  # measured only with --margins
     assert doc["options"]["margins"] is False and doc["options"]["min_margin"] is None

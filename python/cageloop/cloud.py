@@ -757,9 +757,9 @@ def project_to_planes(points: np.ndarray, k: int, tubes: bool = False) -> tuple:
     out, normals = np.empty_like(points), np.empty_like(points)
     for s, centroid, vals, vecs, _ in _principal_axes(points, int(min(k, len(points)))):
         p = points[s:s + len(vals)]
-        # a contiguous copy, not the strided view: einsum sums a view in another
-        # order, and the last-bit differences change which loops noisy plans rank
-        # first (measured: the Tweezers at 0.03 0.0262 → 0.0251, Tucano at 0.01)
+        # a contiguous copy, not the strided view: with the view, last-bit
+        # differences downstream changed which loops noisy plans rank first
+        # (measured: the Tweezers at 0.03 0.0262 → 0.0251, Tucano at 0.01)
         n = vecs[:, :, 0].copy()
         out[s:s + len(n)] = p - np.einsum("ij,ij->i", p - centroid, n)[:, None] * n
         normals[s:s + len(n)] = _tube_normals(p, centroid, vals, vecs, n) if tubes else n
