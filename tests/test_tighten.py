@@ -187,3 +187,40 @@ def test_a_torus_meridian_is_stable_and_a_loop_round_its_outside_is_not():
     exact = 4 * 0.05 + 2 * math.pi * tube
     assert abs(loop.length - exact) / exact < 0.01
     assert not is_stable(space, loop, LoopParams(), shortest)
+
+
+
+def fertility_plan_loop_changes(check_from_resampled: bool) -> list:
+    """Relative length changes of Fertility's loops (0.20 m, y up, seed 3)
+    when each reported loop is tightened once more, planned with
+    ``LoopParams.check_from_resampled`` as given."""
+    import functools
+    import importlib
+    from unittest import mock
+
+    from conftest import model_path
+
+    import cageloop
+    from cageloop.load import load_mesh
+
+    mesh = load_mesh(model_path("fertility.obj"), size=0.20).mesh
+    params = functools.partial(LoopParams, check_from_resampled=check_from_resampled)
+    with mock.patch.object(importlib.import_module("cageloop.plan"), "LoopParams", params):
+        plan = cageloop.plan(mesh, seed=3, gravity=(0, -1, 0))
+    assert plan.loops
+    space, p = plan.space, params()
+    again = tighten(space, [l.points for l in plan.loops], p.vertex_spacing_voxels * space.spacing, 2, p,
+                    min_loop_length(space.r))
+    assert all(is_loop(t) for t in again)
+    return [abs(t["length"] - l.length) / l.length for l, t in zip(plan.loops, again)]
+
+
+def test_a_level_checked_from_its_resampled_loop_reports_loops_that_are_still():
+    """A converged loop is a fixed point of tightening. With the historical
+    check (a level's first lengths compared with the previous level's,
+    which can agree by chance) Fertility's 0.31 m loop (seed 3) is reported
+    at 0.3165 m while still jagged and comes back 3.5% shorter when
+    tightened again; checked from the loop as resampled for the level,
+    every loop changes by less than 1%."""
+    assert max(fertility_plan_loop_changes(False)) > 0.02
+    assert max(fertility_plan_loop_changes(True)) < 0.01

@@ -99,6 +99,14 @@ class LoopParams:
     vertex_spacing_voxels: float = 0.5   # phase B: merged loops, levels 1 and 0.5 voxel
     max_iterations: int = 300
     tolerance: float = 2e-4
+    # a level's first convergence check against the loop as resampled for
+    # that level, not the previous level's length (which can agree by
+    # chance with a loop still jagged; see ``check_from_resampled`` in
+    # rust/core/src/tighten.rs). Off: on the noise benchmark it brings every
+    # bounded cell of seeds 3-5 within 0.05 but puts the Tweezers at 0.03
+    # (seeds 0-2) at 0.0502 and one loop of Fertility's scan (seed 1) 0.02 mm
+    # inside r - voxel (docs/noise.md, "Tightening's convergence check")
+    check_from_resampled: bool = False
     # loops phase B leaves still moving at max_iterations are tightened on
     # from a coarser level: at 100³ a small circle on a sphere (contractible)
     # took 1,000–2,800 more steps at 0.5 voxel, 3 levels (2, 1, 0.5 voxel)
@@ -259,7 +267,7 @@ def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: L
                                space.spacing, space.r, space.max_level, np.ascontiguousarray(space.hull),
                                [np.ascontiguousarray(l, dtype=np.float64) for l in loops],
                                spacing, levels, max_iterations or p.max_iterations, p.tolerance,
-                               min_length)
+                               min_length, p.check_from_resampled)
 
 
 #: Cells along the longest axis of a 50³ grid, the grid phase A's levels,

@@ -41,6 +41,15 @@ pub struct TightenParams {
     pub tolerance: f64,
     /// shorter than this: collapsed (encloses nothing)
     pub min_length: f64,
+    /// compare a level's first convergence check with the loop as resampled
+    /// and projected for that level (true), not with the length the
+    /// previous level ended at (false, the default so far). Those two can
+    /// agree by chance while the loop is still far from still: Fertility's
+    /// 0.31 m loop (seed 3) was called converged at 0.3165 m, jagged, and
+    /// tightened again came back 3.5% shorter. Not the default yet: measured
+    /// on the noise benchmark it trades one near-threshold cell for another
+    /// (docs/noise.md, "Tightening's convergence check")
+    pub check_from_resampled: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -201,6 +210,10 @@ pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tighte
         // between plane refreshes (every 5 steps) a vertex moves less than this
         let margin = 5.0 * c.field.h + 2.0 * spacing;
         let mut local = c.near(&pts, margin, &mut planes);
+        if p.check_from_resampled {
+            pts = pts.into_iter().map(|x| local.project(x)).collect();
+            length = closed_length(&pts);
+        }
         let mut since_check = 0;
         for _ in 0..p.max_iterations {
             pts = laplacian_step(&pts, 0.5).into_iter().map(|x| local.project(x)).collect();
@@ -300,12 +313,21 @@ mod tests {
                 [rad * t.cos(), rad * t.sin(), 0.01 * (3.0 * t).cos()]
             })
             .collect();
-        let p = TightenParams { spacing: h / 2.0, levels: 3, max_iterations: 3000, tolerance: 1e-6, min_length: 0.01 };
-        let t = tighten(&c, &wobbly, &p);
-        let exact = std::f64::consts::TAU * r;
-        assert!(!t.collapsed && !t.diverged);
-        assert!((t.length - exact).abs() / exact < 0.01, "{} vs {}", t.length, exact);
-        assert!(t.violation < 1e-6);
+        for check_from_resampled in [false, true] {
+            let p = TightenParams {
+                spacing: h / 2.0,
+                levels: 3,
+                max_iterations: 3000,
+                tolerance: 1e-6,
+                min_length: 0.01,
+                check_from_resampled,
+            };
+            let t = tighten(&c, &wobbly, &p);
+            let exact = std::f64::consts::TAU * r;
+            assert!(!t.collapsed && !t.diverged);
+            assert!((t.length - exact).abs() / exact < 0.01, "{} vs {}", t.length, exact);
+            assert!(t.violation < 1e-6);
+        }
     }
 
     /// A field everywhere below the level, rough from node to node (as a wild
@@ -328,7 +350,14 @@ mod tests {
         let c = Constraints { field, level: 0.0125, level_max: f64::INFINITY, hull: &[] };
         let ring = horizontal_ring([0.15; 3], 0.05, 40);
         let start = closed_length(&ring);
-        let p = TightenParams { spacing: 0.0025, levels: 2, max_iterations: 300, tolerance: 2e-4, min_length: 0.05 };
+        let p = TightenParams {
+            spacing: 0.0025,
+            levels: 2,
+            max_iterations: 300,
+            tolerance: 2e-4,
+            min_length: 0.05,
+            check_from_resampled: false,
+        };
         let t = tighten(&c, &ring, &p);
         assert!(t.diverged && !t.collapsed && !t.converged);
         assert!(t.length > GROWTH_LIMIT * start, "{} from {}", t.length, start);
@@ -343,7 +372,14 @@ mod tests {
         let field = GridField { shape: [n, n, n], origin: [0.0; 3], h: 0.01, values: &v };
         let c = Constraints { field, level: 0.5, level_max: f64::INFINITY, hull: &[] };
         let ring = horizontal_ring([0.1; 3], 0.05, 40);
-        let p = TightenParams { spacing: 0.005, levels: 3, max_iterations: 5000, tolerance: 1e-7, min_length: 0.05 };
+        let p = TightenParams {
+            spacing: 0.005,
+            levels: 3,
+            max_iterations: 5000,
+            tolerance: 1e-7,
+            min_length: 0.05,
+            check_from_resampled: false,
+        };
         assert!(tighten(&c, &ring, &p).collapsed);
     }
 

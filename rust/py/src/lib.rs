@@ -173,6 +173,7 @@ fn tighten_loops<'py>(
     max_iterations: usize,
     tolerance: f64,
     min_length: f64,
+    check_from_resampled: bool,
 ) -> PyResult<Bound<'py, PyList>> {
     let f = field.as_array();
     let shape = [f.shape()[0], f.shape()[1], f.shape()[2]];
@@ -187,7 +188,8 @@ fn tighten_loops<'py>(
     }
     let planes: Vec<[f64; 4]> = hv.rows().into_iter().map(|r| [r[0], r[1], r[2], r[3]]).collect();
     let input: Vec<Vec<V3>> = loops.iter().map(|l| points3(l, "loop")).collect::<PyResult<_>>()?;
-    let params = TightenParams { spacing: vertex_spacing, levels, max_iterations, tolerance, min_length };
+    let params =
+        TightenParams { spacing: vertex_spacing, levels, max_iterations, tolerance, min_length, check_from_resampled };
     let result = py.detach(|| {
         let field = GridField { shape, origin: o, h: spacing, values: &values };
         let c = Constraints { field, level, level_max, hull: &planes };
