@@ -5,6 +5,7 @@ Usage::
     python benchmarks/noise.py [--models torus fertility ...] [--levels 0.01 0.03 ...]
                                [--figure out/noise.png] [--markdown] [--smoothing L ...]
                                [--seeds 0 1 2] [--no-symmetry] [--min-margin M]
+                               [--check-from-resampled]
     python benchmarks/noise.py --margins [--models ...] [--markdown]
     python benchmarks/noise.py --slack [--seeds 0 1 2 3 4 5] [--markdown]
     python benchmarks/noise.py --seed-spread [--models ...] [--seeds 0 1 2 3 4 5] [--markdown]
@@ -99,12 +100,16 @@ The figure shows each run's cloud (grey) with its best loop (red) and the
 clean mesh's best loop (blue). Progress goes to stderr, the table to stdout.
 ``--smoothing`` repeats the cloud runs with RBF smoothing λ (metres, see
 :func:`cageloop.offset.solve_rbf`) to measure its effect.
+``--check-from-resampled`` plans every run (any of the tables) with
+:attr:`cageloop.loops.LoopParams.check_from_resampled`, the tightening
+convergence check that is measured but not yet the default.
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
+import importlib
 import sys
 import time
 from pathlib import Path
@@ -120,6 +125,7 @@ from cageloop.cloud import Cloud
 from cageloop.grasp import ObjectDistance, wrapped_penetration
 from cageloop.gripper import HandModel, load_gripper
 from cageloop.load import load_mesh
+from cageloop.loops import LoopParams
 from cageloop.scan import scan_mesh
 from cageloop.shapes import torus
 from cageloop.topology import circle, linking_number
@@ -164,6 +170,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--min-margin", type=float, metavar="M",
                    help="plan every run with cageloop plan --min-margin M (metres): loops with less margin are "
                         "ranked after the others")
+    p.add_argument("--check-from-resampled", action="store_true",
+                   help="plan with LoopParams.check_from_resampled (tightening's convergence check of each "
+                        "level taken from the loop as resampled for it; off by default, see docs/noise.md)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
                    help="seeds of the samples, noise and plans; every run is repeated for each and the "
                         "table gives medians (default 0 1 2)")
@@ -718,6 +727,15 @@ def draw_slack(kept: np.ndarray, seeds: int, path: str) -> None:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.check_from_resampled:
+        params = functools.partial(LoopParams, check_from_resampled=True)
+        with mock.patch.object(importlib.import_module("cageloop.plan"), "LoopParams", params):
+            return run(args)
+    return run(args)
+
+
+def run(args: argparse.Namespace) -> int:
+    """What main does with its parsed options."""
     if args.slack:
         figure = args.figure
         if figure == DEFAULT_FIGURE:

@@ -90,3 +90,23 @@ def test_probe_shortening_is_the_shortest_copy_of_the_probes_that_ran(noise_benc
     assert noise_bench.probe_shortening(probe) == pytest.approx(0.018)
     probe = {"small": (1.003, 1.001), "girth": None, "half": None, "stable": False}
     assert noise_bench.probe_shortening(probe) == pytest.approx(-0.001)
+
+
+def test_check_from_resampled_reaches_every_plan_of_the_benchmark(noise_bench, monkeypatch, capsys):
+    """--check-from-resampled plans with LoopParams.check_from_resampled on,
+    and only while the benchmark runs (one clean torus plan, --seed-spread)."""
+    import cageloop.loops
+
+    seen = []
+    real = cageloop.loops.find_loops
+
+    def recording(space, bases, finger_length, params=None, **kw):
+        seen.append(params.check_from_resampled)
+        return real(space, bases, finger_length, params, **kw)
+
+    monkeypatch.setattr(noise_bench.importlib.import_module("cageloop.plan"), "find_loops", recording)
+    assert noise_bench.main(["--check-from-resampled", "--seed-spread", "--models", "torus", "--seeds", "0"]) == 0
+    assert seen == [True]
+    assert noise_bench.main(["--seed-spread", "--models", "torus", "--seeds", "0"]) == 0
+    assert seen == [True, False]
+    assert "torus" in capsys.readouterr().out
