@@ -108,6 +108,7 @@ convergence check that is measured but not yet the default.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import importlib
 import sys
@@ -375,8 +376,29 @@ def cells(row) -> list:
             f(row["seconds"], ".1f")]
 
 
+#: Libraries whose versions the tables depend on (printed with them).
+MEASURED_WITH = ("numpy", "scipy", "trimesh", "mujoco", "coacd")
+
+
+def library_versions(names=MEASURED_WITH) -> str:
+    """The installed versions of the distributions `names`, as
+    "numpy 2.4.6, scipy 1.17.1, …" ("not installed" for a missing one): a
+    table is only reproducible with the libraries it was measured with
+    (Table I moved when a fresh machine installed newer ones)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    def one(name):
+        try:
+            return f"{name} {version(name)}"
+        except PackageNotFoundError:
+            return f"{name} not installed"
+
+    return ", ".join(one(n) for n in names)
+
+
 def print_table(rows, markdown: bool) -> None:
-    """The noise table on stdout."""
+    """The noise table on stdout, after the libraries it was measured with."""
+    print(f"Measured with {library_versions()}.\n")
     print_rows(COLUMNS, [cells(r) for r in rows], markdown)
 
 
@@ -725,13 +747,19 @@ def draw_slack(kept: np.ndarray, seeds: int, path: str) -> None:
     print(f"benchmarks/noise.py: figure written to {path}", file=sys.stderr)
 
 
+def loop_params(check_from_resampled: bool):
+    """A context in which cageloop.plan builds its LoopParams with
+    ``check_from_resampled`` as given (the default's when False)."""
+    if not check_from_resampled:
+        return contextlib.nullcontext()
+    params = functools.partial(LoopParams, check_from_resampled=True)
+    return mock.patch.object(importlib.import_module("cageloop.plan"), "LoopParams", params)
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
-    if args.check_from_resampled:
-        params = functools.partial(LoopParams, check_from_resampled=True)
-        with mock.patch.object(importlib.import_module("cageloop.plan"), "LoopParams", params):
-            return run(args)
-    return run(args)
+    with loop_params(args.check_from_resampled):
+        return run(args)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -110,3 +110,11 @@ def test_check_from_resampled_reaches_every_plan_of_the_benchmark(noise_bench, m
     assert noise_bench.main(["--seed-spread", "--models", "torus", "--seeds", "0"]) == 0
     assert seen == [True, False]
     assert "torus" in capsys.readouterr().out
+
+
+def test_tables_name_the_library_versions_they_were_measured_with(noise_bench):
+    import numpy
+
+    text = noise_bench.library_versions(("numpy", "no-such-distribution-here"))
+    assert text == f"numpy {numpy.__version__}, no-such-distribution-here not installed"
+    assert [part.split()[0] for part in noise_bench.library_versions().split(", ")] == list(noise_bench.MEASURED_WITH)
