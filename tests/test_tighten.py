@@ -189,7 +189,6 @@ def test_a_torus_meridian_is_stable_and_a_loop_round_its_outside_is_not():
     assert not is_stable(space, loop, LoopParams(), shortest)
 
 
-
 def fertility_plan_loop_changes(check_from_resampled: bool) -> list:
     """Relative length changes of Fertility's loops (0.20 m, y up, seed 3)
     when each reported loop is tightened once more, planned with

@@ -100,12 +100,10 @@ class LoopParams:
     max_iterations: int = 300
     tolerance: float = 2e-4
     # a level's first convergence check against the loop as resampled for
-    # that level, not the previous level's length (which can agree by
-    # chance with a loop still jagged; see ``check_from_resampled`` in
-    # rust/core/src/tighten.rs). Off: on the noise benchmark it brings every
-    # bounded cell of seeds 3-5 within 0.05 but puts the Tweezers at 0.03
-    # (seeds 0-2) at 0.0502 and one loop of Fertility's scan (seed 1) 0.02 mm
-    # inside r - voxel (docs/noise.md, "Tightening's convergence check")
+    # that level, not the previous level's length (which can agree by chance
+    # with a loop still jagged): ``check_from_resampled`` in
+    # rust/core/src/tighten.rs. Off, and why, in docs/noise.md
+    # ("Tightening's convergence check")
     check_from_resampled: bool = False
     # loops phase B leaves still moving at max_iterations are tightened on
     # from a coarser level: at 100³ a small circle on a sphere (contractible)
