@@ -107,6 +107,13 @@ def test_pushing_through_the_mug_is_a_collision(mug, mug_candidates):
     assert not result.success and result.failure == "collision on approach"
 
 
+def test_a_plan_without_loops_fails_as_no_grasp_not_as_a_collision(mug):
+    res = sim.simulate(None, trials=2, obj=mug, candidates=[])
+    assert res.success_rate == 0.0
+    assert [t.failure for t in res.trials] == ["no grasp", "no grasp"]
+    assert res.message.endswith("the planner found no grasp")
+
+
 def test_simulate_cli_writes_the_contracted_json(tmp_path):
     out = tmp_path / "sim.json"
     run = subprocess.run([sys.executable, "-m", "cageloop", "simulate", "mug", "--trials", "2", "--out", str(out),
@@ -120,7 +127,7 @@ def test_simulate_cli_writes_the_contracted_json(tmp_path):
             assert key in t
         assert isinstance(t["success"], bool) and len(t["displacement"]) == 3
         assert t["failure"] is None if t["success"] else t["failure"] in (
-            "collision on approach", "no closure", "dropped during lift", "slipped in the hand")
+            "collision on approach", "no closure", "dropped during lift", "slipped in the hand", "no grasp")
     assert doc["trials"][0]["angle"] != doc["trials"][1]["angle"]
     assert doc["decomposition"]["probes_blocked"] == []
 

@@ -36,7 +36,8 @@ blind to the finger thickness would); the first whose hand stays clear of
 the table along the approach and when wrapped, and whose straight
 approach does not run into the object (deeper than
 :data:`PATH_TOLERANCE`), is executed: the planner knows neither the table
-nor the approach path. With none: "collision on approach".
+nor the approach path. With none: "collision on approach"; with no
+candidate at all (the planner found no loop): "no grasp".
 
 Trial, in simulated time:
 
@@ -768,7 +769,8 @@ def run_trial(obj: SimObject, hand: Gripper, cand: Candidate | None, reason: str
     """One trial: turn the object by `angle` about the vertical through its
     centre of mass and shift it; the hand executes `cand` (rest frame) as
     perceived with error `noise` (dx, dy metres, yaw degrees). A `reason`
-    means the candidate cannot be executed (collision on approach)."""
+    means the candidate cannot be executed (collision on approach); no
+    candidate at all is the failure "no grasp"."""
     t0 = time.perf_counter()
     c = obj.body.com
     about = rigid(translation=[c[0], c[1], 0.0]) @ rigid(rot_z(angle)) @ rigid(translation=[-c[0], -c[1], 0.0])
@@ -778,7 +780,8 @@ def run_trial(obj: SimObject, hand: Gripper, cand: Candidate | None, reason: str
     perceived = err @ true
     loop = cand.describe() if cand is not None else {}
     if cand is None or reason:
-        return TrialResult(angle, tuple(shift), loop, False, "collision on approach", reason or "no grasp",
+        failure = "no grasp" if cand is None else "collision on approach"
+        return TrialResult(angle, tuple(shift), loop, False, failure, reason or "no grasp",
                            [0.0, 0.0, 0.0], 0.0, 0.0, 0, 0.0, time.perf_counter() - t0)
     trial = Trial(obj, hand, true, cand.moved(perceived), frames=frames)
     ok, why, detail, disp, rise, fingers = trial.run()
