@@ -71,6 +71,26 @@ def test_mug_decomposition_keeps_the_handle_hole_open(mug):
     assert abs(fid["volume_error"]) < 0.25 and fid["hausdorff"] < 0.012
 
 
+def test_pliers_decomposition_leaves_the_finger_holes_free():
+    """The pliers are a closed mesh: CoACD must decompose them as they are,
+    not its remesh on 5 mm cells, which filled 36% of the free space
+    between the handles (parts' volume +41.6% of the mesh's)."""
+    import trimesh
+
+    from cageloop import shapes
+    from cageloop.decompose import decompose
+
+    mesh = shapes.pliers()
+    mesh.apply_scale(0.25 / mesh.extents.max())
+    x, y = np.meshgrid(np.linspace(-0.16, -0.03, 131), np.linspace(-0.03, 0.03, 61))
+    plane = np.c_[x.ravel(), y.ravel(), np.zeros(x.size)]  # the handles' mid-plane
+    free = plane[trimesh.proximity.ProximityQuery(mesh).signed_distance(plane) < -0.0015]
+    dec = decompose(mesh)
+    assert len(free) > 500
+    assert dec.contains(free).mean() < 0.15
+    assert 0.0 < dec.fidelity["volume_error"] < 0.2
+
+
 def test_sensible_mug_grasp_succeeds(mug, mug_candidates):
     cand, reason = sim.choose(HandModel(HAND), mug, mug_candidates)
     assert reason == "" and cand.feasible

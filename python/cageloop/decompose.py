@@ -39,7 +39,8 @@ from scipy.spatial import ConvexHull, cKDTree
 
 #: CoACD settings: threshold (concavity) tried in this order until every
 #: probe is free; the search is lighter than CoACD's defaults (50 MCTS
-#: iterations, 10 nodes, resolution 1000: ~10 s for the mug instead of ~45 s)
+#: iterations, 10 nodes, resolution 1000: ~10 s for the mug instead of ~45 s).
+#: ``preprocess_mode`` "auto" is replaced by :func:`coacd_options` per mesh.
 THRESHOLDS = (0.05, 0.03, 0.02)
 COACD_OPTIONS = {"mcts_iterations": 50, "mcts_nodes": 10, "resolution": 1000, "max_ch_vertex": 128,
                  "preprocess_mode": "auto", "seed": 0}
@@ -103,10 +104,27 @@ def is_convex(mesh: trimesh.Trimesh, tolerance: float = CONVEX_TOLERANCE) -> boo
     return mesh.convex_hull.volume <= mesh.volume * (1.0 + tolerance)
 
 
+def coacd_options(mesh: trimesh.Trimesh) -> dict:
+    """:data:`COACD_OPTIONS` for `mesh`: a mesh trimesh finds to be a closed
+    volume (watertight, consistently wound) is decomposed as it is
+    (``preprocess_mode`` "off"); any other goes through CoACD's own check
+    ("auto"), which remeshes it on a grid of ``preprocess_resolution`` (50)
+    cells along its extent. Why: CoACD's check remeshed the pliers, which
+    trimesh finds closed, and the 5 mm cells thickened their 11 mm bars and
+    closed the finger holes' narrow ends (parts' volume +41.6% of the mesh's,
+    mean distance 2.2 mm; without the remesh +10.0%, 1.3 mm). Every other
+    object of the grasp benchmark decomposes to the same parts either way."""
+    options = dict(COACD_OPTIONS)
+    if options.get("preprocess_mode") == "auto" and mesh.is_volume:
+        options["preprocess_mode"] = "off"
+    return options
+
+
 def run_coacd(mesh: trimesh.Trimesh, threshold: float, options: dict | None = None,
               use_cache: bool = True) -> tuple:
-    """CoACD parts of a mesh, from the cache when there: (parts, cached)."""
-    options = dict(COACD_OPTIONS if options is None else options)
+    """CoACD parts of a mesh, from the cache when there: (parts, cached).
+    `options` default to :func:`coacd_options` of the mesh."""
+    options = dict(coacd_options(mesh) if options is None else options)
     key = content_key(mesh, threshold, options)
     path = cache_dir() / f"{key}.npz"
     if use_cache and path.is_file():
