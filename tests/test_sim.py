@@ -89,6 +89,7 @@ def test_pliers_decomposition_leaves_the_finger_holes_free():
     assert len(free) > 500
     assert dec.contains(free).mean() < 0.15
     assert 0.0 < dec.fidelity["volume_error"] < 0.2
+    assert dec.fidelity["preprocess"] == "off"
 
 
 def test_sensible_mug_grasp_succeeds(mug, mug_candidates):

@@ -58,7 +58,8 @@ class Decomposition:
         Convex hulls, metres, in the object's frame.
     fidelity : dict
         See the module docstring; also ``parts``, ``threshold``,
-        ``convex`` (True: no decomposition was needed), ``cached``,
+        ``convex`` (True: no decomposition was needed), ``preprocess``
+        (CoACD's ``preprocess_mode``, :func:`coacd_options`), ``cached``,
         ``seconds``.
     """
 
@@ -177,11 +178,13 @@ def decompose(mesh: trimesh.Trimesh, probes=(), thresholds=THRESHOLDS, options: 
                             seconds=round(time.perf_counter() - start, 3))
         return dec
     dec = None
+    options = dict(coacd_options(mesh) if options is None else options)
     for threshold in thresholds:
         parts, cached = run_coacd(mesh, threshold, options, use_cache)
         dec = Decomposition(parts)
         dec.fidelity = fidelity(mesh, dec, probes, seed)
-        dec.fidelity.update(convex=False, threshold=threshold, cached=cached)
+        dec.fidelity.update(convex=False, threshold=threshold, cached=cached,
+                            preprocess=options.get("preprocess_mode"))
         if not dec.fidelity["probes_blocked"]:
             break
     dec.fidelity["seconds"] = round(time.perf_counter() - start, 3)
