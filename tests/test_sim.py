@@ -71,6 +71,25 @@ def test_mug_decomposition_keeps_the_handle_hole_open(mug):
     assert abs(fid["volume_error"]) < 0.25 and fid["hausdorff"] < 0.012
 
 
+def test_fidelity_measures_the_parts_outer_surface_not_where_they_meet():
+    """A 0.10 × 0.06 × 0.06 m box as two halves 10 µm apart (CoACD's cut
+    planes meet so): the faces where they meet are 30 mm inside the box,
+    but the union's outer surface is the box's own."""
+    import trimesh
+
+    from cageloop.decompose import fidelity
+
+    box = trimesh.creation.box([0.10, 0.06, 0.06])
+    halves = []
+    for side in (-1, 1):
+        half = trimesh.creation.box([0.05 - 1e-5, 0.06, 0.06])
+        half.apply_translation([side * (0.025 + 0.5e-5), 0.0, 0.0])
+        halves.append((np.asarray(half.vertices), np.asarray(half.faces)))
+    fid = fidelity(box, Decomposition(halves))
+    assert fid["hausdorff"] < 0.005 and fid["mean_distance"] < 0.001  # 20,000 samples: about 1 mm apart
+    assert abs(fid["volume_error"]) < 1e-3
+
+
 def test_pliers_decomposition_leaves_the_finger_holes_free():
     """The pliers are a closed mesh: CoACD must decompose them as they are,
     not its remesh on 5 mm cells, which filled 36% of the free space

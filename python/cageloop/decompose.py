@@ -14,8 +14,10 @@ the hole, so every decomposition comes with its fidelity:
   volume (positive: the parts fill space the object does not);
 * ``symmetric_volume_error``: volume of the symmetric difference / mesh volume;
 * ``hausdorff``: the Hausdorff distance (metres) between the mesh surface and
-  the surface of the union of the parts (both sampled, KD-trees), and
-  ``mean_distance`` the mean of the two one-sided mean distances;
+  the outer surface of the union of the parts (both sampled, KD-trees; a
+  part's face that lies on or in another part is inside the union, not its
+  surface), and ``mean_distance`` the mean of the two one-sided mean
+  distances;
 * ``probes``: segments that must stay free (a segment through a handle's
   hole); a probe that meets a part is *blocked*. When a probe is blocked the
   decomposition is redone with a lower CoACD threshold (finer parts).
@@ -46,6 +48,9 @@ COACD_OPTIONS = {"mcts_iterations": 50, "mcts_nodes": 10, "resolution": 1000, "m
                  "preprocess_mode": "auto", "seed": 0}
 CONVEX_TOLERANCE = 0.005
 FIDELITY_SAMPLES = 20000
+#: Metres: a part's surface point this close to or inside another part is
+#: inside the union (:func:`outer_surface_samples`).
+OUTER_SURFACE_MARGIN = 0.0005
 
 
 @dataclass
@@ -199,6 +204,30 @@ def union_mesh(dec: Decomposition) -> trimesh.Trimesh:
     return trimesh.boolean.union(hulls, engine="manifold")
 
 
+def outer_surface_samples(dec: Decomposition, count: int, seed: int = 0,
+                          margin: float = OUTER_SURFACE_MARGIN) -> np.ndarray:
+    """About `count` points (k, 3), metres, on the outer surface of the
+    union of the parts: area-weighted samples of every part's hull, less
+    those inside another part grown by `margin`. CoACD's parts meet on
+    shared cut planes; sampled as surface, those faces deep inside the
+    object made Kitten's Hausdorff distance 29.9 mm where no part reaches
+    more than 3.4 mm out of the mesh."""
+    hulls = [trimesh.Trimesh(v, f).convex_hull for v, f in dec.parts]
+    areas = np.array([h.area for h in hulls])
+    equations = dec.hull_equations()
+    rng = np.random.default_rng(seed)
+    kept = []
+    for i, hull in enumerate(hulls):
+        n = max(1, int(round(count * areas[i] / areas.sum())))
+        pts = trimesh.sample.sample_surface(hull, n, seed=int(rng.integers(2**31)))[0]
+        inside = np.zeros(len(pts), bool)
+        for j, eq in enumerate(equations):
+            if j != i:
+                inside |= (pts @ eq[:, :3].T + eq[:, 3] <= margin).all(axis=1)
+        kept.append(pts[~inside])
+    return np.vstack(kept)
+
+
 def probe_points(a, b, spacing: float = 0.001) -> np.ndarray:
     """Points along a segment, `spacing` apart."""
     a, b = np.asarray(a, float), np.asarray(b, float)
@@ -221,7 +250,7 @@ def fidelity(mesh: trimesh.Trimesh, dec: Decomposition, probes=(), seed: int = 0
                    symmetric_volume_error=(vu + vm - 2 * vi) / vm)
     rng = np.random.default_rng(seed)
     a = trimesh.sample.sample_surface(mesh, FIDELITY_SAMPLES, seed=int(rng.integers(2**31)))[0]
-    b = trimesh.sample.sample_surface(union, FIDELITY_SAMPLES, seed=int(rng.integers(2**31)))[0]
+    b = outer_surface_samples(dec, FIDELITY_SAMPLES, seed=int(rng.integers(2**31)))
     ab = cKDTree(b).query(a)[0]
     ba = cKDTree(a).query(b)[0]
     out["hausdorff"] = float(max(ab.max(), ba.max()))
