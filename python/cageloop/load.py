@@ -138,8 +138,26 @@ def _check_file(path: Path, name: str) -> str:
     return MESH_TYPES[ext]
 
 
+#: How files of a type must begin (trimesh's parsers fail on anything else
+#: with their own internals: "list index out of range" for a PLY).
+SIGNATURES = {"ply": b"ply", "glb": b"glTF"}
+
+
+def _check_signature(path: Path, name: str, file_type: str) -> None:
+    """Raise unless a file of a type with a signature starts with it."""
+    magic = SIGNATURES.get(file_type)
+    if magic is None:
+        return
+    with open(path, "rb") as handle:
+        head = handle.read(len(magic))
+    if head != magic:
+        raise CageloopInputError(f"cannot read '{name}': not a valid {file_type.upper()} file "
+                                 f"(it does not start with '{magic.decode()}')")
+
+
 def _parse_file(path: Path, name: str, file_type: str) -> list:
     """Geometries in a mesh file, with scene transforms baked in."""
+    _check_signature(path, name, file_type)
     try:
         return trimesh.load_scene(str(path), file_type=file_type, process=False).dump()
     except Exception as exc:  # trimesh raises anything from KeyError to struct.error
