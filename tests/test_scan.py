@@ -147,6 +147,25 @@ def test_torus_two_view_scan_best_loop_threads_the_hole_with_clearance():
     assert clearance(mesh, best.points).min() >= need
 
 
+def test_a_scan_without_loops_names_the_unseen_side_in_its_message():
+    """Pliers lying flat at 0.25 m: the mesh has its loops, the two-view
+    scan from 30° above none, because the shadow constraints keep the space
+    under the handles solid (README, "Grasp and lift"); the message says so.
+    If a better fit ever opens it, take another object: the message is what
+    is tested."""
+    from cageloop.shapes import pliers
+
+    mesh = pliers()
+    mesh.apply_scale(0.25 / mesh.extents.max())
+    assert cageloop.plan(mesh).loops
+    plan = cageloop.plan(scan_mesh(mesh, views=2, seed=0).to_cloud())
+    shadow = plan.object.cloud_info["shadow"]
+    assert plan.loops == [] and shadow > 0
+    assert plan.message.startswith("no caging loop fits the hand")
+    assert f"{shadow} points just behind what the cameras saw are taken as solid" in plan.message
+    assert "\n" not in plan.message
+
+
 def test_a_very_noisy_torus_scan_drops_strays_and_keeps_its_shadows_and_loop():
     """Depth noise of 0.03 of the size (4.2 mm, a third of r) on top of the
     sensor's: the stray filter runs on a cloud that says which camera saw

@@ -589,10 +589,16 @@ def _message(loops: list, counts: dict, hand: Gripper, obj: Surface) -> str:
                 f"{loops[0].length:.4f} m long, {kind}{margin}")
     if counts.get("bases_used", 0) == 0:
         return "no base point lies in the grasping space: the object may be too small for the grid"
-    noise = (obj.cloud_info or {}).get("noise", 0.0)
+    info = obj.cloud_info or {}
+    noise = info.get("noise", 0.0)
     why = ""
     if NO_LOOP_NOISE_FRACTION * hand.finger_radius < noise and not is_very_noisy(obj, hand.finger_radius):
         why = (f"; the cloud's noise (about {1000 * noise:.1f} mm) may have closed passages that leave less than "
                f"{closing_slack(noise)} beside the finger")
+    if info.get("shadow", 0):
+        # measured on the pliers' two-view scans: without the shadow depth
+        # the passages under their handles open (README, "Grasp and lift")
+        why += (f"; {info['shadow']} points just behind what the cameras saw are taken as solid, so passages on "
+                "a side no camera saw stay closed: a view of that side may open them")
     return (f"no caging loop fits the hand: none of length at most 4h = {4 * hand.finger_length:.3f} m "
             f"keeps clearance r = {hand.finger_radius:.4f} m{why}")
