@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from cageloop.grasp import FRAME_TURNS, ObjectDistance
+from cageloop.grasp import FRAME_TURNS, ObjectDistance, exact_distance
 from cageloop.gripper import HandModel
 from cageloop.ranking import DEFAULT_WEIGHTS
 
@@ -75,6 +75,24 @@ def plane_tilt_deg(points, gravity=np.array([0.0, 0.0, -1.0])):
     n = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2][2]
     return math.degrees(math.acos(min(1.0, abs(n @ gravity))))
 
+
+
+def test_exact_mesh_distance_is_the_nearest_triangle_of_all():
+    """The Rust BVH query against brute force over every triangle, for
+    points near and far from a torus mesh, and its closest points lie at
+    the distances it reports."""
+    from cageloop.shapes import torus
+    from trimesh.triangles import closest_point
+
+    mesh = torus(0.05, 0.02)
+    rng = np.random.default_rng(3)
+    points = np.vstack([rng.uniform(-0.09, 0.09, size=(150, 3)),
+                        trimesh.sample.sample_surface(mesh, 150, seed=3)[0] + rng.normal(0, 1e-4, (150, 3))])
+    nearest, distance, face = exact_distance(mesh).closest(points)
+    for p, d, q, f in zip(points, distance, nearest, face):
+        brute = np.linalg.norm(closest_point(mesh.triangles, np.repeat(p[None], len(mesh.faces), 0)) - p, axis=1)
+        assert abs(d - brute.min()) < 1e-12
+        assert abs(np.linalg.norm(q - p) - d) < 1e-12 and abs(brute[f] - d) < 1e-12
 
 def test_on_an_upright_mug_the_best_loop_is_horizontal_round_the_centre_of_gravity():
     plan = upright_mug_plan()

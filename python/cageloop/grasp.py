@@ -52,6 +52,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
+from . import _core
 from .gripper import Gripper, HandModel, HandPose
 from .offset import OffsetField
 from .topology import plane_normal
@@ -120,6 +121,18 @@ class Grasp:
         }
 
 
+def exact_distance(mesh: trimesh.Trimesh):
+    """The exact closest-point query of `mesh` (Rust BVH over its
+    triangles, built once): ``.closest(points (n, 3))`` gives (closest
+    points (n, 3), distances (n,), face indices (n,)), metres. Why not
+    trimesh.proximity.closest_point: 36× slower on Fertility's 10,000 faces,
+    and it misses the nearest face for 2–3% of points round Fertility,
+    Kitten and Yoga (distances up to 0.03 mm too long; this query agrees
+    with brute force to 1e-12 m)."""
+    return _core.MeshDistance(np.ascontiguousarray(mesh.vertices, dtype=np.float64),
+                              np.ascontiguousarray(mesh.faces, dtype=np.int64))
+
+
 class ObjectDistance:
     """Distance from points to the object: exact mesh when given
     (signed: negative inside a watertight mesh), else nearest sample.
@@ -137,6 +150,7 @@ class ObjectDistance:
                  uncertainty: np.ndarray | None = None):
         self.mesh = mesh if mesh is not None and len(mesh.faces) else None
         self.watertight = bool(self.mesh is not None and self.mesh.is_watertight)
+        self.exact = None if self.mesh is None else exact_distance(self.mesh)
         self.samples = np.asarray(samples, float).reshape(-1, 3)
         self.tree = cKDTree(self.samples)
         self.spacing = float(np.median(self.tree.query(samples[: min(len(samples), 2000)], k=2)[0][:, 1]))
@@ -168,7 +182,7 @@ class ObjectDistance:
         if self.watertight:
             near |= self.mesh.contains(points)
         if near.any():
-            _, exact, _ = trimesh.proximity.closest_point(self.mesh, points[near])
+            _, exact, _ = self.exact.closest(points[near])
             if self.watertight:
                 exact = np.where(self.mesh.contains(points[near]), -exact, exact)
             dist[near] = exact

@@ -15,12 +15,14 @@
 //! | [`trace`]     | §IV-A, Alg. 2            | p-based loops traced from critical points      |
 //! | [`tighten`]   | §III-B Def. 2, §IV-B     | shorten a loop against the continuous field    |
 //! | [`merge`]     | §IV-B                    | merge copies of one loop from different bases  |
+//! | [`mesh`]      | §V-B (interference)      | exact point-to-mesh distance through a BVH     |
 
 pub mod critical;
 pub mod distance;
 pub mod field;
 pub mod geom;
 pub mod merge;
+pub mod mesh;
 pub mod rbf;
 pub mod space;
 pub mod tighten;

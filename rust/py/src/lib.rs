@@ -7,6 +7,7 @@
 use cageloop_core::critical::Kind;
 use cageloop_core::field::GridField;
 use cageloop_core::geom::V3;
+use cageloop_core::mesh::TriangleBvh;
 use cageloop_core::rbf::{self, Rbf};
 use cageloop_core::space::Space;
 use cageloop_core::tighten::{tighten_many, Constraints, TightenParams};
@@ -247,8 +248,60 @@ fn farthest_points<'py>(
     Ok(Array1::from_iter(idx.into_iter().map(|i| i as i64)).into_pyarray(py))
 }
 
+/// Closest points (n, 3), distances (n,) and face indices (n,).
+type ClosestArrays<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray1<i64>>);
+
+/// Exact closest points on a triangle mesh (vertices (v, 3), faces (f, 3)).
+#[pyclass(frozen, module = "cageloop._core")]
+struct MeshDistance {
+    bvh: TriangleBvh,
+}
+
+#[pymethods]
+impl MeshDistance {
+    #[new]
+    fn new(vertices: PyReadonlyArray2<f64>, faces: PyReadonlyArray2<i64>) -> PyResult<Self> {
+        let v = points3(&vertices, "vertices")?;
+        let f = faces.as_array();
+        if f.ncols() != 3 {
+            return Err(PyValueError::new_err(format!("faces must have shape (f, 3), got {:?}", f.shape())));
+        }
+        let mut tris = Vec::with_capacity(f.nrows());
+        for row in f.rows() {
+            let mut t = [0usize; 3];
+            for a in 0..3 {
+                let i = row[a];
+                if i < 0 || i as usize >= v.len() {
+                    return Err(PyValueError::new_err(format!("face index {i} out of range for {} vertices", v.len())));
+                }
+                t[a] = i as usize;
+            }
+            tris.push(t);
+        }
+        if tris.is_empty() {
+            return Err(PyValueError::new_err("a mesh distance needs at least one face"));
+        }
+        Ok(MeshDistance { bvh: TriangleBvh::new(&v, &tris) })
+    }
+
+    /// (closest points (n, 3), distances (n,), face indices (n,)) for points (n, 3).
+    fn closest<'py>(
+        &self,
+        py: Python<'py>,
+        points: PyReadonlyArray2<f64>,
+    ) -> PyResult<ClosestArrays<'py>> {
+        let p = points3(&points, "points")?;
+        let found = py.detach(|| self.bvh.closest_many(&p));
+        let nearest: Vec<V3> = found.iter().map(|c| c.map_or([f64::NAN; 3], |c| c.point)).collect();
+        let distance = Array1::from_iter(found.iter().map(|c| c.map_or(f64::NAN, |c| c.distance)));
+        let face = Array1::from_iter(found.iter().map(|c| c.map_or(-1, |c| c.face as i64)));
+        Ok((to_array2(&nearest).into_pyarray(py), distance.into_pyarray(py), face.into_pyarray(py)))
+    }
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<MeshDistance>()?;
     m.add_function(wrap_pyfunction!(rbf_evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(rbf_derivatives, m)?)?;
     m.add_function(wrap_pyfunction!(trace_loops, m)?)?;
