@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/grasp_success.py [--objects mug kettle ...] [--methods ...] [--trials 10] [--seed 0] [--json OUT.json]
-                                       [--check-from-resampled]
+                                       [--check-from-resampled] [--free-space]
 
 For every object: the convex decomposition (cached; its fidelity printed),
 one plan per loop method in the object's rest frame, and ``--trials``
@@ -40,7 +40,7 @@ from cageloop import shapes, sim
 from cageloop.cloud import Cloud
 from cageloop.decompose import mug_hole_probe
 from cageloop.scan import scan_mesh
-from noise import library_versions, loop_params, noisy_cloud  # benchmarks/noise.py, beside this script
+from noise import free_space, library_versions, loop_params, noisy_cloud  # benchmarks/noise.py, beside this script
 
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
 STAND = (0.02, 0.25)
@@ -197,11 +197,13 @@ def main(argv=None) -> int:
     ap.add_argument("--json", help="also write every trial's record here")
     ap.add_argument("--check-from-resampled", action="store_true",
                     help="plan with LoopParams.check_from_resampled (off by default; see docs/noise.md)")
+    ap.add_argument("--free-space", action="store_true",
+                    help="fit scans with cageloop.load.FREE_SPACE (off by default; see docs/noise.md)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     if not 0.0 < args.noise < 1.0:
         ap.error(f"--noise must be a fraction of the size between 0 and 1, got {args.noise}")
-    with loop_params(args.check_from_resampled):
+    with loop_params(args.check_from_resampled), free_space(args.free_space):
         rows, details = run(args.objects, args.trials, args.seed, args.methods, args.noise)
     print(table(rows, args.methods, args.trials, args.noise))
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")

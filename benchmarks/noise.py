@@ -5,7 +5,7 @@ Usage::
     python benchmarks/noise.py [--models torus fertility ...] [--levels 0.01 0.03 ...]
                                [--figure out/noise.png] [--markdown] [--smoothing L ...]
                                [--seeds 0 1 2] [--no-symmetry] [--min-margin M]
-                               [--check-from-resampled]
+                               [--check-from-resampled] [--free-space]
     python benchmarks/noise.py --margins [--models ...] [--markdown]
     python benchmarks/noise.py --slack [--seeds 0 1 2 3 4 5] [--markdown]
     python benchmarks/noise.py --seed-spread [--models ...] [--seeds 0 1 2 3 4 5] [--markdown]
@@ -102,7 +102,10 @@ clean mesh's best loop (blue). Progress goes to stderr, the table to stdout.
 :func:`cageloop.offset.solve_rbf`) to measure its effect.
 ``--check-from-resampled`` plans every run (any of the tables) with
 :attr:`cageloop.loops.LoopParams.check_from_resampled`, the tightening
-convergence check that is measured but not yet the default.
+convergence check that is measured but not yet the default, and
+``--free-space`` fits the scans with :data:`cageloop.load.FREE_SPACE` (the
+bounds of f where the cameras saw empty space; measured, not the default
+either).
 """
 
 from __future__ import annotations
@@ -171,6 +174,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--min-margin", type=float, metavar="M",
                    help="plan every run with cageloop plan --min-margin M (metres): loops with less margin are "
                         "ranked after the others")
+    p.add_argument("--free-space", action="store_true",
+                   help="fit scans with cageloop.load.FREE_SPACE (bounds of f where the cameras saw empty space; "
+                        "off by default, see docs/noise.md)")
     p.add_argument("--check-from-resampled", action="store_true",
                    help="plan with LoopParams.check_from_resampled (tightening's convergence check of each "
                         "level taken from the loop as resampled for it; off by default, see docs/noise.md)")
@@ -756,9 +762,17 @@ def loop_params(check_from_resampled: bool):
     return mock.patch.object(importlib.import_module("cageloop.plan"), "LoopParams", params)
 
 
+def free_space(on: bool):
+    """A context in which scans are fitted with cageloop.load.FREE_SPACE
+    on (the default's when False)."""
+    if not on:
+        return contextlib.nullcontext()
+    return mock.patch.object(importlib.import_module("cageloop.load"), "FREE_SPACE", True)
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
-    with loop_params(args.check_from_resampled):
+    with loop_params(args.check_from_resampled), free_space(args.free_space):
         return run(args)
 
 

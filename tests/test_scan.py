@@ -147,14 +147,16 @@ def test_torus_two_view_scan_best_loop_threads_the_hole_with_clearance():
     assert clearance(mesh, best.points).min() >= need
 
 
-def test_a_scan_without_loops_names_the_unseen_side_in_its_message():
-    """Pliers lying flat at 0.25 m: the mesh has its loops, the two-view
+def test_a_scan_without_loops_names_the_unseen_side_in_its_message(monkeypatch):
+    """Pliers lying flat at 0.25 m, fitted without the free space the
+    cameras saw (load.FREE_SPACE off): the mesh has its loops, the two-view
     scan from 30° above none, because the shadow constraints keep the space
     under the handles solid (README, "Grasp and lift"); the message says so.
-    If a better fit ever opens it, take another object: the message is what
-    is tested."""
+    The message is what is tested."""
+    from cageloop import load
     from cageloop.shapes import pliers
 
+    monkeypatch.setattr(load, "FREE_SPACE", False)
     mesh = pliers()
     mesh.apply_scale(0.25 / mesh.extents.max())
     assert cageloop.plan(mesh).loops
@@ -164,6 +166,39 @@ def test_a_scan_without_loops_names_the_unseen_side_in_its_message():
     assert plan.message.startswith("no caging loop fits the hand")
     assert f"{shadow} points just behind what the cameras saw are taken as solid" in plan.message
     assert "\n" not in plan.message
+
+
+def test_free_space_bounds_are_lower_bounds_reaching_under_the_object():
+    """Where the two cameras saw through, the bound is at most the true
+    distance to the torus (within 1 mm, a third of a cell: the sensor's
+    noise), every bounded point is outside it, and some lie below it,
+    where no camera saw the surface."""
+    from cageloop.cloud import free_space_bounds
+
+    mesh = torus(0.05, 0.02)
+    scan = scan_mesh(mesh, views=2, seed=0)
+    points, bounds = free_space_bounds(scan.points, scan.view, scan.viewpoints)
+    outside = -trimesh.proximity.signed_distance(mesh, points)
+    assert len(bounds) > 1000 and (outside > 0).all()
+    assert (bounds <= outside + 0.001).all()
+    assert (points[:, 2] < mesh.bounds[0, 2]).sum() > 100
+
+
+def test_free_space_gives_the_pliers_scan_its_loops_clear_of_the_true_pliers(monkeypatch):
+    """With load.FREE_SPACE the fit of the pliers' two-view scan is held to
+    the free space the cameras saw under them: the scan gets loops (without
+    it none: the test above), each r − voxel from the true pliers."""
+    from cageloop import load
+    from cageloop.shapes import pliers
+
+    monkeypatch.setattr(load, "FREE_SPACE", True)
+    mesh = pliers()
+    mesh.apply_scale(0.25 / mesh.extents.max())
+    plan = cageloop.plan(scan_mesh(mesh, views=2, seed=0).to_cloud())
+    assert plan.loops and plan.offset.terms["free_space"] > 0
+    need = plan.gripper.finger_radius - plan.space.spacing
+    for loop in plan.loops:
+        assert clearance(mesh, loop.points).min() >= need
 
 
 def test_a_very_noisy_torus_scan_drops_strays_and_keeps_its_shadows_and_loop():

@@ -72,6 +72,7 @@ Units are those of the file (metres in the pipeline); arrays are float64.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -1100,15 +1101,7 @@ def shadow_constraints(points: np.ndarray, view: np.ndarray, viewpoints: np.ndar
     vps = np.asarray(viewpoints, dtype=np.float64).reshape(-1, 3)
     chosen = spread_subset(points, min(count, len(points)), seed)
     normals = estimate_normals(points, NORMAL_NEIGHBOURS)[chosen]
-    trees, ranges, pitch = [], [], []
-    for c in range(len(vps)):
-        own = points[view == c] - vps[c]
-        rng_c = np.linalg.norm(own, axis=1)
-        dirs = own / np.maximum(rng_c, 1e-300)[:, None]
-        tree = cKDTree(dirs) if len(dirs) > 1 else None
-        trees.append(tree)
-        ranges.append(rng_c)
-        pitch.append(float(np.median(tree.query(dirs, k=2)[0][:, 1])) if tree is not None else 0.0)
+    maps = view_maps(points, view, vps)
     out_p, out_v = [], []
     x, c_of = points[chosen], view[chosen]
     ray = x - vps[c_of]
@@ -1116,20 +1109,90 @@ def shadow_constraints(points: np.ndarray, view: np.ndarray, viewpoints: np.ndar
     cos = np.abs(np.einsum("ij,ij->i", ray, normals))
     for t in depths:
         s = x + t * ray
-        keep = np.ones(len(s), dtype=bool)
-        for c, tree in enumerate(trees):
-            other = c_of != c
-            if tree is None or not other.any():
-                continue
-            to = s[other] - vps[c]
-            dist = np.linalg.norm(to, axis=1)
-            gap, nearest = tree.query(to / dist[:, None], distance_upper_bound=3 * pitch[c])
-            hit = np.isfinite(gap)
-            empty = ~hit
-            empty[hit] = ranges[c][nearest[hit]] > dist[hit] + t
-            keep[np.nonzero(other)[0][empty]] = False
+        keep = ~seen_empty(s, maps, vps, t, own=c_of)
         out_p.append(s[keep])
         out_v.append(-t * cos[keep])
     if not out_p:
         return np.zeros((0, 3)), np.zeros(0)
     return np.vstack(out_p), np.concatenate(out_v)
+
+
+def view_maps(points: np.ndarray, view: np.ndarray, viewpoints: np.ndarray) -> list:
+    """What each view of a scan saw: per view point (k, 3), a k-d tree of
+    the unit directions to its returns among `points` (n, 3) (None with
+    fewer than two), their ranges (metres) and the median angular spacing of
+    neighbouring returns (radians)."""
+    maps = []
+    for c in range(len(viewpoints)):
+        own = points[view == c] - viewpoints[c]
+        ranges = np.linalg.norm(own, axis=1)
+        dirs = own / np.maximum(ranges, 1e-300)[:, None]
+        tree = cKDTree(dirs) if len(dirs) > 1 else None
+        pitch = float(np.median(tree.query(dirs, k=2)[0][:, 1])) if tree is not None else 0.0
+        maps.append((tree, ranges, pitch))
+    return maps
+
+
+def seen_empty(query: np.ndarray, maps: list, viewpoints: np.ndarray, margin, own=None) -> np.ndarray:
+    """Whether some view saw each query point (m, 3) as empty (m,) bool: its
+    return in that direction (within three times its angular spacing) lies
+    farther than the point plus `margin` (metres, scalar or (m,)), or it has
+    none there (the point is outside its silhouette). `own` (m,) int: the
+    view not to ask for each point (its own), or None to ask every view."""
+    query = np.asarray(query, dtype=np.float64).reshape(-1, 3)
+    margin = np.broadcast_to(np.asarray(margin, dtype=np.float64), (len(query),))
+    empty = np.zeros(len(query), dtype=bool)
+    for c, (tree, ranges, pitch) in enumerate(maps):
+        ask = np.ones(len(query), dtype=bool) if own is None else own != c
+        if tree is None or not ask.any():
+            continue
+        rows = np.nonzero(ask)[0]
+        to = query[rows] - viewpoints[c]
+        dist = np.linalg.norm(to, axis=1)
+        gap, nearest = tree.query(to / dist[:, None], distance_upper_bound=3 * pitch)
+        hit = np.isfinite(gap)
+        through = ~hit
+        through[hit] = ranges[nearest[hit]] > dist[hit] + margin[rows][hit]
+        empty[rows[through]] = True
+    return empty
+
+
+def free_space_bounds(points: np.ndarray, view: np.ndarray, viewpoints: np.ndarray, noise: float = 0.0,
+                      cells: int = 48, band=(0.02, 0.12)) -> tuple:
+    """Lower bounds of the distance to the object where the scan's cameras
+    saw empty space: the object lies inside the cells no view saw through,
+    so a cell that a view saw through is at least as far from its surface as
+    from those cells.
+
+    A scan from above sees nothing under an object, and the fit closes the
+    unseen side far below it: the 21.5 mm thick pliers were a blob 50 mm
+    thick in their fit, with no neck left for a loop, though the cameras'
+    rays passed under their edges without a return. Cells (``cells`` along
+    the longest extent of `points` (n, 3), over their box grown by
+    ``band[1]`` of it) that some view saw through (:func:`seen_empty`,
+    margin 1.5 cells and three times the cloud's `noise`, metres: a noisy
+    return beyond the surface does not see through the object's skin) get
+    the distance to the nearest cell that none did,
+    less half a cell's diagonal; those with a bound within ``band``
+    (fractions of the extent) are returned, in grid order. The fit uses the
+    bounds it breaks (:func:`cageloop.offset.fit_surface_offset`).
+
+    Returns (points (m, 3), bounds (m,)), metres; empty arrays without views.
+    """
+    from scipy.ndimage import distance_transform_edt
+
+    points = np.asarray(points, dtype=np.float64)
+    vps = np.asarray(viewpoints, dtype=np.float64).reshape(-1, 3)
+    if len(vps) == 0:
+        return np.zeros((0, 3)), np.zeros(0)
+    extent = float(np.ptp(points, axis=0).max())
+    voxel = extent / cells
+    lo = points.min(axis=0) - band[1] * extent - voxel
+    shape = tuple(int(k) for k in np.ceil((points.max(axis=0) + band[1] * extent + voxel - lo) / voxel) + 1)
+    axes = [lo[a] + voxel * np.arange(shape[a]) for a in range(3)]
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    maps = view_maps(points, np.asarray(view, dtype=np.int64), vps)
+    empty = seen_empty(centres, maps, vps, 1.5 * voxel + 3 * noise).reshape(shape)
+    bound = (distance_transform_edt(empty) * voxel - 0.5 * math.sqrt(3) * voxel).reshape(-1)
+    pick = np.nonzero(empty.reshape(-1) & (bound >= band[0] * extent) & (bound <= band[1] * extent))[0]
+    return centres[pick], bound[pick]

@@ -276,7 +276,12 @@ class Surface:
         :func:`cageloop.cloud.noise_level`), ``stray_filter`` (whether
         :func:`cageloop.cloud.stray_points` ran) and the ``strays`` it
         dropped, ``normals_from``, ``two_sided`` samples, ``far_field`` and
-        ``shadow`` constraints.
+        ``shadow`` constraints and ``free_space`` bounds.
+    free_space : tuple or None
+        For scans, lower bounds of the distance to the object where the
+        cameras saw empty space: (points (m, 3), bounds (m,)), metres
+        (:func:`cageloop.cloud.free_space_bounds`); the fit holds to those
+        it would break. None otherwise.
     """
 
     points: np.ndarray
@@ -291,6 +296,7 @@ class Surface:
     constraints: tuple | None = None
     two_sided: np.ndarray | None = None
     cloud_info: dict | None = None
+    free_space: tuple | None = None
 
 
 def mesh_surface(loaded: LoadedObject, count: int, seed: int) -> Surface:
@@ -308,6 +314,15 @@ def mesh_surface(loaded: LoadedObject, count: int, seed: int) -> Surface:
 SHADOW_DEPTHS = np.array([0.03, 0.06])
 #: Seen points behind which shadow constraints are placed (each depth).
 SHADOW_COUNT = 500
+#: Whether scans bound f from below where their cameras saw empty space
+#: (:func:`cageloop.cloud.free_space_bounds`; never for clouds noisy enough
+#: to have their strays filtered). Off by default: on the grasp benchmark's
+#: scans it gives both pliers their loop (0% -> 100%, every object then
+#: holds), but the scan has no table, so it also opens the space under a
+#: mug resting on one, and the mug's best loop passes under it; and one
+#: loop of Fertility's scans comes 0.005 mm inside r - voxel (README,
+#: "Grasp and lift"; docs/noise.md, "Free space seen by the cameras").
+FREE_SPACE = False
 
 
 def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: int = 0,
@@ -328,7 +343,7 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     subset of ``count`` points when larger. ``bounds`` are those of all its
     points as read.
     """
-    from .cloud import check_cloud, far_field_constraints, prepare, shadow_constraints
+    from .cloud import check_cloud, far_field_constraints, free_space_bounds, prepare, shadow_constraints
 
     _check_size(size)
     cloud = check_cloud(cloud)
@@ -342,17 +357,21 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     points, normals, two_sided = ready.points, ready.normals, ready.two_sided
     view = cloud.view if ready.kept is None or cloud.view is None else cloud.view[ready.kept]
     constraints = [far_field_constraints(points)]
+    free_space = None
     if cloud.viewpoints is not None and cloud.view is not None:
         extent = float(np.ptp(points, axis=0).max())
         constraints.append(shadow_constraints(points, view, cloud.viewpoints,
                                               SHADOW_DEPTHS * extent, SHADOW_COUNT, seed))
+        if FREE_SPACE and ready.kept is None:  # depths too noisy to filter are too noisy to see through
+            free_space = free_space_bounds(points, view, cloud.viewpoints, ready.noise)
     info = {"points": int(len(cloud.points)), "neighbours": int(ready.neighbours), "noise": float(ready.noise),
             "stray_filter": ready.kept is not None,
             "strays": int(0 if ready.kept is None else np.count_nonzero(~ready.kept)),
             "normals_from": ready.normals_from,
             "two_sided": int(0 if two_sided is None else np.count_nonzero(two_sided)),
             "far_field": int(len(constraints[0][1])),
-            "shadow": int(len(constraints[1][1])) if len(constraints) > 1 else 0}
+            "shadow": int(len(constraints[1][1])) if len(constraints) > 1 else 0,
+            "free_space": 0 if free_space is None else int(len(free_space[1]))}
     constraints = (np.vstack([c[0] for c in constraints]), np.concatenate([c[1] for c in constraints]))
     if len(points) > count:
         pick = np.sort(np.random.default_rng(seed).choice(len(points), count, replace=False))
@@ -361,7 +380,7 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     if two_sided is not None and not two_sided.any():
         two_sided = None
     return Surface(points, normals, bounds, scale, cloud.source, "cloud", None, False,
-                   cloud.viewpoints, constraints, two_sided, info)
+                   cloud.viewpoints, constraints, two_sided, info, free_space)
 
 
 def is_cloud_file(source) -> bool:

@@ -53,6 +53,7 @@ clouds noisy enough to have them filtered out are not smoothed
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -69,6 +70,9 @@ from .errors import CageloopInputError
 #: Default smoothing λ for point clouds, as a fraction of the object's size
 #: (longest bounding-box extent): 0.003 m at 0.20 m. Meshes use 0.
 CLOUD_SMOOTHING = 0.015
+#: Free-space bounds a scan's first fit breaks that its second fit is held
+#: to (:func:`broken_bounds`).
+FREE_SPACE_TERMS = 500
 #: The same for clouds whose stray points were filtered out (see
 #: :func:`fit_surface_offset`): they interpolate.
 FILTERED_CLOUD_SMOOTHING = 0.0
@@ -330,6 +334,35 @@ def fit_surface_offset(surface, r: float, centres: int = 1000, seed: int = 0) ->
     filtered = bool((surface.cloud_info or {}).get("stray_filter"))
     fraction = FILTERED_CLOUD_SMOOTHING if filtered else CLOUD_SMOOTHING
     smoothing = fraction * size if surface.kind == "cloud" else 0.0
-    return fit_offset_field(surface.points, surface.normals, r, min(centres, len(surface.points) // 4), seed,
-                            smoothing=smoothing, constraints=surface.constraints, two_sided=surface.two_sided,
+    fit = functools.partial(fit_offset_field, surface.points, surface.normals, r,
+                            min(centres, len(surface.points) // 4), seed, smoothing=smoothing,
+                            two_sided=surface.two_sided,
                             roughness_factor=FILTERED_ROUGHNESS_FACTOR if filtered else 0.0)
+    fitted = fit(constraints=surface.constraints)
+    broken = broken_bounds(fitted, surface.free_space, FREE_SPACE_TERMS)
+    if broken is None:
+        return fitted
+    extra = broken if surface.constraints is None else (
+        np.vstack([surface.constraints[0], broken[0]]), np.concatenate([surface.constraints[1], broken[1]]))
+    refitted = fit(constraints=extra)
+    refitted.terms["free_space"] = int(len(broken[1]))
+    return refitted
+
+
+def broken_bounds(f: OffsetField, bounds, count: int):
+    """Of lower bounds of f (points (m, 3), values (m,), metres, or None),
+    those `f` breaks (f < bound), every k-th in their order when more than
+    `count`, as constraints (points, values); None when it breaks none.
+    Holding the fit to just these is one step of an active-set method for
+    the inequalities f ≥ bound: bounds the first fit keeps (a torus's hole,
+    seen through from above, where the fit is right) do not pull S_r
+    outwards. (A farthest-point subset of grid cells, which tie in their
+    distances, changed with rounding: a mug 1e-13 m apart got another plan.)"""
+    if bounds is None or len(bounds[1]) == 0:
+        return None
+    points, values = np.asarray(bounds[0], float), np.asarray(bounds[1], float)
+    low = np.nonzero(f(points) < values)[0]
+    if len(low) == 0:
+        return None
+    chosen = low[:: int(np.ceil(len(low) / count))]
+    return points[chosen], values[chosen]
