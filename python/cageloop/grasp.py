@@ -179,13 +179,11 @@ class ObjectDistance:
         if self.mesh is None:
             return dist
         near = dist < exact_within
-        if self.watertight:
-            near |= self.mesh.contains(points)
+        inside = self.mesh.contains(points) if self.watertight else np.zeros(len(points), bool)
+        near |= inside
         if near.any():
             _, exact, _ = self.exact.closest(points[near])
-            if self.watertight:
-                exact = np.where(self.mesh.contains(points[near]), -exact, exact)
-            dist[near] = exact
+            dist[near] = np.where(inside[near], -exact, exact)
         return dist
 
     def inside(self, points: np.ndarray) -> np.ndarray:
