@@ -11,8 +11,8 @@ grasp-and-lift trials (object turned by a new angle and shifted each time,
 the plan moved with it; see :mod:`cageloop.sim`) for cageloop, the
 surface-shell loop baseline and a top-down power grasp at the centre of
 mass; ``--methods scan`` adds cageloop planned from a two-view scan of the
-resting object (``cageloop scan``'s cameras and noise: the planner knows
-only what the cameras saw) and executed on the true object, the paper's
+object on its table or fixture (``cageloop scan --table``'s cameras, noise
+and table: the planner knows only what the cameras saw) and executed on the true object, the paper's
 unknown-object experiment (§VI-C); ``--methods noise`` adds cageloop
 planned from a cloud of the object with Gaussian noise of ``--noise`` of
 its size (default 0.03; the clouds of ``benchmarks/noise.py``) and executed
@@ -85,8 +85,10 @@ def scanned_candidates(obj, seed: int) -> list:
     """Candidates (rest frame) of cageloop planned from a two-view scan
     (front and back cameras, 30° above the object, Kinect-like depth noise:
     :func:`cageloop.scan.scan_mesh`'s defaults with gravity −z) of the
-    resting object; `seed` seeds the scan and the plan."""
-    scan = scan_mesh(obj.mesh, views=2, seed=seed)
+    object where it waits for the hand: the cameras see the table, under it
+    or under its fixture, and the scan records the table's plane; `seed`
+    seeds the scan and the plan."""
+    scan = scan_mesh(obj.mesh, views=2, seed=seed, table=0.0 if obj.stand is None else float(obj.stand[1]))
     plan = cageloop.plan(scan.to_cloud(), gripper="bh8-282", seed=seed)  # simulate()'s default hand
     return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
 
@@ -198,7 +200,8 @@ def main(argv=None) -> int:
     ap.add_argument("--check-from-resampled", action="store_true",
                     help="plan with LoopParams.check_from_resampled (off by default; see docs/noise.md)")
     ap.add_argument("--free-space", action="store_true",
-                    help="fit scans with cageloop.load.FREE_SPACE (off by default; see docs/noise.md)")
+                    help="fit every scan with cageloop.load.FREE_SPACE on (by default only scans that record "
+                         "their table, which these do; see docs/noise.md)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     if not 0.0 < args.noise < 1.0:

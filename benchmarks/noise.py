@@ -103,9 +103,10 @@ clean mesh's best loop (blue). Progress goes to stderr, the table to stdout.
 ``--check-from-resampled`` plans every run (any of the tables) with
 :attr:`cageloop.loops.LoopParams.check_from_resampled`, the tightening
 convergence check that is measured but not yet the default, and
-``--free-space`` fits the scans with :data:`cageloop.load.FREE_SPACE` (the
-bounds of f where the cameras saw empty space; measured, not the default
-either).
+``--free-space`` fits the scans with :data:`cageloop.load.FREE_SPACE` on (the
+bounds of f where the cameras saw empty space; by default only scans that
+record their table get them, and this benchmark's scans float, with no
+table).
 """
 
 from __future__ import annotations
@@ -175,8 +176,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="plan every run with cageloop plan --min-margin M (metres): loops with less margin are "
                         "ranked after the others")
     p.add_argument("--free-space", action="store_true",
-                   help="fit scans with cageloop.load.FREE_SPACE (bounds of f where the cameras saw empty space; "
-                        "off by default, see docs/noise.md)")
+                   help="fit every scan with cageloop.load.FREE_SPACE (bounds of f where the cameras saw empty "
+                        "space; by default only scans that record their table, and these have none: docs/noise.md)")
     p.add_argument("--check-from-resampled", action="store_true",
                    help="plan with LoopParams.check_from_resampled (tightening's convergence check of each "
                         "level taken from the loop as resampled for it; off by default, see docs/noise.md)")
@@ -763,7 +764,7 @@ def loop_params(check_from_resampled: bool):
 
 
 def free_space(on: bool):
-    """A context in which scans are fitted with cageloop.load.FREE_SPACE
+    """A context in which every scan is fitted with cageloop.load.FREE_SPACE
     on (the default's when False)."""
     if not on:
         return contextlib.nullcontext()

@@ -113,14 +113,15 @@ def test_check_from_resampled_reaches_every_plan_of_the_benchmark(noise_bench, m
 
 
 def test_free_space_is_on_while_the_benchmark_runs_and_only_then(noise_bench, monkeypatch):
-    """--free-space fits with cageloop.load.FREE_SPACE on, and restores it."""
+    """--free-space fits every scan with cageloop.load.FREE_SPACE on, and
+    restores the default (None: only scans that record their table)."""
     import cageloop.load
 
     seen = []
     monkeypatch.setattr(noise_bench, "run", lambda args: seen.append(cageloop.load.FREE_SPACE) or 0)
     assert noise_bench.main(["--free-space", "--seed-spread"]) == 0
     assert noise_bench.main(["--seed-spread"]) == 0
-    assert seen == [True, False] and cageloop.load.FREE_SPACE is False
+    assert seen == [True, None] and cageloop.load.FREE_SPACE is None
 
 
 def test_tables_name_the_library_versions_they_were_measured_with(noise_bench):

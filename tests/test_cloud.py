@@ -584,6 +584,10 @@ BAD = {
     "compressed pcd": (_file("c.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
                                       "WIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary_compressed\n"), "not supported"),
     "empty xyz": (_file("empty.xyz", ""), "empty"),
+    "zero support normal": (_cloud_file("zs.ply", Cloud(_points(), support=np.array([0.0, 0.0, 0.0, 1.0]))),
+                            "support plane"),
+    "support words in pcd": (_file("sw.pcd", "# support 0 0 one 0\nVERSION 0.7\nFIELDS x y z\nPOINTS 0\n"
+                                             "DATA ascii\n"), "does not hold numbers"),
 }
 
 

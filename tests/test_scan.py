@@ -116,7 +116,31 @@ def test_scan_command_round_trip(tmp_path):
     assert np.array_equal(again.points, direct.points) and np.array_equal(again.normals, direct.normals)
 
 
+def test_a_table_under_the_object_is_fitted_recorded_and_cut_out(tmp_path):
+    """`--table 0`: the cameras see the table the mug stands on; its fitted
+    plane is recorded (normal within 0.5° of up, height within 1 mm of the
+    mug's bottom) and survives PLY (binary, ascii) and PCD round trips, and
+    the returns nearest it, the mug's bottom millimetres, are cut out with
+    it as a plane segmentation cuts them."""
+    from cageloop.shapes import mug
+
+    mesh = mug()
+    bare, tabled = scan_mesh(mesh, views=2, seed=0), scan_mesh(mesh, views=2, seed=0, table=0.0)
+    assert bare.support is None
+    normal, height = tabled.support[:3], tabled.support[3]
+    assert math.degrees(math.acos(normal[2])) < 0.5 and abs(height - mesh.bounds[0, 2]) < 0.001
+    above = tabled.points @ normal - height
+    assert above.min() > 0.002 and len(tabled.points) < len(bare.points)
+    assert ((bare.points @ normal - height) < above.min()).sum() > 100
+    for name, extra in (("mug.ply", []), ("mug-ascii.ply", ["--ascii"]), ("mug.pcd", [])):
+        out = tmp_path / name
+        assert main(["scan", "mug", "--table", "0", "--seed", "0", "--quiet", "--out", str(out), *extra]) == 0
+        back = read_cloud(out)
+        assert np.array_equal(back.support, tabled.support) and np.array_equal(back.points, tabled.points)
+
+
 @pytest.mark.parametrize("args,expected", [
+    (["--table", "-1"], "table"),
     (["--views", "0"], "views"), (["--noise", "-0.1"], "noise"), (["--distance", "0"], "distance"),
     (["--elevation", "95"], "elevation"), (["--up", "sideways"], "up"), (["--front", "z"], "front"),
     (["--stride", "0"], "stride"), (["--distance", "20"], "no camera sees"),
@@ -184,17 +208,53 @@ def test_free_space_bounds_are_lower_bounds_reaching_under_the_object():
     assert (points[:, 2] < mesh.bounds[0, 2]).sum() > 100
 
 
-def test_free_space_gives_the_pliers_scan_its_loops_clear_of_the_true_pliers(monkeypatch):
-    """With load.FREE_SPACE the fit of the pliers' two-view scan is held to
-    the free space the cameras saw under them: the scan gets loops (without
-    it none: the test above), each r − voxel from the true pliers."""
-    from cageloop import load
+def test_free_space_bounds_with_the_table_close_the_space_under_a_resting_mug():
+    """A mug standing on a table: with the table's plane no ray sees past
+    it and the mug ends at it, so the bounds stay at most the true distance
+    to the mug (within 0.5 mm) and reach under its bottom, below the
+    table top, where without the plane only a few grazing rays passed."""
+    from cageloop.cloud import free_space_bounds
+    from cageloop.shapes import mug
+
+    mesh = mug()
+    under = {}
+    for table in (None, 0.0):
+        scan = scan_mesh(mesh, views=2, seed=0, table=table)
+        points, bounds = free_space_bounds(scan.points, scan.view, scan.viewpoints, support=scan.support)
+        outside = -trimesh.proximity.signed_distance(mesh, points)
+        assert (outside > 0).all() and (bounds <= outside + 0.0005).all()
+        under[table] = int(((np.hypot(points[:, 0], points[:, 1]) < 0.03) & (points[:, 2] < mesh.bounds[0, 2])).sum())
+    assert under[0.0] > 1000 > 5 * under[None]
+
+
+def test_loops_through_the_table_a_scan_saw_get_no_grasp():
+    """Planned from the scan of a mug on a table, loops that pass under it,
+    through the table top, are refused (each finger along them would be in
+    the table) and the best loop, which has a grasp, stays above it."""
+    from cageloop.plan import TABLE_TOLERANCE
+    from cageloop.shapes import mug
+
+    scan = scan_mesh(mug(), views=2, seed=0, table=0.0)
+    plan = cageloop.plan(scan.to_cloud(), gripper="bh8-282", seed=0)
+    r, normal, height = plan.gripper.finger_radius, scan.support[:3], scan.support[3]
+    low = np.array([(l.points @ normal - height).min() for l in plan.loops])
+    through = low < (1 - TABLE_TOLERANCE) * r
+    assert through.any() and plan.loops[0].grasp.feasible and not through[0]
+    for loop in np.array(plan.loops, dtype=object)[through]:
+        assert not loop.grasp.feasible and "the table the scan saw" in loop.grasp.reason
+
+
+def test_free_space_gives_the_pliers_scan_its_loops_clear_of_the_true_pliers():
+    """Pliers held 0.25 m above a table (Table I's fixture, not drawn): the
+    scan records the table, so the fit is held to the free space the
+    cameras saw under the pliers (load.FREE_SPACE's default): the scan gets
+    loops (without it none: the test above), each r − voxel from the true
+    pliers."""
     from cageloop.shapes import pliers
 
-    monkeypatch.setattr(load, "FREE_SPACE", True)
     mesh = pliers()
     mesh.apply_scale(0.25 / mesh.extents.max())
-    plan = cageloop.plan(scan_mesh(mesh, views=2, seed=0).to_cloud())
+    plan = cageloop.plan(scan_mesh(mesh, views=2, seed=0, table=0.25).to_cloud())
     assert plan.loops and plan.offset.terms["free_space"] > 0
     need = plan.gripper.finger_radius - plan.space.spacing
     for loop in plan.loops:

@@ -184,13 +184,13 @@ def test_simulate_a_given_plan(tmp_path, mug):
 
 def test_grasp_planned_from_a_scan_lifts_the_true_mug(mug):
     """The unknown-object experiment: the hand is planned from a two-view
-    scan of the resting mug (what the cameras saw, with sensor noise) and
-    executed on the true mug (benchmarks/grasp_success.py --methods scan:
-    10 of 10 trials)."""
+    scan of the mug resting on the table (what the cameras saw, with sensor
+    noise, the table's plane fitted and cut out) and executed on the true
+    mug (benchmarks/grasp_success.py --methods scan: 10 of 10 trials)."""
     from cageloop import plan
     from cageloop.scan import scan_mesh
 
-    scanned = plan(scan_mesh(mug.mesh, views=2, seed=0).to_cloud(), gripper=HAND, seed=0)
+    scanned = plan(scan_mesh(mug.mesh, views=2, seed=0, table=0.0).to_cloud(), gripper=HAND, seed=0)
     assert scanned.object.kind == "cloud" and scanned.loops
     cand, reason = sim.choose(HandModel(HAND), mug, sim.candidates_from_plan(scanned, "cageloop", np.eye(4)))
     assert reason == "" and cand.feasible

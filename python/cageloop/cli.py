@@ -70,6 +70,10 @@ def add_scan_command(sub) -> None:
     p.add_argument("--elevation", type=float, default=30.0, help="cameras above the object's centre, degrees (default 30)")
     p.add_argument("--up", default="z", help="the world's up: x, y, z, -x, ... or X,Y,Z (default z)")
     p.add_argument("--front", default="-y", help="side of the first camera, as --up (default -y)")
+    p.add_argument("--table", type=float, metavar="GAP",
+                   help="a table GAP metres below the object's lowest point along --up (0: it rests on it): the "
+                        "cameras see it, its plane is fitted, recorded in the cloud and its returns dropped; "
+                        "planning then uses the space the cameras saw through (default: no table)")
     p.add_argument("--stride", type=int, default=1,
                    help="cast every STRIDE-th pixel row and column of the 640x480 image (default 1: all)")
     p.add_argument("--ascii", action="store_true", help="write PLY or PCD as text instead of binary")
@@ -193,11 +197,14 @@ def run_scan(args) -> int:
         source = default_object(source)
     mesh = load_mesh(source, size=args.size).mesh
     result = scan_mesh(mesh, views=args.views, distance=args.distance, elevation_deg=args.elevation,
-                       noise=args.noise, stride=args.stride, seed=args.seed, up=up, front=front)
+                       noise=args.noise, stride=args.stride, seed=args.seed, up=up, front=front,
+                       table=args.table)
     write_cloud(args.out, result.to_cloud(), binary=not args.ascii)
     if not args.quiet:
         counts = ", ".join(str(int((result.view == i).sum())) for i in range(len(result.cameras)))
-        print(f"cageloop: {len(result.points)} points from {len(result.cameras)} views ({counts}) "
+        table = "" if result.support is None else (
+            f", table plane at {result.support[3]:.4f} m along ({', '.join(f'{v:.3f}' for v in result.support[:3])})")
+        print(f"cageloop: {len(result.points)} points from {len(result.cameras)} views ({counts}){table} "
               f"written to {args.out}", file=sys.stderr)
     return 0
 

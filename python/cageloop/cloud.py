@@ -7,7 +7,9 @@ File formats (chosen by the extension, checked against the content):
   mesh and is read by :func:`cageloop.load.load_mesh` instead
   (:func:`ply_has_faces` tells which). View points are stored in an extra
   element ``viewpoint`` (``x y z``), and which view point saw each point in
-  the vertex property ``view``; other programs ignore both. MeshLab's
+  the vertex property ``view``, the plane of the table a scan saw
+  (:attr:`Cloud.support`) in a one-row element ``support``
+  (``nx ny nz offset``); other programs ignore them. MeshLab's
   ``camera`` element (``view_px view_py view_pz``) is read as a view point.
 - PCD (``.pcd``, the Point Cloud Library's format), ``DATA ascii`` or
   ``binary`` (``binary_compressed`` is refused), fields ``x y z`` and
@@ -15,14 +17,15 @@ File formats (chosen by the extension, checked against the content):
   ``VIEWPOINT`` translation is a view point when it is not the default
   ``0 0 0 1 0 0 0`` (with the default, the origin is usually not where a
   sensor stood: the cloud was made some other way); cageloop writes its
-  view points as ``# viewpoint X Y Z`` comment lines, which PCL ignores.
+  view points as ``# viewpoint X Y Z`` comment lines and the table's plane
+  as ``# support NX NY NZ OFFSET``, which PCL ignores.
   An organised cloud (``HEIGHT`` > 1) marks missing pixels with NaN: those
   points are dropped; anywhere else NaN is an error.
 - XYZ (``.xyz``), text, one point a line: ``x y z`` or ``x y z nx ny nz``,
   separated by spaces, tabs or commas, ``#`` starts a comment.
 - NPY (``.npy``), a numeric N×3 (points) or N×6 (points, normals) array.
 
-XYZ and NPY cannot hold view points.
+XYZ and NPY cannot hold view points or a table's plane.
 
 Normals. When a cloud has none, they are estimated here with numpy and
 scipy only: principal component analysis of the ``k`` nearest neighbours of
@@ -118,6 +121,13 @@ class Cloud:
         Index into ``viewpoints`` of the sensor that recorded each point.
     source : str
         The path as given, or ``"<cloud>"``.
+    support : (4,) float or None
+        The plane the object rests on, if the scan saw it: unit normal
+        ``(nx, ny, nz)`` pointing to the object's side and offset ``h``
+        (metres), the plane being ``{x : n·x = h}`` and the object in
+        ``n·x ≥ h``. A scan that records it lets the fit take the space
+        its cameras saw through (:func:`free_space_bounds`) without
+        opening the space under a resting object.
     """
 
     points: np.ndarray
@@ -125,6 +135,7 @@ class Cloud:
     viewpoints: np.ndarray | None = None
     view: np.ndarray | None = None
     source: str = "<cloud>"
+    support: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.points)
@@ -288,7 +299,11 @@ def _parse_ply(data: bytes, name: str) -> Cloud:
     elif "camera" in values and all(f"view_p{c}" in values["camera"] for c in "xyz"):
         viewpoints = np.column_stack([values["camera"][f"view_p{c}"] for c in "xyz"]).astype(np.float64)
     view = vertex.get("view")
-    return Cloud(points, normals, viewpoints, None if view is None else np.asarray(view, np.int64))
+    support = None
+    if "support" in values and all(c in values["support"] for c in ("nx", "ny", "nz", "offset")):
+        support = np.array([values["support"][c][0] for c in ("nx", "ny", "nz", "offset")], dtype=np.float64)
+    return Cloud(points, normals, viewpoints, None if view is None else np.asarray(view, np.int64),
+                 support=support)
 
 
 def _ply_ascii_body(data, start, elements, fmt, name) -> dict:
@@ -367,6 +382,9 @@ def _format_ply(cloud: Cloud, binary: bool) -> bytes:
     if vps is not None:
         header += [f"element viewpoint {len(vps)}", "property double x", "property double y",
                    "property double z"]
+    support = _support_of(cloud)
+    if support is not None:
+        header += ["element support 1"] + [f"property double {c}" for c in ("nx", "ny", "nz", "offset")]
     header.append("end_header")
     head = ("\n".join(header) + "\n").encode("ascii")
     vertex = _table(pts, nrm, view, fields)
@@ -374,11 +392,22 @@ def _format_ply(cloud: Cloud, binary: bool) -> bytes:
         body = vertex.astype([(p, "<" + t) for p, t in fields]).tobytes()
         if vps is not None:
             body += np.ascontiguousarray(vps, dtype="<f8").tobytes()
+        if support is not None:
+            body += np.ascontiguousarray(support, dtype="<f8").tobytes()
         return head + body
     text = _ascii_rows(vertex, fields)
     if vps is not None:
         text += "".join(" ".join(repr(float(v)) for v in row) + "\n" for row in vps)
+    if support is not None:
+        text += " ".join(repr(float(v)) for v in support) + "\n"
     return head + text.encode("ascii")
+
+
+def _support_of(cloud: Cloud) -> np.ndarray | None:
+    """The cloud's support plane (4,) as floats, or None."""
+    if getattr(cloud, "support", None) is None:
+        return None
+    return np.asarray(cloud.support, dtype=np.float64).reshape(4)
 
 
 def _columns(cloud: Cloud):
@@ -425,7 +454,7 @@ def _parse_pcd(data: bytes, name: str) -> Cloud:
     def bad(why):
         return CageloopInputError(f"cannot read '{name}': not a valid PCD file ({why})")
 
-    header, viewpoints, offset = {}, [], 0
+    header, viewpoints, offset, support = {}, [], 0, None
     while "DATA" not in header:
         end = data.find(b"\n", offset)
         if end < 0 or offset > 1 << 20:
@@ -439,8 +468,13 @@ def _parse_pcd(data: bytes, name: str) -> Cloud:
             continue
         if line.startswith("#"):
             words = line[1:].split()
-            if len(words) == 4 and words[0] == "viewpoint":
-                viewpoints.append([float(w) for w in words[1:]])
+            try:
+                if len(words) == 4 and words[0] == "viewpoint":
+                    viewpoints.append([float(w) for w in words[1:]])
+                elif len(words) == 5 and words[0] == "support":
+                    support = np.array([float(w) for w in words[1:]])
+            except ValueError:
+                raise bad(f"the comment '{line[:60]}' does not hold numbers") from None
             continue
         key, _, rest = line.partition(" ")
         if key not in _PCD_KEYS:
@@ -501,7 +535,7 @@ def _parse_pcd(data: bytes, name: str) -> Cloud:
         vp = [float(v) for v in header["VIEWPOINT"]]
         if len(vp) == 7 and vp != [0, 0, 0, 1, 0, 0, 0]:
             vps = np.asarray([vp[:3]])
-    return Cloud(points, normals, vps, view)
+    return Cloud(points, normals, vps, view, support=support)
 
 
 def _format_pcd(cloud: Cloud, binary: bool) -> bytes:
@@ -510,6 +544,9 @@ def _format_pcd(cloud: Cloud, binary: bool) -> bytes:
     lines = ["# .PCD v0.7 - Point Cloud Data file format, written by cageloop"]
     if vps is not None:
         lines += ["# viewpoint " + " ".join(repr(float(v)) for v in row) for row in vps]
+    support = _support_of(cloud)
+    if support is not None:
+        lines += ["# support " + " ".join(repr(float(v)) for v in support)]
     lines += ["VERSION 0.7", "FIELDS " + " ".join(p for p, _ in fields),
               "SIZE " + " ".join(t[1] for _, t in fields),
               "TYPE " + " ".join("F" if t[0] == "f" else "I" for _, t in fields),
@@ -631,7 +668,20 @@ def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
         raise CageloopInputError(f"invalid cloud '{name}': view points must be finite")
     if view is not None and (vps is None or view.min() < 0 or view.max() >= len(vps)):
         view = None  # views that name no view point carry no information
-    return Cloud(pts, nrm, vps, view, name)
+    return Cloud(pts, nrm, vps, view, name, check_support(cloud.support, name))
+
+
+def check_support(support, name: str = "<cloud>") -> np.ndarray | None:
+    """A support plane (4,) with its normal made unit, or None; raises
+    CageloopInputError for one that is not four finite numbers with a
+    non-zero normal."""
+    if support is None:
+        return None
+    plane = np.asarray(support, dtype=np.float64).reshape(-1)
+    if plane.shape != (4,) or not np.isfinite(plane).all() or np.linalg.norm(plane[:3]) < 1e-12:
+        raise CageloopInputError(
+            f"invalid cloud '{name}': its support plane must be a non-zero normal and an offset, four finite numbers")
+    return plane / np.linalg.norm(plane[:3])
 
 
 # ---------------------------------------------------------------- normals
@@ -986,7 +1036,8 @@ def prepare(cloud: Cloud, neighbours: int | None = None, seed: int = 0,
 def _subset(cloud: Cloud, rows: np.ndarray) -> Cloud:
     """The cloud's points (and their normals and views) at the rows (mask or indices)."""
     pick = lambda a: None if a is None else a[rows]
-    return Cloud(cloud.points[rows], pick(cloud.normals), cloud.viewpoints, pick(cloud.view), cloud.source)
+    return Cloud(cloud.points[rows], pick(cloud.normals), cloud.viewpoints, pick(cloud.view), cloud.source,
+                 cloud.support)
 
 
 def _oriented(cloud: Cloud, points: np.ndarray, normals: np.ndarray, k: int) -> Prepared:
@@ -1076,7 +1127,7 @@ def far_field_constraints(points: np.ndarray, count: int = 300, factor: float = 
 
 
 def shadow_constraints(points: np.ndarray, view: np.ndarray, viewpoints: np.ndarray, depths,
-                       count: int = 2000, seed: int = 0) -> tuple:
+                       count: int = 2000, seed: int = 0, support: np.ndarray | None = None) -> tuple:
     """Extra values of the offset field just behind the surfaces a scan saw,
     where no other sensor saw empty space: the unseen side of an object is
     assumed solid to those depths rather than guessed by the fit.
@@ -1090,7 +1141,8 @@ def shadow_constraints(points: np.ndarray, view: np.ndarray, viewpoints: np.ndar
     estimated from the local plane), unless another view saw them as empty:
     its own returns in that direction (within three times its angular
     point spacing) lie farther away, or it has none there (the point is
-    outside its silhouette).
+    outside its silhouette). With the `support` plane (4,) the object
+    rests on, points below it are not solid object and get no value.
 
     Returns (points (m, 3), values (m,)), metres; empty arrays without views.
     """
@@ -1109,7 +1161,9 @@ def shadow_constraints(points: np.ndarray, view: np.ndarray, viewpoints: np.ndar
     cos = np.abs(np.einsum("ij,ij->i", ray, normals))
     for t in depths:
         s = x + t * ray
-        keep = ~seen_empty(s, maps, vps, t, own=c_of)
+        keep = ~seen_empty(s, maps, vps, t, own=c_of, support=support)
+        if support is not None:
+            keep &= s @ support[:3] - support[3] >= 0
         out_p.append(s[keep])
         out_v.append(-t * cos[keep])
     if not out_p:
@@ -1133,12 +1187,16 @@ def view_maps(points: np.ndarray, view: np.ndarray, viewpoints: np.ndarray) -> l
     return maps
 
 
-def seen_empty(query: np.ndarray, maps: list, viewpoints: np.ndarray, margin, own=None) -> np.ndarray:
+def seen_empty(query: np.ndarray, maps: list, viewpoints: np.ndarray, margin, own=None,
+               support: np.ndarray | None = None) -> np.ndarray:
     """Whether some view saw each query point (m, 3) as empty (m,) bool: its
     return in that direction (within three times its angular spacing) lies
     farther than the point plus `margin` (metres, scalar or (m,)), or it has
     none there (the point is outside its silhouette). `own` (m,) int: the
-    view not to ask for each point (its own), or None to ask every view."""
+    view not to ask for each point (its own), or None to ask every view.
+    With a `support` plane (4,) (:attr:`Cloud.support`) a ray sees no
+    farther than where it meets the plane: its table returns were dropped,
+    and nothing beyond them was seen."""
     query = np.asarray(query, dtype=np.float64).reshape(-1, 3)
     margin = np.broadcast_to(np.asarray(margin, dtype=np.float64), (len(query),))
     empty = np.zeros(len(query), dtype=bool)
@@ -1151,14 +1209,26 @@ def seen_empty(query: np.ndarray, maps: list, viewpoints: np.ndarray, margin, ow
         dist = np.linalg.norm(to, axis=1)
         gap, nearest = tree.query(to / dist[:, None], distance_upper_bound=3 * pitch)
         hit = np.isfinite(gap)
-        through = ~hit
-        through[hit] = ranges[nearest[hit]] > dist[hit] + margin[rows][hit]
-        empty[rows[through]] = True
+        reach = np.full(len(rows), np.inf)
+        reach[hit] = ranges[nearest[hit]]
+        if support is not None:
+            reach = np.minimum(reach, plane_range(viewpoints[c], to / dist[:, None], support))
+        empty[rows[reach > dist + margin[rows]]] = True
     return empty
 
 
+def plane_range(origin: np.ndarray, directions: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """Distance (m,) from ``origin`` (3,) along the unit ``directions``
+    (m, 3) to the plane (4,) (unit normal, offset), inf for rays that do not
+    meet it ahead."""
+    toward = directions @ plane[:3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (plane[3] - origin @ plane[:3]) / toward
+    return np.where(np.isfinite(t) & (t > 0), t, np.inf)
+
+
 def free_space_bounds(points: np.ndarray, view: np.ndarray, viewpoints: np.ndarray, noise: float = 0.0,
-                      cells: int = 48, band=(0.02, 0.12)) -> tuple:
+                      cells: int = 48, band=(0.02, 0.12), support: np.ndarray | None = None) -> tuple:
     """Lower bounds of the distance to the object where the scan's cameras
     saw empty space: the object lies inside the cells no view saw through,
     so a cell that a view saw through is at least as far from its surface as
@@ -1177,6 +1247,12 @@ def free_space_bounds(points: np.ndarray, view: np.ndarray, viewpoints: np.ndarr
     (fractions of the extent) are returned, in grid order. The fit uses the
     bounds it breaks (:func:`cageloop.offset.fit_surface_offset`).
 
+    With the `support` plane (4,) the scan rests on, no ray sees beyond it
+    (:func:`seen_empty`), so the space under a resting object stays closed,
+    and the object lies above it: cells more than half a cell below the
+    plane count as empty too (the object's unseen underside ends at the
+    table, not wherever the fit closes it).
+
     Returns (points (m, 3), bounds (m,)), metres; empty arrays without views.
     """
     from scipy.ndimage import distance_transform_edt
@@ -1192,7 +1268,10 @@ def free_space_bounds(points: np.ndarray, view: np.ndarray, viewpoints: np.ndarr
     axes = [lo[a] + voxel * np.arange(shape[a]) for a in range(3)]
     centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     maps = view_maps(points, np.asarray(view, dtype=np.int64), vps)
-    empty = seen_empty(centres, maps, vps, 1.5 * voxel + 3 * noise).reshape(shape)
+    empty = seen_empty(centres, maps, vps, 1.5 * voxel + 3 * noise, support=support)
+    if support is not None:
+        empty |= centres @ support[:3] - support[3] < -0.5 * voxel
+    empty = empty.reshape(shape)
     bound = (distance_transform_edt(empty) * voxel - 0.5 * math.sqrt(3) * voxel).reshape(-1)
     pick = np.nonzero(empty.reshape(-1) & (bound >= band[0] * extent) & (bound <= band[1] * extent))[0]
     return centres[pick], bound[pick]

@@ -316,13 +316,14 @@ SHADOW_DEPTHS = np.array([0.03, 0.06])
 SHADOW_COUNT = 500
 #: Whether scans bound f from below where their cameras saw empty space
 #: (:func:`cageloop.cloud.free_space_bounds`; never for clouds noisy enough
-#: to have their strays filtered). Off by default: on the grasp benchmark's
-#: scans it gives both pliers their loop (0% -> 100%, every object then
-#: holds), but the scan has no table, so it also opens the space under a
-#: mug resting on one, and the mug's best loop passes under it; and one
-#: loop of Fertility's scans comes 0.005 mm inside r - voxel (README,
-#: "Grasp and lift"; docs/noise.md, "Free space seen by the cameras").
-FREE_SPACE = False
+#: to have their strays filtered): None (default) for scans that record the
+#: support they rest on (:attr:`cageloop.cloud.Cloud.support`), True for
+#: every scan, False for none. A scan without its support cannot tell the
+#: space under a resting object from space it saw through: the rays passing
+#: under a mug's rim would open the space under it, where the table is, and
+#: its best loop would pass under it (README, "Grasp and lift";
+#: docs/noise.md, "Free space seen by the cameras").
+FREE_SPACE: bool | None = None
 
 
 def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: int = 0,
@@ -352,6 +353,8 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
         cloud.points = cloud.points * scale
         if cloud.viewpoints is not None:
             cloud.viewpoints = cloud.viewpoints * scale
+        if cloud.support is not None:
+            cloud.support = np.append(cloud.support[:3], cloud.support[3] * scale)
     bounds = np.array([cloud.points.min(axis=0), cloud.points.max(axis=0)])
     ready = prepare(cloud, seed=seed, stray_noise=stray_noise)
     points, normals, two_sided = ready.points, ready.normals, ready.two_sided
@@ -361,9 +364,10 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     if cloud.viewpoints is not None and cloud.view is not None:
         extent = float(np.ptp(points, axis=0).max())
         constraints.append(shadow_constraints(points, view, cloud.viewpoints,
-                                              SHADOW_DEPTHS * extent, SHADOW_COUNT, seed))
-        if FREE_SPACE and ready.kept is None:  # depths too noisy to filter are too noisy to see through
-            free_space = free_space_bounds(points, view, cloud.viewpoints, ready.noise)
+                                              SHADOW_DEPTHS * extent, SHADOW_COUNT, seed, cloud.support))
+        see_through = cloud.support is not None if FREE_SPACE is None else FREE_SPACE
+        if see_through and ready.kept is None:  # depths too noisy to filter are too noisy to see through
+            free_space = free_space_bounds(points, view, cloud.viewpoints, ready.noise, support=cloud.support)
     info = {"points": int(len(cloud.points)), "neighbours": int(ready.neighbours), "noise": float(ready.noise),
             "stray_filter": ready.kept is not None,
             "strays": int(0 if ready.kept is None else np.count_nonzero(~ready.kept)),
@@ -371,7 +375,8 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
             "two_sided": int(0 if two_sided is None else np.count_nonzero(two_sided)),
             "far_field": int(len(constraints[0][1])),
             "shadow": int(len(constraints[1][1])) if len(constraints) > 1 else 0,
-            "free_space": 0 if free_space is None else int(len(free_space[1]))}
+            "free_space": 0 if free_space is None else int(len(free_space[1])),
+            "support": None if cloud.support is None else [float(v) for v in cloud.support]}
     constraints = (np.vstack([c[0] for c in constraints]), np.concatenate([c[1] for c in constraints]))
     if len(points) > count:
         pick = np.sort(np.random.default_rng(seed).choice(len(points), count, replace=False))

@@ -563,16 +563,38 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
     cog = centre_of_gravity(obj) if cog is None else cog
     size = float(np.ptp(obj.bounds, axis=0).max())
     seen, distance, cone_samples = grasp_checks(obj, space, hand.finger_radius)
+    table = (obj.cloud_info or {}).get("support")
     for k, loop in enumerate(loops):
         loop.reach = float(seen.query(loop.points)[0].min())
         loop.unseen = loop.reach > UNSEEN_REACH * hand.finger_radius
         loop.grasp = configure(loop.points, f, hand, cone_samples, distance, -gravity, space.spacing)
+        if table is not None:
+            refuse_through_table(loop, np.asarray(table, float), hand.finger_radius)
         loop.score_terms = loop_terms(loop.points, loop.length, loop.stable, hand, cog, size, gravity,
                                       loop.support, bases_used)
         loop.score = score(loop.score_terms, options.weights)
         if progress:
             progress(k + 1, len(loops))
     return sorted(loops, key=lambda l: (not l.grasp.feasible, l.unseen, l.score, l.length))
+
+
+#: A loop's fingers may come this fraction of their radius into the table
+#: a scan saw, as into the object (the interference check's tolerance).
+TABLE_TOLERANCE = 0.5
+
+
+def refuse_through_table(loop, plane: np.ndarray, r: float) -> None:
+    """Mark `loop`'s grasp infeasible when the loop passes nearer the table
+    a scan saw (``plane`` (4,), :attr:`cageloop.cloud.Cloud.support`) than
+    (1 − :data:`TABLE_TOLERANCE`) × the finger radius r (metres): a finger
+    along it would be in the table, as under an object resting on it."""
+    low = float((loop.points @ plane[:3] - plane[3]).min())
+    if low >= (1 - TABLE_TOLERANCE) * r or loop.grasp is None:
+        return
+    where = f"{1000 * -low:.0f} mm below" if low < 0 else f"{1000 * low:.0f} mm above"
+    why = f"the loop passes {where} the table the scan saw"
+    loop.grasp.reason = f"{why}; {loop.grasp.reason}" if loop.grasp.reason else why
+    loop.grasp.feasible = False
 
 
 def _message(loops: list, counts: dict, hand: Gripper, obj: Surface) -> str:

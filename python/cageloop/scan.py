@@ -217,6 +217,10 @@ class Scan:
         The object's size used for ``noise`` (longest bounding-box extent), m.
     true_normals : (n, 3) float
         Face normals of the mesh at the noiseless hits (for measurements).
+    support : (4,) float or None
+        The table plane fitted to the table's returns (unit normal toward
+        up, offset; :attr:`cageloop.cloud.Cloud.support`), None without a
+        table.
     """
 
     points: np.ndarray
@@ -225,6 +229,7 @@ class Scan:
     cameras: list
     size: float
     true_normals: np.ndarray = field(repr=False, default=None)
+    support: np.ndarray | None = None
 
     @property
     def viewpoints(self) -> np.ndarray:
@@ -233,7 +238,7 @@ class Scan:
 
     def to_cloud(self) -> Cloud:
         """The scan as a :class:`cageloop.cloud.Cloud` with view points."""
-        return Cloud(self.points, self.normals, self.viewpoints, self.view, "<scan>")
+        return Cloud(self.points, self.normals, self.viewpoints, self.view, "<scan>", self.support)
 
 
 def render(mesh: trimesh.Trimesh, camera: Camera, stride: int = 1, max_incidence_deg: float = 75.0):
@@ -255,6 +260,12 @@ def render(mesh: trimesh.Trimesh, camera: Camera, stride: int = 1, max_incidence
     Returns beyond ``max_incidence_deg`` or outside the camera's depth range
     are dropped. Only rays that meet the mesh's bounding sphere are cast.
     """
+    return _render(mesh, camera, stride, max_incidence_deg)[0]
+
+
+def _render(mesh: trimesh.Trimesh, camera: Camera, stride: int, max_incidence_deg: float):
+    """:func:`render`'s returns, and the unit directions of the pixel rays
+    that met no face of the mesh (m, 3): what a table behind could return."""
     dirs = camera.rays(stride)
     centre = np.asarray(mesh.bounding_sphere.primitive.center, dtype=np.float64)
     radius = float(mesh.bounding_sphere.primitive.radius)
@@ -264,13 +275,15 @@ def render(mesh: trimesh.Trimesh, camera: Camera, stride: int = 1, max_incidence
     cast = np.nonzero((miss <= radius**2 * (1 + 1e-9)) & (along > -radius))[0]
     empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
     if len(cast) == 0:
-        return empty
+        return empty, dirs
     origins = np.broadcast_to(camera.position, (len(cast), 3))
     locations, ray_index, tri = mesh.ray.intersects_location(origins, dirs[cast], multiple_hits=False)
     if len(locations) == 0:
-        return empty
+        return empty, dirs
     order = np.argsort(ray_index, kind="stable")  # pixel order: deterministic whatever the backend
     locations, ray_index, tri = locations[order], cast[ray_index[order]], tri[order]
+    unblocked = np.ones(len(dirs), dtype=bool)
+    unblocked[ray_index] = False
     d = dirs[ray_index]
     n = np.asarray(mesh.face_normals[tri], dtype=np.float64)
     cos = -np.einsum("ij,ij->i", d, n)
@@ -278,14 +291,53 @@ def render(mesh: trimesh.Trimesh, camera: Camera, stride: int = 1, max_incidence
     incidence = np.arccos(np.clip(np.abs(cos), 0.0, 1.0))
     depth = (locations - camera.position) @ camera.forward
     keep = (incidence <= math.radians(max_incidence_deg)) & (depth >= camera.near) & (depth <= camera.far)
-    return locations[keep], depth[keep], incidence[keep], d[keep], n[keep]
+    return (locations[keep], depth[keep], incidence[keep], d[keep], n[keep]), dirs[unblocked]
+
+
+#: Radius of the simulated table top round the object's footprint, metres.
+TABLE_RADIUS = 0.5
+#: Returns nearer the fitted table plane than this many times the table
+#: fit's residual (RMS) are taken for table and dropped, as a plane
+#: segmentation of a real scan drops them (the object's bottom millimetres
+#: go with them).
+TABLE_BAND = 3.0
+
+
+def table_returns(camera: Camera, directions: np.ndarray, normal: np.ndarray, height: float, centre: np.ndarray,
+                  max_incidence_deg: float):
+    """Noiseless returns of the table top ``{x : normal·x = height}`` (a
+    disc of :data:`TABLE_RADIUS` round ``centre`` (3,)) along the unit
+    ``directions`` (m, 3) that met no part of the object. Returns points
+    (k, 3), depth (k,), incidence (k,) and directions (k, 3) as
+    :func:`render` does."""
+    down = directions @ normal
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (height - camera.position @ normal) / down
+    hit = (down < 0) & np.isfinite(t) & (t > 0)
+    points = camera.position + directions[hit] * t[hit, None]
+    flat = points - centre - np.outer((points - centre) @ normal, normal)
+    incidence = np.arccos(np.clip(-down[hit], 0.0, 1.0))
+    depth = (points - camera.position) @ camera.forward
+    keep = ((np.linalg.norm(flat, axis=1) <= TABLE_RADIUS) & (incidence <= math.radians(max_incidence_deg))
+            & (depth >= camera.near) & (depth <= camera.far))
+    return points[keep], depth[keep], incidence[keep], directions[hit][keep]
+
+
+def fit_table(points: np.ndarray, up: np.ndarray) -> tuple:
+    """Least-squares plane of table returns (k, 3): the support (4,) (unit
+    normal toward ``up``, offset) and the RMS residual, metres."""
+    centroid = points.mean(axis=0)
+    normal = np.linalg.svd(points - centroid, full_matrices=False)[2][2]
+    normal = normal if normal @ up > 0 else -normal
+    residual = float(np.sqrt(np.mean(((points - centroid) @ normal) ** 2)))
+    return np.append(normal, normal @ centroid), residual
 
 
 def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elevation_deg: float = 30.0,
               noise: float = 0.0, sensor: NoiseModel | None = None, stride: int = 1,
               max_incidence_deg: float = 75.0, normal_neighbours: int | None = None,
               seed: int = 0, up=(0.0, 0.0, 1.0), front=(0.0, -1.0, 0.0),
-              cameras: list | None = None) -> Scan:
+              cameras: list | None = None, table: float | None = None) -> Scan:
     """Scan a mesh with simulated depth cameras and fuse the views.
 
     Parameters
@@ -320,25 +372,44 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         on −y; OBJ models usually have y up and their front toward +z).
     cameras : list of Camera, optional
         Use these instead of a ring.
+    table : float or None
+        A table top this many metres below the object's lowest point along
+        ``up`` (0: the object rests on it; a fixture's height when one holds
+        it up), a disc of :data:`TABLE_RADIUS` round the object; None (the
+        default): the object floats in empty space. The cameras see the
+        table with the same noise; its plane is fitted to those returns
+        (:func:`fit_table`) and recorded as the scan's ``support``, and
+        returns within :data:`TABLE_BAND` times the fit's residual above it
+        are dropped, as segmenting the table out of a real scan drops them.
+        A fixture itself is not drawn.
 
     Raises CageloopInputError for invalid options or when no camera sees
     the object.
     """
-    _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg)
+    _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table)
     sensor = NoiseModel() if sensor is None else sensor
     size = float(np.max(mesh.extents))
     target = np.asarray(mesh.bounds, dtype=np.float64).mean(axis=0)
     cams = cameras if cameras is not None else camera_ring(target, views, distance, elevation_deg, up, front)
-    rng = np.random.default_rng(seed)
+    up = _frame(up, front if cameras is None else _any_side(up))[0]
+    height = float((np.asarray(mesh.vertices) @ up).min()) - (table or 0.0)
+    rng, table_rng = np.random.default_rng(seed), np.random.default_rng([seed, 1])
+    seen, on_table = [], []
+    for cam in cams:
+        (hit, depth, incidence, dirs, face_n), free = _render(mesh, cam, stride, max_incidence_deg)
+        seen.append((_noisy(cam, depth, incidence, dirs, noise * size, sensor, rng), face_n))
+        if table is not None:
+            t_hit, t_depth, t_inc, t_dirs = table_returns(cam, free, up, height, target, max_incidence_deg)
+            on_table.append(_noisy(cam, t_depth, t_inc, t_dirs, noise * size, sensor, table_rng))
+    support, band = None, 0.0
+    if table is not None and sum(len(t) for t in on_table) >= 3:
+        support, residual = fit_table(np.vstack(on_table), up)
+        band = TABLE_BAND * residual
     pts, nrm, views_of, true = [], [], [], []
-    for i, cam in enumerate(cams):
-        hit, depth, incidence, dirs, face_n = render(mesh, cam, stride, max_incidence_deg)
-        sigma = np.hypot(sensor.sigma(depth, incidence), noise * size)
-        noisy = depth + sigma * rng.standard_normal(len(depth))
-        cos_axis = dirs @ cam.forward  # depth / range along the ray
-        p = cam.position + dirs * (noisy / cos_axis)[:, None]
-        lateral = sensor.lateral(depth, incidence, 0.5 * (cam.fx + cam.fy))
-        p += (lateral[:, None] * rng.standard_normal((len(p), 2))) @ cam.rotation[:, :2].T
+    for i, (cam, (p, face_n)) in enumerate(zip(cams, seen)):
+        if support is not None:
+            above = p @ support[:3] - support[3] >= band  # the plane segmentation
+            p, face_n = p[above], face_n[above]
         if len(p) < 3:
             continue
         k = normal_neighbours or max(SCAN_NORMAL_NEIGHBOURS, neighbourhood_size(p, seed=seed))
@@ -350,10 +421,30 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         views_of.append(np.full(len(p), i, dtype=np.int64))
     if not pts:
         raise CageloopInputError("no camera sees the object: check the distance, elevation and the mesh's size")
-    return Scan(np.vstack(pts), np.vstack(nrm), np.concatenate(views_of), list(cams), size, np.vstack(true))
+    return Scan(np.vstack(pts), np.vstack(nrm), np.concatenate(views_of), list(cams), size, np.vstack(true),
+                support)
 
 
-def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg) -> None:
+def _any_side(up) -> np.ndarray:
+    """A direction not parallel to ``up`` (3,)."""
+    up = np.asarray(up, dtype=np.float64).reshape(3)
+    return np.eye(3)[int(np.argmin(np.abs(up)))]
+
+
+def _noisy(cam: Camera, depth: np.ndarray, incidence: np.ndarray, dirs: np.ndarray, extra: float,
+           sensor: "NoiseModel", rng) -> np.ndarray:
+    """Points (k, 3) of returns at ``depth`` (k,) along unit ``dirs`` (k, 3)
+    of ``cam``, with the sensor's axial noise (and ``extra`` metres of
+    Gaussian depth noise) and its lateral noise in the image plane."""
+    sigma = np.hypot(sensor.sigma(depth, incidence), extra)
+    noisy = depth + sigma * rng.standard_normal(len(depth))
+    cos_axis = dirs @ cam.forward  # depth / range along the ray
+    p = cam.position + dirs * (noisy / cos_axis)[:, None]
+    lateral = sensor.lateral(depth, incidence, 0.5 * (cam.fx + cam.fy))
+    return p + (lateral[:, None] * rng.standard_normal((len(p), 2))) @ cam.rotation[:, :2].T
+
+
+def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table=None) -> None:
     """Raise CageloopInputError for scan options out of range."""
     def number(v):
         return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
@@ -370,6 +461,8 @@ def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_
         raise CageloopInputError(f"stride must be a whole number from 1 to 64, got {stride!r}")
     if not (number(max_incidence_deg) and 0 < max_incidence_deg <= 90):
         raise CageloopInputError(f"invalid incidence limit {max_incidence_deg!r}: expected degrees in (0, 90]")
+    if table is not None and not (number(table) and 0 <= table <= 10):
+        raise CageloopInputError(f"invalid table gap {table!r}: expected metres from 0 to 10 below the object")
 
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
