@@ -244,6 +244,24 @@ def test_loops_through_the_table_a_scan_saw_get_no_grasp():
         assert not loop.grasp.feasible and "the table the scan saw" in loop.grasp.reason
 
 
+def test_hands_that_reach_their_loop_come_before_hands_that_meet_the_object_on_the_way_in():
+    """The kettle's scan on its table has no loop with a feasible grasp;
+    hands whose open fingers and palm clear the object (they only fail to
+    close fully) are listed before one whose open hand meets it, though
+    that one scores better (executed first, it collided on approach in 8
+    of 10 Table I trials)."""
+    from cageloop.plan import reachable
+    from cageloop.shapes import kettle
+
+    plan = cageloop.plan(scan_mesh(kettle(), views=2, seed=0, table=0.0).to_cloud(), gripper="bh8-282", seed=0)
+    assert plan.loops and not any(l.grasp.feasible for l in plan.loops)
+    clear = [reachable(l.grasp) for l in plan.loops]
+    assert clear == sorted(clear, reverse=True) and any(clear) and not all(clear)
+    blocked = [l for l in plan.loops if not reachable(l.grasp)]
+    assert "into the object" in blocked[0].grasp.reason
+    assert min(l.score for l in blocked) < max(l.score for l in plan.loops if reachable(l.grasp))
+
+
 def test_free_space_gives_the_pliers_scan_its_loops_clear_of_the_true_pliers():
     """Pliers held 0.25 m above a table (Table I's fixture, not drawn): the
     scan records the table, so the fit is held to the free space the

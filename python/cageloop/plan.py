@@ -369,7 +369,7 @@ def check_min_margin(min_margin, r: float) -> None:
 
 def prefer_margin(loops: list, min_margin: float) -> list:
     """The loops (ranked, with margins measured) reordered so that, among
-    loops alike in feasibility and ``unseen``, those whose margin is at
+    loops alike in feasibility, reach (:func:`reachable`) and ``unseen``, those whose margin is at
     least `min_margin` (metres) come first; the order is otherwise kept.
 
     Why: a loop that closes when the object is a few millimetres fatter
@@ -379,7 +379,8 @@ def prefer_margin(loops: list, min_margin: float) -> list:
     the clouds keep and rank first their next loop with 6 mm."""
     def key(loop):  # sorted() is stable: ties keep the ranking's order
         feasible = loop.grasp is not None and loop.grasp.feasible
-        return (not feasible, loop.unseen, not loop.margin >= min_margin - 1e-12)
+        clear = loop.grasp is None or reachable(loop.grasp)
+        return (not feasible, not clear, loop.unseen, not loop.margin >= min_margin - 1e-12)
 
     return sorted(loops, key=key)
 
@@ -554,7 +555,8 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
                        options: PlanOptions, progress=None, bases_used: int = 500,
                        cog: np.ndarray | None = None) -> list:
     """Gripper configuration and interference check for each loop (§V-B),
-    ranking terms and score (§III-A); feasible loops first, then those that
+    ranking terms and score (§III-A); feasible loops first, then those whose
+    hand at least reaches the loop (:func:`reachable`), then those that
     come near the object's samples before the ``unseen`` ones (farther than
     :data:`UNSEEN_REACH` r from every sample: round a part the fit made up
     where no sensor looked), each group by score. `cog` (3,), metres: the
@@ -575,7 +577,15 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
         loop.score = score(loop.score_terms, options.weights)
         if progress:
             progress(k + 1, len(loops))
-    return sorted(loops, key=lambda l: (not l.grasp.feasible, l.unseen, l.score, l.length))
+    return sorted(loops, key=lambda l: (not l.grasp.feasible, not reachable(l.grasp), l.unseen, l.score, l.length))
+
+
+def reachable(grasp) -> bool:
+    """Whether the open hand and the palm of `grasp` clear the object on
+    the way in (``checks["approach_clear"]``): of two hands the check
+    refuses, one that reaches its loop and only fails to close fully can
+    still be tried, one that meets the object on the way in cannot."""
+    return bool(grasp.checks.get("approach_clear", True))
 
 
 #: A loop's fingers may come this fraction of their radius into the table

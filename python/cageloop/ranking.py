@@ -30,7 +30,9 @@ Each loop gets five terms, each in [0, 1], lower is better, and the score
 
 Default weights: centre 1, tilt 1, length 0.5, stability 0.5, support 1;
 raising a weight makes its criterion decide more of the order. Feasible
-grasps are listed before infeasible ones whatever their score.
+grasps are listed before infeasible ones whatever their score, and among
+those the ones whose open hand reaches the loop before those that meet the
+object on the way in (:func:`cageloop.plan.reachable`).
 
 On clouds the planner calls very noisy (noise above
 :func:`cageloop.plan.noisy_above`, the clouds it warns about) the default
