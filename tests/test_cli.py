@@ -112,6 +112,8 @@ def bad_inputs(tmp):
         ["plan", "torus", "--min-margin", "0.01"],  # above 0.48 r = 6 mm: never measured
         ["plan", "torus", "--min-margin", "-0.001"],
         ["plan", "torus", "--min-margin", "nan"],
+        ["plan", "torus", "--table-height", "nan"],
+        ["plan", "torus", "--table-height", "low"],
         ["plan", "torus", "--out", str(tmp / "no" / "such" / "dir.json")],
         ["plan"],
         ["fly"],

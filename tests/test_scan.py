@@ -241,7 +241,42 @@ def test_loops_through_the_table_a_scan_saw_get_no_grasp():
     through = low < (1 - TABLE_TOLERANCE) * r
     assert through.any() and plan.loops[0].grasp.feasible and not through[0]
     for loop in np.array(plan.loops, dtype=object)[through]:
-        assert not loop.grasp.feasible and "the table the scan saw" in loop.grasp.reason
+        assert not loop.grasp.feasible and "below the table" in loop.grasp.reason
+
+
+def test_a_table_height_refuses_loops_through_the_table_under_a_mesh():
+    """`table_height` for a mesh standing on a table: loops that pass
+    nearer its top than r/2 get no grasp, and the others keep theirs; the
+    height is recorded in the plan's options."""
+    import json
+
+    from cageloop.plan import TABLE_TOLERANCE
+    from cageloop.shapes import mug
+
+    bottom = float(mug().bounds[0, 2])
+    plain, tabled = cageloop.plan("mug", seed=0), cageloop.plan("mug", seed=0, table_height=bottom)
+    r = tabled.gripper.finger_radius
+    low = [float(l.points[:, 2].min()) - bottom for l in tabled.loops]
+    near = [l for l, h in zip(tabled.loops, low) if h < (1 - TABLE_TOLERANCE) * r]
+    assert near and all(not l.grasp.feasible and "the table" in l.grasp.reason for l in near)
+    assert not any("the table" in l.grasp.reason for l in plain.loops)
+    assert tabled.loops[0].grasp.feasible
+    assert json.loads(tabled.to_json())["options"]["table_height"] == bottom
+
+
+def test_a_table_height_gives_a_scan_without_one_its_free_space():
+    """A scan file that records no table, planned with the table's height:
+    the fit gets the free space the cameras saw down to the table, as a
+    scan that records it does; without the height it gets none."""
+    from cageloop.shapes import mug
+
+    cloud = scan_mesh(mug(), views=2, seed=0).to_cloud()
+    bottom = float(mug().bounds[0, 2])
+    bare = cageloop.plan(cloud, seed=0, max_loops=3)
+    tabled = cageloop.plan(cloud, seed=0, max_loops=3, table_height=bottom)
+    assert bare.object.cloud_info["free_space"] == 0 and bare.object.cloud_info["support"] is None
+    assert tabled.object.cloud_info["free_space"] > 1000
+    assert np.allclose(tabled.object.cloud_info["support"], [0, 0, 1, bottom])
 
 
 def test_hands_that_reach_their_loop_come_before_hands_that_meet_the_object_on_the_way_in():

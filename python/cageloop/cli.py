@@ -50,6 +50,10 @@ def add_plan_command(sub) -> None:
     p.add_argument("--min-margin", type=float, metavar="M",
                    help="measure the margins and rank loops with less than M metres of margin after the others "
                         "(0 to 0.48 r, e.g. 0.004)")
+    p.add_argument("--table-height", type=float, metavar="H",
+                   help="the object stands on (or above) a table whose top is at height H against gravity, in "
+                        "the input's frame and units: loops through it get no grasp, and a scan is fitted with "
+                        "the space its cameras saw through (default: the table a scan file records, else none)")
     p.add_argument("--out", help="write the JSON here instead of standard output")
     p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
     p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
@@ -165,7 +169,7 @@ def run_plan(args) -> int:
                   finger_length=args.finger_length, size=args.size, resolution=args.resolution,
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
                   gravity=args.gravity, weights=args.weights, margins=args.margins, min_margin=args.min_margin,
-                  progress=not args.quiet)
+                  table_height=args.table_height, progress=not args.quiet)
     text = result.to_json()
     if args.out:
         write_atomically(args.out, text)

@@ -10,6 +10,7 @@ origin of that frame.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -282,6 +283,11 @@ class Surface:
         cameras saw empty space: (points (m, 3), bounds (m,)), metres
         (:func:`cageloop.cloud.free_space_bounds`); the fit holds to those
         it would break. None otherwise.
+    support : (4,) float or None
+        The table the object stands on (or is held above), metres, scaled
+        input frame: unit normal against gravity and offset, the object in
+        ``n·x ≥ offset`` (:attr:`cageloop.cloud.Cloud.support`); a cloud's
+        own, or the plan's ``table_height``. None: no table known.
     """
 
     points: np.ndarray
@@ -297,16 +303,27 @@ class Surface:
     two_sided: np.ndarray | None = None
     cloud_info: dict | None = None
     free_space: tuple | None = None
+    support: np.ndarray | None = None
 
 
-def mesh_surface(loaded: LoadedObject, count: int, seed: int) -> Surface:
+def mesh_surface(loaded: LoadedObject, count: int, seed: int, support=None) -> Surface:
     """Surface of a loaded mesh: `count` area-uniform seeded samples with
-    their face normals."""
+    their face normals; `support` (4,), the table's plane in the input
+    frame (scaled here with the mesh), or None."""
     mesh = loaded.mesh
     pts, faces = trimesh.sample.sample_surface(mesh, count, seed=seed)
     return Surface(np.asarray(pts, float), np.asarray(mesh.face_normals[faces], float),
                    np.asarray(mesh.bounds, float), loaded.scale, loaded.source, "mesh", mesh,
-                   loaded.watertight)
+                   loaded.watertight, support=_scaled_plane(support, loaded.scale))
+
+
+def _scaled_plane(plane, scale: float) -> np.ndarray | None:
+    """A plane (4,) (unit normal, offset) of the input frame in the frame
+    scaled uniformly about the origin by `scale`."""
+    if plane is None:
+        return None
+    plane = np.asarray(plane, dtype=np.float64).reshape(4)
+    return np.append(plane[:3], plane[3] * scale)
 
 
 #: Depths behind the seen surface of a scan assumed solid when no other view
@@ -327,7 +344,7 @@ FREE_SPACE: bool | None = None
 
 
 def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: int = 0,
-                  stray_noise: float | None = None) -> Surface:
+                  stray_noise: float | None = None, support=None) -> Surface:
     """Surface of a point cloud (:class:`cageloop.cloud.Cloud`).
 
     The cloud is checked (:func:`cageloop.cloud.check_cloud`: enough
@@ -342,19 +359,21 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     offset fit's ``constraints`` (far field always, shadows when it says
     which view point saw each point), and thinned to a seeded random
     subset of ``count`` points when larger. ``bounds`` are those of all its
-    points as read.
+    points as read. ``support`` (4,), a table's plane in the cloud's frame,
+    replaces the one the cloud records (:attr:`cageloop.cloud.Cloud.support`).
     """
     from .cloud import check_cloud, far_field_constraints, free_space_bounds, prepare, shadow_constraints
 
     _check_size(size)
+    if support is not None:
+        cloud = dataclasses.replace(cloud, support=support)
     cloud = check_cloud(cloud)
     scale = 1.0 if size is None else float(size) / float(np.ptp(cloud.points, axis=0).max())
     if scale != 1.0:
         cloud.points = cloud.points * scale
         if cloud.viewpoints is not None:
             cloud.viewpoints = cloud.viewpoints * scale
-        if cloud.support is not None:
-            cloud.support = np.append(cloud.support[:3], cloud.support[3] * scale)
+        cloud.support = _scaled_plane(cloud.support, scale)
     bounds = np.array([cloud.points.min(axis=0), cloud.points.max(axis=0)])
     ready = prepare(cloud, seed=seed, stray_noise=stray_noise)
     points, normals, two_sided = ready.points, ready.normals, ready.two_sided
@@ -385,7 +404,7 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     if two_sided is not None and not two_sided.any():
         two_sided = None
     return Surface(points, normals, bounds, scale, cloud.source, "cloud", None, False,
-                   cloud.viewpoints, constraints, two_sided, info, free_space)
+                   cloud.viewpoints, constraints, two_sided, info, free_space, cloud.support)
 
 
 def is_cloud_file(source) -> bool:
@@ -406,7 +425,7 @@ def is_cloud_file(source) -> bool:
 
 
 def load_surface(source, size: float | None = None, count: int = 20000, seed: int = 0,
-                 stray_noise: float | None = None) -> Surface:
+                 stray_noise: float | None = None, support=None) -> Surface:
     """The object of any supported input as a :class:`Surface`.
 
     ``source`` is a mesh file, a point-cloud file (PLY without faces, PCD,
@@ -417,6 +436,9 @@ def load_surface(source, size: float | None = None, count: int = 20000, seed: in
     ``count`` area-uniform samples (``kind="mesh"``), clouds their own points
     (``kind="cloud"``, at most ``count`` of them, ``mesh=None``, without
     stray points when noisier than ``stray_noise`` metres: :func:`cloud_surface`).
+    ``support`` (4,): the plane of the table the object stands on, in the
+    input frame (:attr:`Surface.support`; for a cloud it replaces the one
+    the cloud records).
     """
     from .cloud import Cloud, read_cloud
     from .shapes import DEFAULT_OBJECTS, default_object
@@ -424,18 +446,19 @@ def load_surface(source, size: float | None = None, count: int = 20000, seed: in
     if isinstance(source, str) and source in DEFAULT_OBJECTS and not Path(source).exists():
         loaded = load_mesh(default_object(source), size=size)
         loaded.source = source
-        return mesh_surface(loaded, count, seed)
+        return mesh_surface(loaded, count, seed, support)
     if isinstance(source, Cloud):
-        return cloud_surface(source, size, count, seed, stray_noise)
+        return cloud_surface(source, size, count, seed, stray_noise, support)
     if isinstance(source, trimesh.PointCloud):
-        return cloud_surface(Cloud(np.asarray(source.vertices, dtype=np.float64)), size, count, seed, stray_noise)
+        return cloud_surface(Cloud(np.asarray(source.vertices, dtype=np.float64)), size, count, seed, stray_noise,
+                             support)
     if isinstance(source, np.ndarray):
         if source.ndim != 2 or source.shape[1] not in (3, 6):
             raise CageloopInputError(f"cannot use an array of shape {source.shape}: expected N×3 or N×6")
         array = np.asarray(source, dtype=np.float64)
         return cloud_surface(Cloud(array[:, :3], array[:, 3:] if array.shape[1] == 6 else None),
-                             size, count, seed, stray_noise)
+                             size, count, seed, stray_noise, support)
     if is_cloud_file(source):
         _check_size(size)
-        return cloud_surface(read_cloud(source), size, count, seed, stray_noise)
-    return mesh_surface(load_mesh(source, size=size), count, seed)
+        return cloud_surface(read_cloud(source), size, count, seed, stray_noise, support)
+    return mesh_surface(load_mesh(source, size=size), count, seed, support)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,6 +84,7 @@ class PlanOptions:
     weights: dict = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     margins: bool = False
     min_margin: float | None = None
+    table_height: float | None = None
 
     def to_dict(self) -> dict:
         d = {k: int(getattr(self, k)) for k in ("resolution", "base_points", "seed", "max_loops", "rbf_centres")}
@@ -90,6 +92,7 @@ class PlanOptions:
         d["weights"] = {k: float(v) for k, v in self.weights.items()}
         d["margins"] = bool(self.margins)
         d["min_margin"] = None if self.min_margin is None else float(self.min_margin)
+        d["table_height"] = None if self.table_height is None else float(self.table_height)
         return d
 
     def validate(self) -> None:
@@ -102,6 +105,17 @@ class PlanOptions:
                     f"{name.replace('_', '-')} must be a whole number from {lo} to {hi}, got {v!r}")
         self.gravity = tuple(float(x) for x in parse_gravity(self.gravity))
         self.weights = parse_weights(self.weights)
+        h = self.table_height
+        if h is not None and (isinstance(h, bool) or not isinstance(h, (int, float, np.floating, np.integer))
+                              or not math.isfinite(h)):
+            raise CageloopInputError(f"table-height must be a finite number of metres, got {h!r}")
+
+    def table(self) -> np.ndarray | None:
+        """The table's plane (4,) in the input frame (unit normal against
+        gravity, offset ``table_height``), or None."""
+        if self.table_height is None:
+            return None
+        return np.append(0.0 - np.asarray(self.gravity, float), float(self.table_height))  # 0.0 - : no -0.0
 
 
 @dataclass
@@ -253,7 +267,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
          finger_length: float | None = None, size: float | None = None, resolution: int = 50,
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
          gravity=(0.0, 0.0, -1.0), weights=None, grasping_space: str = "embedding",
-         margins: bool = False, min_margin: float | None = None, progress: bool = False) -> Plan:
+         margins: bool = False, min_margin: float | None = None, table_height: float | None = None,
+         progress: bool = False) -> Plan:
     """Plan caging loops for an object and a gripper.
 
     Parameters
@@ -302,6 +317,13 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         ``unseen`` first as always (:func:`prefer_margin`). From 0 to
         the largest growth measured (0.48 r). None (default): the
         paper's ranking alone.
+    table_height : float, optional
+        The object stands on (or is held above) a table whose top is at
+        this height against gravity, metres in the input's frame (scaled
+        with it by ``size``): loops that pass through it get no grasp
+        (:func:`refuse_through_table`), and a scan's fit holds to the space
+        its cameras saw through down to it (:data:`cageloop.load.FREE_SPACE`).
+        None (default): the table a cloud file records, else none.
     progress : bool
         Show progress on stderr.
 
@@ -311,7 +333,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     """
     options = PlanOptions(resolution, base_points, seed, max_loops, rbf_centres, gravity,
                           weights if weights is not None else dict(DEFAULT_WEIGHTS),
-                          bool(margins) or min_margin is not None, min_margin)
+                          bool(margins) or min_margin is not None, min_margin, table_height)
     options.validate()
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     hand = hand.with_overrides(finger_radius, finger_length)
@@ -324,7 +346,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     r_loops = hand.finger_radius * (SURFACE_OFFSET_FRACTION if surface_mode else 1.0)
     prog = Progress(progress)
     with prog.stage("load"):
-        obj = load_surface(source, size, SURFACE_SAMPLES, seed, stray_noise=noisy_above(hand.finger_radius))
+        obj = load_surface(source, size, SURFACE_SAMPLES, seed, stray_noise=noisy_above(hand.finger_radius),
+                           support=options.table())
         pts, nrm = obj.points, obj.normals
     if is_very_noisy(obj, hand.finger_radius):
         options.weights = parse_weights(weights, NOISY_CLOUD_WEIGHTS)
@@ -565,13 +588,13 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
     cog = centre_of_gravity(obj) if cog is None else cog
     size = float(np.ptp(obj.bounds, axis=0).max())
     seen, distance, cone_samples = grasp_checks(obj, space, hand.finger_radius)
-    table = (obj.cloud_info or {}).get("support")
+    table = obj.support
     for k, loop in enumerate(loops):
         loop.reach = float(seen.query(loop.points)[0].min())
         loop.unseen = loop.reach > UNSEEN_REACH * hand.finger_radius
         loop.grasp = configure(loop.points, f, hand, cone_samples, distance, -gravity, space.spacing)
         if table is not None:
-            refuse_through_table(loop, np.asarray(table, float), hand.finger_radius)
+            refuse_through_table(loop, table, hand.finger_radius)
         loop.score_terms = loop_terms(loop.points, loop.length, loop.stable, hand, cog, size, gravity,
                                       loop.support, bases_used)
         loop.score = score(loop.score_terms, options.weights)
@@ -595,14 +618,14 @@ TABLE_TOLERANCE = 0.5
 
 def refuse_through_table(loop, plane: np.ndarray, r: float) -> None:
     """Mark `loop`'s grasp infeasible when the loop passes nearer the table
-    a scan saw (``plane`` (4,), :attr:`cageloop.cloud.Cloud.support`) than
+    (``plane`` (4,), :attr:`cageloop.load.Surface.support`) than
     (1 − :data:`TABLE_TOLERANCE`) × the finger radius r (metres): a finger
     along it would be in the table, as under an object resting on it."""
     low = float((loop.points @ plane[:3] - plane[3]).min())
     if low >= (1 - TABLE_TOLERANCE) * r or loop.grasp is None:
         return
     where = f"{1000 * -low:.0f} mm below" if low < 0 else f"{1000 * low:.0f} mm above"
-    why = f"the loop passes {where} the table the scan saw"
+    why = f"the loop passes {where} the table"
     loop.grasp.reason = f"{why}; {loop.grasp.reason}" if loop.grasp.reason else why
     loop.grasp.feasible = False
 
