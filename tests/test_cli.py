@@ -114,6 +114,7 @@ def bad_inputs(tmp):
         ["plan", "torus", "--min-margin", "nan"],
         ["plan", "torus", "--table-height", "nan"],
         ["plan", "torus", "--table-height", "low"],
+        ["plan", "torus", "--table-height", "auto"],  # a mesh: no table to find
         ["plan", "torus", "--out", str(tmp / "no" / "such" / "dir.json")],
         ["plan"],
         ["fly"],

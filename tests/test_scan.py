@@ -141,6 +141,7 @@ def test_a_table_under_the_object_is_fitted_recorded_and_cut_out(tmp_path):
 
 @pytest.mark.parametrize("args,expected", [
     (["--table", "-1"], "table"),
+    (["--keep-table"], "--table GAP"),
     (["--views", "0"], "views"), (["--noise", "-0.1"], "noise"), (["--distance", "0"], "distance"),
     (["--elevation", "95"], "elevation"), (["--up", "sideways"], "up"), (["--front", "z"], "front"),
     (["--stride", "0"], "stride"), (["--distance", "20"], "no camera sees"),
@@ -277,6 +278,32 @@ def test_a_table_height_gives_a_scan_without_one_its_free_space():
     assert bare.object.cloud_info["free_space"] == 0 and bare.object.cloud_info["support"] is None
     assert tabled.object.cloud_info["free_space"] > 1000
     assert np.allclose(tabled.object.cloud_info["support"], [0, 0, 1, bottom])
+
+
+def test_the_table_in_a_raw_scan_is_found_and_cut_out():
+    """A raw scan that still holds the table (`scan --table 0
+    --keep-table`): find_table recovers its plane (within 0.5° and 1 mm)
+    and leaves the mug, about as many points as the simulated segmentation
+    leaves (within 1%); planned with table_height='auto' the plan has the
+    plane, a feasible best loop and the free space; a scan with no table
+    in it has none to find."""
+    from cageloop.cloud import find_table
+    from cageloop.errors import CageloopInputError
+    from cageloop.shapes import mug
+
+    mesh = mug()
+    raw = scan_mesh(mesh, views=2, seed=0, table=0.0, cut_table=False)
+    cut = scan_mesh(mesh, views=2, seed=0, table=0.0)
+    assert raw.support is None and len(raw.points) > 10 * len(cut.points)
+    kept, plane = find_table(raw.points, (0.0, 0.0, 1.0))
+    assert math.degrees(math.acos(plane[2])) < 0.5 and abs(plane[3] - mesh.bounds[0, 2]) < 0.001
+    assert abs(int(kept.sum()) - len(cut.points)) < 0.01 * len(cut.points)
+    plan = cageloop.plan(raw.to_cloud(), gripper="bh8-282", seed=0, max_loops=3, table_height="auto")
+    info = plan.object.cloud_info
+    assert np.allclose(info["support"], plane) and info["table_cut"] == len(raw.points) - int(kept.sum())
+    assert info["free_space"] > 0 and plan.loops[0].grasp.feasible
+    with pytest.raises(CageloopInputError, match="no table found"):
+        find_table(scan_mesh(torus(), views=2, seed=0).points, (0.0, 0.0, 1.0))
 
 
 def test_hands_that_reach_their_loop_come_before_hands_that_meet_the_object_on_the_way_in():

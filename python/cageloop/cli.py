@@ -28,6 +28,16 @@ class OneLineParser(argparse.ArgumentParser):
         raise CageloopInputError(message)
 
 
+def _height(text: str):
+    """``--table-height``: metres, or ``auto``."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected metres or 'auto', got {text!r}") from None
+
+
 def add_plan_command(sub) -> None:
     """``cageloop plan``."""
     p = sub.add_parser("plan", help="compute caging loops for an object and a gripper")
@@ -50,10 +60,11 @@ def add_plan_command(sub) -> None:
     p.add_argument("--min-margin", type=float, metavar="M",
                    help="measure the margins and rank loops with less than M metres of margin after the others "
                         "(0 to 0.48 r, e.g. 0.004)")
-    p.add_argument("--table-height", type=float, metavar="H",
+    p.add_argument("--table-height", type=_height, metavar="H",
                    help="the object stands on (or above) a table whose top is at height H against gravity, in "
-                        "the input's frame and units: loops through it get no grasp, and a scan is fitted with "
-                        "the space its cameras saw through (default: the table a scan file records, else none)")
+                        "the input's frame and units, or 'auto' to find the table in a raw scan and cut it out: "
+                        "loops through it get no grasp, and a scan is fitted with the space its cameras saw "
+                        "through (default: the table a scan file records, else none)")
     p.add_argument("--out", help="write the JSON here instead of standard output")
     p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
     p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
@@ -80,6 +91,9 @@ def add_scan_command(sub) -> None:
                         "planning then uses the space the cameras saw through (default: no table)")
     p.add_argument("--stride", type=int, default=1,
                    help="cast every STRIDE-th pixel row and column of the 640x480 image (default 1: all)")
+    p.add_argument("--keep-table", action="store_true",
+                   help="with --table: keep the table's returns in the cloud, as a raw scan has them, and record "
+                        "no plane (cageloop plan --table-height auto finds it)")
     p.add_argument("--ascii", action="store_true", help="write PLY or PCD as text instead of binary")
     p.add_argument("--seed", type=int, default=0, help="random seed of the noise (default 0)")
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
@@ -195,6 +209,8 @@ def run_scan(args) -> int:
     if cloud_format(args.out) is None:
         raise CageloopInputError(f"cannot write '{args.out}': expected a .ply, .pcd, .xyz or .npy file")
     write_target_check(args.out)
+    if args.keep_table and args.table is None:
+        raise CageloopInputError("--keep-table keeps the returns of a table: give it with --table GAP")
     up, front = parse_direction(args.up, "up"), parse_direction(args.front, "front")
     source = args.input
     if source in DEFAULT_OBJECTS and not Path(source).exists():
@@ -202,11 +218,11 @@ def run_scan(args) -> int:
     mesh = load_mesh(source, size=args.size).mesh
     result = scan_mesh(mesh, views=args.views, distance=args.distance, elevation_deg=args.elevation,
                        noise=args.noise, stride=args.stride, seed=args.seed, up=up, front=front,
-                       table=args.table)
+                       table=args.table, cut_table=not args.keep_table)
     write_cloud(args.out, result.to_cloud(), binary=not args.ascii)
     if not args.quiet:
         counts = ", ".join(str(int((result.view == i).sum())) for i in range(len(result.cameras)))
-        table = "" if result.support is None else (
+        table = ", the table's returns kept" if args.keep_table else "" if result.support is None else (
             f", table plane at {result.support[3]:.4f} m along ({', '.join(f'{v:.3f}' for v in result.support[:3])})")
         print(f"cageloop: {len(result.points)} points from {len(result.cameras)} views ({counts}){table} "
               f"written to {args.out}", file=sys.stderr)

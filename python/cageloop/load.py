@@ -310,6 +310,10 @@ def mesh_surface(loaded: LoadedObject, count: int, seed: int, support=None) -> S
     """Surface of a loaded mesh: `count` area-uniform seeded samples with
     their face normals; `support` (4,), the table's plane in the input
     frame (scaled here with the mesh), or None."""
+    from .cloud import FindTable
+
+    if isinstance(support, FindTable):
+        raise CageloopInputError("the table is found in a point cloud only: give a mesh's table as a height")
     mesh = loaded.mesh
     pts, faces = trimesh.sample.sample_surface(mesh, count, seed=seed)
     return Surface(np.asarray(pts, float), np.asarray(mesh.face_normals[faces], float),
@@ -360,12 +364,23 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     which view point saw each point), and thinned to a seeded random
     subset of ``count`` points when larger. ``bounds`` are those of all its
     points as read. ``support`` (4,), a table's plane in the cloud's frame,
-    replaces the one the cloud records (:attr:`cageloop.cloud.Cloud.support`).
+    replaces the one the cloud records (:attr:`cageloop.cloud.Cloud.support`);
+    :class:`cageloop.cloud.FindTable` finds the table in the cloud and cuts
+    it out (:func:`cageloop.cloud.find_table`).
     """
-    from .cloud import check_cloud, far_field_constraints, free_space_bounds, prepare, shadow_constraints
+    from .cloud import (FindTable, check_cloud, far_field_constraints, find_table, free_space_bounds, prepare,
+                        shadow_constraints)
 
     _check_size(size)
-    if support is not None:
+    cut = 0
+    if isinstance(support, FindTable):
+        cloud = check_cloud(cloud)
+        kept, plane = find_table(cloud.points, support.up, seed)
+        cut = int(np.count_nonzero(~kept))
+        cloud = dataclasses.replace(cloud, points=cloud.points[kept], support=plane,
+                                    normals=None if cloud.normals is None else cloud.normals[kept],
+                                    view=None if cloud.view is None else cloud.view[kept])
+    elif support is not None:
         cloud = dataclasses.replace(cloud, support=support)
     cloud = check_cloud(cloud)
     scale = 1.0 if size is None else float(size) / float(np.ptp(cloud.points, axis=0).max())
@@ -395,7 +410,8 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
             "far_field": int(len(constraints[0][1])),
             "shadow": int(len(constraints[1][1])) if len(constraints) > 1 else 0,
             "free_space": 0 if free_space is None else int(len(free_space[1])),
-            "support": None if cloud.support is None else [float(v) for v in cloud.support]}
+            "support": None if cloud.support is None else [float(v) for v in cloud.support],
+            "table_cut": cut}
     constraints = (np.vstack([c[0] for c in constraints]), np.concatenate([c[1] for c in constraints]))
     if len(points) > count:
         pick = np.sort(np.random.default_rng(seed).choice(len(points), count, replace=False))

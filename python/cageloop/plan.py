@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
-from .cloud import undo_shrinkage
+from .cloud import FindTable, undo_shrinkage
 from .errors import CageloopInputError
 from .files import compact_json
 from .grasp import ObjectDistance, configure
@@ -92,7 +92,8 @@ class PlanOptions:
         d["weights"] = {k: float(v) for k, v in self.weights.items()}
         d["margins"] = bool(self.margins)
         d["min_margin"] = None if self.min_margin is None else float(self.min_margin)
-        d["table_height"] = None if self.table_height is None else float(self.table_height)
+        h = self.table_height
+        d["table_height"] = None if h is None else h if h == "auto" else float(h)
         return d
 
     def validate(self) -> None:
@@ -106,15 +107,19 @@ class PlanOptions:
         self.gravity = tuple(float(x) for x in parse_gravity(self.gravity))
         self.weights = parse_weights(self.weights)
         h = self.table_height
-        if h is not None and (isinstance(h, bool) or not isinstance(h, (int, float, np.floating, np.integer))
-                              or not math.isfinite(h)):
-            raise CageloopInputError(f"table-height must be a finite number of metres, got {h!r}")
+        if h is not None and h != "auto" and (isinstance(h, bool) or not isinstance(h, (int, float, np.floating,
+                                                                                        np.integer))
+                                              or not math.isfinite(h)):
+            raise CageloopInputError(f"table-height must be a finite number of metres or 'auto', got {h!r}")
 
-    def table(self) -> np.ndarray | None:
+    def table(self):
         """The table's plane (4,) in the input frame (unit normal against
-        gravity, offset ``table_height``), or None."""
+        gravity, offset ``table_height``), a :class:`cageloop.cloud.FindTable`
+        for ``"auto"``, or None."""
         if self.table_height is None:
             return None
+        if self.table_height == "auto":
+            return FindTable(0.0 - np.asarray(self.gravity, float))
         return np.append(0.0 - np.asarray(self.gravity, float), float(self.table_height))  # 0.0 - : no -0.0
 
 
@@ -323,7 +328,9 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         with it by ``size``): loops that pass through it get no grasp
         (:func:`refuse_through_table`), and a scan's fit holds to the space
         its cameras saw through down to it (:data:`cageloop.load.FREE_SPACE`).
-        None (default): the table a cloud file records, else none.
+        ``"auto"``: find the table in a raw scan and cut it out
+        (:func:`cageloop.cloud.find_table`; clouds only). None (default):
+        the table a cloud file records, else none.
     progress : bool
         Show progress on stderr.
 

@@ -337,7 +337,7 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
               noise: float = 0.0, sensor: NoiseModel | None = None, stride: int = 1,
               max_incidence_deg: float = 75.0, normal_neighbours: int | None = None,
               seed: int = 0, up=(0.0, 0.0, 1.0), front=(0.0, -1.0, 0.0),
-              cameras: list | None = None, table: float | None = None) -> Scan:
+              cameras: list | None = None, table: float | None = None, cut_table: bool = True) -> Scan:
     """Scan a mesh with simulated depth cameras and fuse the views.
 
     Parameters
@@ -382,6 +382,10 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         returns within :data:`TABLE_BAND` times the fit's residual above it
         are dropped, as segmenting the table out of a real scan drops them.
         A fixture itself is not drawn.
+    cut_table : bool
+        With ``table``: False keeps the table's returns in the cloud, with
+        their views and estimated normals, and records no support, as a
+        raw scan holds them (:func:`cageloop.cloud.find_table` finds it).
 
     Raises CageloopInputError for invalid options or when no camera sees
     the object.
@@ -402,7 +406,7 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
             t_hit, t_depth, t_inc, t_dirs = table_returns(cam, free, up, height, target, max_incidence_deg)
             on_table.append(_noisy(cam, t_depth, t_inc, t_dirs, noise * size, sensor, table_rng))
     support, band = None, 0.0
-    if table is not None and sum(len(t) for t in on_table) >= 3:
+    if table is not None and cut_table and sum(len(t) for t in on_table) >= 3:
         support, residual = fit_table(np.vstack(on_table), up)
         band = TABLE_BAND * residual
     pts, nrm, views_of, true = [], [], [], []
@@ -410,6 +414,8 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         if support is not None:
             above = p @ support[:3] - support[3] >= band  # the plane segmentation
             p, face_n = p[above], face_n[above]
+        elif table is not None:  # raw: the table's returns stay
+            p, face_n = np.vstack([p, on_table[i]]), np.vstack([face_n, np.tile(up, (len(on_table[i]), 1))])
         if len(p) < 3:
             continue
         k = normal_neighbours or max(SCAN_NORMAL_NEIGHBOURS, neighbourhood_size(p, seed=seed))
