@@ -405,9 +405,7 @@ def _format_ply(cloud: Cloud, binary: bool) -> bytes:
 
 def _support_of(cloud: Cloud) -> np.ndarray | None:
     """The cloud's support plane (4,) as floats, or None."""
-    if getattr(cloud, "support", None) is None:
-        return None
-    return np.asarray(cloud.support, dtype=np.float64).reshape(4)
+    return None if cloud.support is None else np.asarray(cloud.support, dtype=np.float64).reshape(4)
 
 
 def _columns(cloud: Cloud):
@@ -757,11 +755,7 @@ def find_table(points: np.ndarray, up, seed: int = 0) -> tuple:
                                  f"{100 * TABLE_MIN_FRACTION:g}% of the points (give --table-height instead)")
     plane = best
     for _ in range(2):
-        near = np.abs(points @ plane[:3] - plane[3]) < tolerance
-        centroid = points[near].mean(axis=0)
-        normal = np.linalg.svd(points[near] - centroid, full_matrices=False)[2][2]
-        normal = normal if normal @ up > 0 else -normal
-        plane = np.append(normal, normal @ centroid)
+        plane = fit_plane(points[np.abs(points @ plane[:3] - plane[3]) < tolerance], up)[0]
     above = points @ plane[:3] - plane[3]
     below = float(np.mean(above < -tolerance))
     if below > TABLE_MAX_BELOW:
@@ -776,6 +770,26 @@ def find_table(points: np.ndarray, up, seed: int = 0) -> tuple:
         raise CageloopInputError(f"the table found leaves {int(kept.sum())} points above it, at least "
                                  f"{MIN_POINTS} are needed")
     return kept, plane
+
+
+def fit_plane(points: np.ndarray, up: np.ndarray) -> tuple:
+    """Least-squares plane of points (k, 3): (plane (4,): unit normal
+    toward ``up`` (3,) and offset, as :attr:`Cloud.support`; RMS residual,
+    metres)."""
+    centroid = points.mean(axis=0)
+    normal = np.linalg.svd(points - centroid, full_matrices=False)[2][2]
+    normal = normal if normal @ up > 0 else -normal
+    residual = float(np.sqrt(np.mean(((points - centroid) @ normal) ** 2)))
+    return np.append(normal, normal @ centroid), residual
+
+
+def without_table(cloud: Cloud, up, seed: int = 0) -> tuple:
+    """The checked `cloud` without the table :func:`find_table` finds in
+    it, with that table as its ``support``, and how many points were cut."""
+    kept, plane = find_table(cloud.points, up, seed)
+    out = _subset(cloud, kept)
+    out.support = plane
+    return out, int(np.count_nonzero(~kept))
 
 
 def large_clusters(points: np.ndarray) -> np.ndarray:

@@ -368,18 +368,13 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     :class:`cageloop.cloud.FindTable` finds the table in the cloud and cuts
     it out (:func:`cageloop.cloud.find_table`).
     """
-    from .cloud import (FindTable, check_cloud, far_field_constraints, find_table, free_space_bounds, prepare,
-                        shadow_constraints)
+    from .cloud import (FindTable, check_cloud, far_field_constraints, free_space_bounds, prepare,
+                        shadow_constraints, without_table)
 
     _check_size(size)
     cut = 0
     if isinstance(support, FindTable):
-        cloud = check_cloud(cloud)
-        kept, plane = find_table(cloud.points, support.up, seed)
-        cut = int(np.count_nonzero(~kept))
-        cloud = dataclasses.replace(cloud, points=cloud.points[kept], support=plane,
-                                    normals=None if cloud.normals is None else cloud.normals[kept],
-                                    view=None if cloud.view is None else cloud.view[kept])
+        cloud, cut = without_table(check_cloud(cloud), support.up, seed)
     elif support is not None:
         cloud = dataclasses.replace(cloud, support=support)
     cloud = check_cloud(cloud)

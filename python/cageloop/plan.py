@@ -118,9 +118,8 @@ class PlanOptions:
         for ``"auto"``, or None."""
         if self.table_height is None:
             return None
-        if self.table_height == "auto":
-            return FindTable(0.0 - np.asarray(self.gravity, float))
-        return np.append(0.0 - np.asarray(self.gravity, float), float(self.table_height))  # 0.0 - : no -0.0
+        up = 0.0 - np.asarray(self.gravity, float)  # 0.0 - : no -0.0
+        return FindTable(up) if self.table_height == "auto" else np.append(up, float(self.table_height))
 
 
 @dataclass

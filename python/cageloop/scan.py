@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from .cloud import Cloud, estimate_normals, neighbourhood_size, orient_toward_viewpoints
+from .cloud import Cloud, estimate_normals, fit_plane, neighbourhood_size, orient_toward_viewpoints, plane_range
 from .errors import CageloopInputError
 
 #: Image size (pixels) and field of view (degrees) of an Xtion Pro / Kinect v1.
@@ -311,9 +311,8 @@ def table_returns(camera: Camera, directions: np.ndarray, normal: np.ndarray, he
     (k, 3), depth (k,), incidence (k,) and directions (k, 3) as
     :func:`render` does."""
     down = directions @ normal
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (height - camera.position @ normal) / down
-    hit = (down < 0) & np.isfinite(t) & (t > 0)
+    t = plane_range(camera.position, directions, np.append(normal, height))
+    hit = (down < 0) & np.isfinite(t)
     points = camera.position + directions[hit] * t[hit, None]
     flat = points - centre - np.outer((points - centre) @ normal, normal)
     incidence = np.arccos(np.clip(-down[hit], 0.0, 1.0))
@@ -321,16 +320,6 @@ def table_returns(camera: Camera, directions: np.ndarray, normal: np.ndarray, he
     keep = ((np.linalg.norm(flat, axis=1) <= TABLE_RADIUS) & (incidence <= math.radians(max_incidence_deg))
             & (depth >= camera.near) & (depth <= camera.far))
     return points[keep], depth[keep], incidence[keep], directions[hit][keep]
-
-
-def fit_table(points: np.ndarray, up: np.ndarray) -> tuple:
-    """Least-squares plane of table returns (k, 3): the support (4,) (unit
-    normal toward ``up``, offset) and the RMS residual, metres."""
-    centroid = points.mean(axis=0)
-    normal = np.linalg.svd(points - centroid, full_matrices=False)[2][2]
-    normal = normal if normal @ up > 0 else -normal
-    residual = float(np.sqrt(np.mean(((points - centroid) @ normal) ** 2)))
-    return np.append(normal, normal @ centroid), residual
 
 
 def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elevation_deg: float = 30.0,
@@ -378,7 +367,7 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         it up), a disc of :data:`TABLE_RADIUS` round the object; None (the
         default): the object floats in empty space. The cameras see the
         table with the same noise; its plane is fitted to those returns
-        (:func:`fit_table`) and recorded as the scan's ``support``, and
+        (:func:`cageloop.cloud.fit_plane`) and recorded as the scan's ``support``, and
         returns within :data:`TABLE_BAND` times the fit's residual above it
         are dropped, as segmenting the table out of a real scan drops them.
         A fixture itself is not drawn.
@@ -403,11 +392,11 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         (hit, depth, incidence, dirs, face_n), free = _render(mesh, cam, stride, max_incidence_deg)
         seen.append((_noisy(cam, depth, incidence, dirs, noise * size, sensor, rng), face_n))
         if table is not None:
-            t_hit, t_depth, t_inc, t_dirs = table_returns(cam, free, up, height, target, max_incidence_deg)
+            _, t_depth, t_inc, t_dirs = table_returns(cam, free, up, height, target, max_incidence_deg)
             on_table.append(_noisy(cam, t_depth, t_inc, t_dirs, noise * size, sensor, table_rng))
     support, band = None, 0.0
     if table is not None and cut_table and sum(len(t) for t in on_table) >= 3:
-        support, residual = fit_table(np.vstack(on_table), up)
+        support, residual = fit_plane(np.vstack(on_table), up)
         band = TABLE_BAND * residual
     pts, nrm, views_of, true = [], [], [], []
     for i, (cam, (p, face_n)) in enumerate(zip(cams, seen)):
