@@ -147,3 +147,31 @@ def test_the_api_to_json_is_exactly_the_cli_output(tmp_path):
     assert main(["plan", "torus", *FAST, "--out", str(out)]) == 0
     api = cageloop.plan("torus", resolution=30, base_points=150).to_json()
     assert api.split('"timings"')[0] == out.read_text().split('"timings"')[0]
+
+
+def test_an_object_in_millimetres_is_warned_about(tmp_path, capsys):
+    """A 130 mm torus in a file in millimetres reads as 130 m across: the
+    hand (4h = 0.52 m) wraps no loop round it, and the warning says which
+    --size makes it metres; read at that size it has loops and no warning."""
+    path = tmp_path / "torus_mm.stl"
+    torus(0.05, 0.015).apply_scale(1000.0).export(path)
+    out = tmp_path / "plan.json"
+    assert main(["plan", str(path), "--resolution", "30", "--base-points", "100", "--out", str(out)]) == 0
+    warned = [line for line in capsys.readouterr().err.splitlines() if line.startswith("cageloop: warning: ")]
+    assert len(warned) == 1 and "130 m across" in warned[0] and "--size 0.13" in warned[0]
+    doc = json.loads(out.read_text())
+    assert doc["loops"] == [] and doc["warnings"] == [warned[0][len("cageloop: warning: "):]]
+    assert main(["plan", str(path), "--size", "0.13", "--resolution", "30", "--base-points", "100",
+                 "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["loops"] and doc["warnings"] == []
+
+
+def test_an_object_smaller_than_the_finger_is_warned_about():
+    """A 10 mm sphere (a 10 cm one in a file in centimetres) is less than the
+    BH8's finger radius, 12.5 mm, across."""
+    import cageloop
+    from cageloop.shapes import sphere
+
+    plan = cageloop.plan(sphere(0.005), resolution=30, base_points=50)
+    assert len(plan.warnings) == 1 and "10 mm across, less than the finger radius (12.5 mm)" in plan.warnings[0]

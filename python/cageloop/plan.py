@@ -380,8 +380,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
-                _message(loops, search.stats, hand, obj), grasping_space, noise_warnings(obj, hand.finger_radius),
-                search.unstable)
+                _message(loops, search.stats, hand, obj), grasping_space,
+                scale_warnings(obj, hand) + noise_warnings(obj, hand.finger_radius), search.unstable)
 
 
 def check_min_margin(min_margin, r: float) -> None:
@@ -462,6 +462,31 @@ def is_very_noisy(obj: Surface, r: float) -> bool:
     """Whether the object is a cloud whose noise (``cloud_info["noise"]``,
     metres) exceeds :func:`noisy_above` for the finger radius r (metres)."""
     return (obj.cloud_info or {}).get("noise", 0.0) > noisy_above(r)
+
+
+#: An object more than this many times the longest loop the hand can wrap
+#: (4h) across is warned about: an object in a file in millimetres read as
+#: metres (a 130 mm torus becomes 130 m) plans no loop and says only that
+#: none fits the hand.
+SCALE_WARNING_REACHES = 20
+
+
+def scale_warnings(obj: Surface, hand: Gripper) -> list:
+    """A warning (list of one str, else empty) when the object's longest
+    extent (metres) is implausible for the hand: more than
+    :data:`SCALE_WARNING_REACHES` × 4h, or less than the finger radius r;
+    both are what a file in other units than metres looks like."""
+    extent = float(np.ptp(obj.bounds, axis=0).max())
+    reach = 4 * hand.finger_length
+    if extent > SCALE_WARNING_REACHES * reach:
+        return [f"the object is {extent:g} m across, {extent / reach:.0f} times the longest loop the hand can wrap "
+                f"(4h = {reach:.3f} m): if its file is in millimetres, scale it to metres with --size "
+                f"{extent / 1000:g}"]
+    if extent < hand.finger_radius:
+        return [f"the object is {1000 * extent:.2g} mm across, less than the finger radius "
+                f"({1000 * hand.finger_radius:g} mm): if its file is not in metres, give its size in metres "
+                f"with --size"]
+    return []
 
 
 def noise_warnings(obj: Surface, r: float) -> list:
