@@ -89,6 +89,40 @@ def test_our_ply_is_standard_and_foreign_plys_are_read(tmp_path):
     assert np.array_equal(back.normals, [[0, 0, 1], [0, 1, 0], [1, 0, 0]])
 
 
+def _compressed_pcd(points, normals=None) -> bytes:
+    """A PCD file as PCL's savePCDFileBinaryCompressed writes it: each
+    field's float32 values one field after another, LZF-compressed, after
+    the compressed and uncompressed sizes (two little-endian uint32)."""
+    import lzf
+
+    columns = [points[:, i] for i in range(3)] + ([] if normals is None else [normals[:, i] for i in range(3)])
+    names = "x y z" + ("" if normals is None else " normal_x normal_y normal_z")
+    raw = b"".join(np.asarray(c, "<f4").tobytes() for c in columns)
+    packed = lzf.compress(raw, len(raw) + len(raw) // 16 + 64)  # float noise hardly compresses
+    k = len(columns)
+    head = (f"VERSION 0.7\nFIELDS {names}\nSIZE {' '.join(['4'] * k)}\nTYPE {' '.join(['F'] * k)}\n"
+            f"COUNT {' '.join(['1'] * k)}\nWIDTH {len(points)}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
+            f"POINTS {len(points)}\nDATA binary_compressed\n").encode()
+    return head + np.array([len(packed), len(raw)], "<u4").tobytes() + packed
+
+
+def _garbled(data: bytes) -> bytes:
+    """`data` with the first 64 bytes after its header's DATA line set to 0xff
+    (the sizes are kept)."""
+    at = data.index(b"binary_compressed\n") + len("binary_compressed\n") + 8
+    return data[:at] + b"\xff" * 64 + data[at + 64:]
+
+
+def test_pcl_binary_compressed_pcd_is_read(tmp_path):
+    """The points and normals of a cloud written as PCL compresses it come
+    back as the float32 values written."""
+    points, normals = torus_cloud(3000, seed=2)
+    (tmp_path / "c.pcd").write_bytes(_compressed_pcd(points, normals))
+    back = read_cloud(tmp_path / "c.pcd")
+    assert np.array_equal(back.points, points.astype(np.float32))
+    assert np.array_equal(back.normals, normals.astype(np.float32)) and back.viewpoints is None
+
+
 def test_foreign_pcd_xyz_and_npy_are_read(tmp_path):
     pcd = ("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z rgb normal_x normal_y normal_z curvature\n"
            "SIZE 4 4 4 4 4 4 4 4\nTYPE F F F F F F F F\nCOUNT 1 1 1 1 1 1 1 1\nWIDTH 2\nHEIGHT 1\n"
@@ -581,8 +615,15 @@ BAD = {
     "truncated ply": (lambda tmp: (write_cloud(tmp / "t.ply", _with()),
                                    (tmp / "t.ply").write_bytes((tmp / "t.ply").read_bytes()[:-100]),
                                    tmp / "t.ply")[2], "ends inside"),
-    "compressed pcd": (_file("c.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
-                                      "WIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary_compressed\n"), "not supported"),
+    "compressed pcd without sizes": (_file("c.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
+                                                    "COUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\n"
+                                                    "DATA binary_compressed\n"), "has no sizes"),
+    "compressed pcd cut short": (lambda tmp: (tmp / "cut.pcd").write_bytes(_compressed_pcd(_points())[:-40])
+                                 and tmp / "cut.pcd", "ends inside"),
+    "compressed pcd garbled": (lambda tmp: (tmp / "g.pcd").write_bytes(_garbled(_compressed_pcd(_points())))
+                               and tmp / "g.pcd", "does not decompress"),
+    "pcd of another data mode": (_file("z.pcd", "VERSION 0.7\nFIELDS x y z\nPOINTS 1\nDATA zip\n"),
+                                 "not supported"),
     "empty xyz": (_file("empty.xyz", ""), "empty"),
     "zero support normal": (_cloud_file("zs.ply", Cloud(_points(), support=np.array([0.0, 0.0, 0.0, 1.0]))),
                             "support plane"),

@@ -11,8 +11,9 @@ File formats (chosen by the extension, checked against the content):
   (:attr:`Cloud.support`) in a one-row element ``support``
   (``nx ny nz offset``); other programs ignore them. MeshLab's
   ``camera`` element (``view_px view_py view_pz``) is read as a view point.
-- PCD (``.pcd``, the Point Cloud Library's format), ``DATA ascii`` or
-  ``binary`` (``binary_compressed`` is refused), fields ``x y z`` and
+- PCD (``.pcd``, the Point Cloud Library's format), ``DATA ascii``,
+  ``binary`` or ``binary_compressed`` (LZF, PCL's
+  ``savePCDFileBinaryCompressed``; read with python-neo-lzf), fields ``x y z`` and
   optionally ``normal_x normal_y normal_z`` and ``view``. The header's
   ``VIEWPOINT`` translation is a view point when it is not the default
   ``0 0 0 1 0 0 0`` (with the default, the origin is usually not where a
@@ -452,7 +453,26 @@ def _parse_pcd(data: bytes, name: str) -> Cloud:
     def bad(why):
         return CageloopInputError(f"cannot read '{name}': not a valid PCD file ({why})")
 
-    header, viewpoints, offset, support = {}, [], 0, None
+    header, comments, offset = _pcd_header(data, bad)
+    dtypes, npts = _pcd_layout(header, bad)
+    mode = header["DATA"][0].lower()
+    if mode == "ascii":
+        columns = _pcd_ascii(data[offset:], dtypes, npts, bad)
+    elif mode == "binary":
+        columns = _pcd_binary(data, offset, dtypes, npts, bad)
+    elif mode == "binary_compressed":
+        columns = _pcd_compressed(data[offset:], dtypes, npts, bad)
+    else:
+        raise CageloopInputError(f"cannot read '{name}': PCD 'DATA {mode}' is not supported, "
+                                 "convert it to ascii, binary or binary_compressed")
+    return _pcd_cloud(columns, header, comments, bad)
+
+
+def _pcd_header(data: bytes, bad) -> tuple:
+    """(header, comments, offset): the header's lines as {KEY: [words]}, the
+    viewpoint and support comments cageloop writes (``{"viewpoint": [[x, y,
+    z], ...], "support": (4,) or None}``), and where the data starts."""
+    header, comments, offset = {}, {"viewpoint": [], "support": None}, 0
     while "DATA" not in header:
         end = data.find(b"\n", offset)
         if end < 0 or offset > 1 << 20:
@@ -462,59 +482,121 @@ def _parse_pcd(data: bytes, name: str) -> Cloud:
         except UnicodeDecodeError:
             raise bad("the header is not ascii text") from None
         offset = end + 1
-        if not line:
-            continue
         if line.startswith("#"):
-            words = line[1:].split()
-            try:
-                if len(words) == 4 and words[0] == "viewpoint":
-                    viewpoints.append([float(w) for w in words[1:]])
-                elif len(words) == 5 and words[0] == "support":
-                    support = np.array([float(w) for w in words[1:]])
-            except ValueError:
-                raise bad(f"the comment '{line[:60]}' does not hold numbers") from None
-            continue
-        key, _, rest = line.partition(" ")
-        if key not in _PCD_KEYS:
-            raise bad(f"unknown header line '{line[:60]}'")
-        header[key] = rest.split()
+            _pcd_comment(line, comments, bad)
+        elif line:
+            key, _, rest = line.partition(" ")
+            if key not in _PCD_KEYS:
+                raise bad(f"unknown header line '{line[:60]}'")
+            header[key] = rest.split()
     for key in ("FIELDS", "POINTS", "DATA"):
         if key not in header:
             raise bad(f"no {key} line in the header")
+    return header, comments, offset
+
+
+def _pcd_comment(line: str, comments: dict, bad) -> None:
+    """Reads a ``# viewpoint X Y Z`` or ``# support NX NY NZ OFFSET`` comment
+    into `comments`; other comments are ignored."""
+    words = line[1:].split()
+    try:
+        if len(words) == 4 and words[0] == "viewpoint":
+            comments["viewpoint"].append([float(w) for w in words[1:]])
+        elif len(words) == 5 and words[0] == "support":
+            comments["support"] = np.array([float(w) for w in words[1:]])
+    except ValueError:
+        raise bad(f"the comment '{line[:60]}' does not hold numbers") from None
+
+
+def _pcd_layout(header: dict, bad) -> tuple:
+    """(dtypes, points): each field's (name, little-endian numpy type,
+    count) and the number of points the header declares."""
     fields = header["FIELDS"]
-    size = [int(s) for s in header.get("SIZE", ["4"] * len(fields))]
+    try:
+        size = [int(s) for s in header.get("SIZE", ["4"] * len(fields))]
+        count = [int(c) for c in header.get("COUNT", ["1"] * len(fields))]
+        npts = int(header["POINTS"][0])
+    except (ValueError, IndexError):
+        raise bad("SIZE, COUNT or POINTS is not a whole number") from None
     kind = header.get("TYPE", ["F"] * len(fields))
-    count = [int(c) for c in header.get("COUNT", ["1"] * len(fields))]
     if not (len(size) == len(kind) == len(count) == len(fields)):
         raise bad("FIELDS, SIZE, TYPE and COUNT differ in length")
-    npts = int(header["POINTS"][0])
-    height = int(header.get("HEIGHT", ["1"])[0])
-    mode = header["DATA"][0].lower()
+    if npts < 0 or min(count, default=1) < 1:
+        raise bad("POINTS or COUNT is negative")
     dtypes = []
     for f, s, k, c in zip(fields, size, kind, count):
         code = {"F": "f", "I": "i", "U": "u"}.get(k.upper())
         if code is None or s not in (1, 2, 4, 8) or (code == "f" and s not in (4, 8)):
             raise bad(f"field {f} has type {k}{s}")
         dtypes.append((f, f"<{code}{s}", c))
-    if mode == "ascii":
-        words = data[offset:].decode("ascii").split()
-        width = sum(count)
-        if len(words) < width * npts:
-            raise bad(f"DATA has {len(words) // max(width, 1)} of {npts} points")
+    return dtypes, npts
+
+
+def _pcd_ascii(body: bytes, dtypes: list, npts: int, bad) -> dict:
+    """{field: (npts,) float64} from ``DATA ascii``: one point a line."""
+    try:
+        words = body.decode("ascii").split()
+    except UnicodeDecodeError:
+        raise bad("DATA ascii holds bytes that are not text") from None
+    width = sum(c for _, _, c in dtypes)
+    if len(words) < width * npts:
+        raise bad(f"DATA has {len(words) // max(width, 1)} of {npts} points")
+    try:
         table = np.array(words[: width * npts], dtype=np.float64).reshape(npts, width)
-        columns, at = {}, 0
-        for f, _, c in dtypes:
-            columns[f] = table[:, at]
-            at += c
-    elif mode == "binary":
-        dtype = np.dtype([(f, t) if c == 1 else (f, t, (c,)) for f, t, c in dtypes])
-        if offset + dtype.itemsize * npts > len(data):
-            raise bad(f"the file ends before its {npts} points")
-        table = np.frombuffer(data, dtype=dtype, count=npts, offset=offset)
-        columns = {f: (table[f] if c == 1 else table[f][:, 0]).astype(np.float64) for f, _, c in dtypes}
-    else:
-        raise CageloopInputError(
-            f"cannot read '{name}': PCD 'DATA {mode}' is not supported, convert it to ascii or binary")
+    except ValueError:
+        raise bad("DATA ascii holds words that are not numbers") from None
+    columns, at = {}, 0
+    for f, _, c in dtypes:
+        columns[f] = table[:, at]
+        at += c
+    return columns
+
+
+def _pcd_binary(data: bytes, offset: int, dtypes: list, npts: int, bad) -> dict:
+    """{field: (npts,) float64} from ``DATA binary``: the points one after
+    another, each with all its fields (array of structures)."""
+    dtype = np.dtype([(f, t) if c == 1 else (f, t, (c,)) for f, t, c in dtypes])
+    if offset + dtype.itemsize * npts > len(data):
+        raise bad(f"the file ends before its {npts} points")
+    table = np.frombuffer(data, dtype=dtype, count=npts, offset=offset)
+    return {f: (table[f] if c == 1 else table[f][:, 0]).astype(np.float64) for f, _, c in dtypes}
+
+
+def _pcd_compressed(body: bytes, dtypes: list, npts: int, bad) -> dict:
+    """{field: (npts,) float64} from PCL's ``DATA binary_compressed``: two
+    little-endian uint32 (compressed and uncompressed size), then the LZF
+    compression of every field's values one field after another (structure
+    of arrays). Decompressed by python-neo-lzf, the LZF binding pypcd4 uses."""
+    import lzf
+
+    if len(body) < 8:
+        raise bad("binary_compressed DATA has no sizes")
+    packed, unpacked = (int(v) for v in np.frombuffer(body, "<u4", count=2))
+    expected = sum(np.dtype(t).itemsize * c for _, t, c in dtypes) * npts
+    if unpacked != expected:
+        raise bad(f"binary_compressed DATA unpacks to {unpacked} bytes, not the {expected} of {npts} points")
+    if 8 + packed > len(body):
+        raise bad(f"the file ends inside its {packed} compressed bytes")
+    try:
+        raw = lzf.decompress(body[8:8 + packed], unpacked) if unpacked else b""
+    except ValueError:
+        raw = None
+    if raw is None or len(raw) != unpacked:
+        raise bad("binary_compressed DATA does not decompress")
+    columns, at = {}, 0
+    for f, t, c in dtypes:
+        width = np.dtype(t).itemsize * c * npts
+        column = np.frombuffer(raw, dtype=t, count=c * npts, offset=at).reshape(npts, c)
+        columns[f] = column[:, 0].astype(np.float64)
+        at += width
+    return columns
+
+
+def _pcd_cloud(columns: dict, header: dict, comments: dict, bad) -> Cloud:
+    """The Cloud of a PCD's columns: x, y, z, optional normals and views,
+    its view points (the comments, else a header ``VIEWPOINT`` that is not
+    the default) and table plane; points an organised cloud (``HEIGHT`` > 1)
+    marks missing with NaN are dropped."""
     if not all(c in columns for c in "xyz"):
         raise bad("no x, y, z fields")
     points = np.column_stack([columns[c] for c in "xyz"])
@@ -523,17 +605,24 @@ def _parse_pcd(data: bytes, name: str) -> Cloud:
         normals = np.column_stack([columns[c] for c in ("normal_x", "normal_y", "normal_z")])
     view = columns.get("view")
     view = None if view is None else view.astype(np.int64)
+    try:
+        height = int(header.get("HEIGHT", ["1"])[0])
+    except ValueError:
+        raise bad("HEIGHT is not a whole number") from None
     if height > 1:  # organised cloud: NaN marks pixels without a return
         valid = np.isfinite(points).all(axis=1)
         points = points[valid]
         normals = None if normals is None else normals[valid]
         view = None if view is None else view[valid]
-    vps = np.asarray(viewpoints, dtype=np.float64) if viewpoints else None
+    vps = np.asarray(comments["viewpoint"], dtype=np.float64) if comments["viewpoint"] else None
     if vps is None and "VIEWPOINT" in header:
-        vp = [float(v) for v in header["VIEWPOINT"]]
+        try:
+            vp = [float(v) for v in header["VIEWPOINT"]]
+        except ValueError:
+            raise bad("VIEWPOINT does not hold numbers") from None
         if len(vp) == 7 and vp != [0, 0, 0, 1, 0, 0, 0]:
             vps = np.asarray([vp[:3]])
-    return Cloud(points, normals, vps, view, support=support)
+    return Cloud(points, normals, vps, view, support=comments["support"])
 
 
 def _format_pcd(cloud: Cloud, binary: bool) -> bytes:
