@@ -368,35 +368,16 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     :class:`cageloop.cloud.FindTable` finds the table in the cloud and cuts
     it out (:func:`cageloop.cloud.find_table`).
     """
-    from .cloud import (FindTable, check_cloud, far_field_constraints, free_space_bounds, prepare,
-                        shadow_constraints, without_table)
+    from .cloud import far_field_constraints, prepare
 
     _check_size(size)
-    cut = 0
-    if isinstance(support, FindTable):
-        cloud, cut = without_table(check_cloud(cloud), support.up, seed)
-    elif support is not None:
-        cloud = dataclasses.replace(cloud, support=support)
-    cloud = check_cloud(cloud)
-    scale = 1.0 if size is None else float(size) / float(np.ptp(cloud.points, axis=0).max())
-    if scale != 1.0:
-        cloud.points = cloud.points * scale
-        if cloud.viewpoints is not None:
-            cloud.viewpoints = cloud.viewpoints * scale
-        cloud.support = _scaled_plane(cloud.support, scale)
+    cloud, cut, scale = _placed_cloud(cloud, size, support, seed)
     bounds = np.array([cloud.points.min(axis=0), cloud.points.max(axis=0)])
     ready = prepare(cloud, seed=seed, stray_noise=stray_noise)
     points, normals, two_sided = ready.points, ready.normals, ready.two_sided
-    view = cloud.view if ready.kept is None or cloud.view is None else cloud.view[ready.kept]
     constraints = [far_field_constraints(points)]
-    free_space = None
-    if cloud.viewpoints is not None and cloud.view is not None:
-        extent = float(np.ptp(points, axis=0).max())
-        constraints.append(shadow_constraints(points, view, cloud.viewpoints,
-                                              SHADOW_DEPTHS * extent, SHADOW_COUNT, seed, cloud.support))
-        see_through = cloud.support is not None if FREE_SPACE is None else FREE_SPACE
-        if see_through and ready.kept is None:  # depths too noisy to filter are too noisy to see through
-            free_space = free_space_bounds(points, view, cloud.viewpoints, ready.noise, support=cloud.support)
+    sensed, free_space = _sensor_constraints(cloud, ready, seed)
+    constraints += sensed
     info = {"points": int(len(cloud.points)), "neighbours": int(ready.neighbours), "noise": float(ready.noise),
             "stray_filter": ready.kept is not None,
             "strays": int(0 if ready.kept is None else np.count_nonzero(~ready.kept)),
@@ -416,6 +397,52 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
         two_sided = None
     return Surface(points, normals, bounds, scale, cloud.source, "cloud", None, False,
                    cloud.viewpoints, constraints, two_sided, info, free_space, cloud.support)
+
+
+def _placed_cloud(cloud, size: float | None, support, seed: int) -> tuple:
+    """(cloud, cut, scale): the cloud checked, with its table found and cut
+    out (``support`` a :class:`cageloop.cloud.FindTable`; ``cut`` the
+    points removed) or replaced by ``support`` (4,), and scaled uniformly
+    about the origin so its longest extent is ``size`` (view points and
+    table plane too)."""
+    from .cloud import FindTable, check_cloud, without_table
+
+    cut = 0
+    if isinstance(support, FindTable):
+        cloud, cut = without_table(check_cloud(cloud), support.up, seed)
+    elif support is not None:
+        cloud = dataclasses.replace(cloud, support=support)
+    cloud = check_cloud(cloud)
+    scale = 1.0 if size is None else float(size) / float(np.ptp(cloud.points, axis=0).max())
+    if scale != 1.0:
+        cloud.points = cloud.points * scale
+        if cloud.viewpoints is not None:
+            cloud.viewpoints = cloud.viewpoints * scale
+        cloud.support = _scaled_plane(cloud.support, scale)
+    return cloud, cut, scale
+
+
+def _sensor_constraints(cloud, ready, seed: int) -> tuple:
+    """(constraints, free_space) of a scan that says which view point saw
+    each point: the shadow constraints just behind what the cameras saw (a
+    list of one (points, values) pair) and, where :data:`FREE_SPACE` says so,
+    the free-space bounds of f along the cameras' rays (else None). Neither
+    for other clouds (an empty list, None). `ready` is
+    :func:`cageloop.cloud.prepare`'s result for `cloud`."""
+    from .cloud import free_space_bounds, shadow_constraints
+
+    if cloud.viewpoints is None or cloud.view is None:
+        return [], None
+    points = ready.points
+    view = cloud.view if ready.kept is None else cloud.view[ready.kept]
+    extent = float(np.ptp(points, axis=0).max())
+    shadow = shadow_constraints(points, view, cloud.viewpoints, SHADOW_DEPTHS * extent, SHADOW_COUNT, seed,
+                                cloud.support)
+    see_through = cloud.support is not None if FREE_SPACE is None else FREE_SPACE
+    free_space = None
+    if see_through and ready.kept is None:  # depths too noisy to filter are too noisy to see through
+        free_space = free_space_bounds(points, view, cloud.viewpoints, ready.noise, support=cloud.support)
+    return [shadow], free_space
 
 
 def is_cloud_file(source) -> bool:

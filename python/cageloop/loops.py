@@ -165,32 +165,67 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
 
     `progress`, when given, is called with (done, total) base points.
     `centre` (3,), metres, when given, is the point loops slide towards
-    (the object's centre of gravity).
+    (the object's centre of gravity). The stages are the module docstring's:
+    raw loops (:func:`raw_loops`), tightened and merged
+    (:func:`distinct_loops`), probed for stability, slid towards `centre`
+    (:func:`slide_and_keep`).
     """
     p = params or LoopParams()
-    r, vox = space.r, space.spacing
-    min_length = min_loop_length(r)
+    min_length = min_loop_length(space.r)
     clock = time.perf_counter()
-    raw = trace(space, bases, 2 * finger_length, 0.4 * min_length, p, progress)
+    raw, stats = raw_loops(space, bases, finger_length, p, min_length, progress)
     timings = {"trace": time.perf_counter() - clock}
-    stats = dict(raw["stats"], raw_loops=len(raw["points"]))
     clock = time.perf_counter()
-    # raw loops from neighbouring base points through the same saddle region
-    # are near copies: merge them before any tightening
-    raw_loops = [Loop(np.asarray(pts), 2.0 * v, True, 1, bool(m), np.asarray(q, float), bases[b])
-                 for pts, v, m, q, b in zip(raw["points"], raw["value"], raw["is_maximum"], raw["critical"],
-                                            raw["base"])]
-    raw_loops = merge_duplicates(raw_loops, p.raw_merge_voxels * vox, samples=32)
-    stats["raw_distinct"] = len(raw_loops)
+    merged = distinct_loops(space, raw, finger_length, p, min_length, stats)
+    timings["tighten and merge"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    for loop in merged:
+        loop.probe = probe_stability(space, loop, p, min_length)
+        loop.stable = loop.probe["stable"]
+    timings["stability"] = time.perf_counter() - clock
+    stable = [l for l in merged if l.stable]
+    stats["stable"] = len(stable)
+    final = stable if stable else merged
+    dropped = [l for l in merged if not l.stable] if stable else []
+    clock = time.perf_counter()
+    final = slide_and_keep(space, final, centre, p, min_length, stats)
+    if centre is not None:
+        timings["slide"] = time.perf_counter() - clock
+    return LoopSearch(final, stats, timings, sorted(dropped, key=lambda l: l.length))
+
+
+def raw_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float, p: LoopParams, min_length: float,
+              progress=None) -> tuple:
+    """(loops, stats): the raw loops traced from every base point (b, 3)
+    through the saddles and maxima of its distance field (Rust), swept to
+    2h, with near copies (from neighbouring base points through the same
+    saddle region) merged before any tightening; ``Loop.support`` counts
+    the copies."""
+    raw = trace(space, bases, 2 * finger_length, 0.4 * min_length, p, progress)
+    stats = dict(raw["stats"], raw_loops=len(raw["points"]))
+    loops = [Loop(np.asarray(pts), 2.0 * v, True, 1, bool(m), np.asarray(q, float), bases[b])
+             for pts, v, m, q, b in zip(raw["points"], raw["value"], raw["is_maximum"], raw["critical"], raw["base"])]
+    loops = merge_duplicates(loops, p.raw_merge_voxels * space.spacing, samples=32)
+    stats["raw_distinct"] = len(loops)
+    return loops, stats
+
+
+def distinct_loops(space: GraspingSpace, loops: list, finger_length: float, p: LoopParams, min_length: float,
+                   stats: dict) -> list:
+    """The raw `loops` tightened coarse (phase A, :func:`coarse_flow`), those
+    that stay loops no longer than 4.2h merged, tightened fine (phase B, to
+    half a voxel, :func:`finish_tightening`), and the converged ones no
+    longer than 4h merged again: the distinct locally shortest loops. Counts
+    go into `stats`."""
+    vox = space.spacing
     levels, coarse_p = coarse_flow(space, p)
-    coarse = tighten(space, [l.points for l in raw_loops], p.coarse_spacing_voxels * vox, levels, coarse_p,
-                     min_length)
+    coarse = tighten(space, [l.points for l in loops], p.coarse_spacing_voxels * vox, levels, coarse_p, min_length)
     ok = [i for i, t in enumerate(coarse) if is_loop(t) and t["length"] <= 4.2 * finger_length]
     stats["collapsed"] = sum(t["collapsed"] for t in coarse)
     stats["diverged"] = sum(t["diverged"] for t in coarse)
     stats["too_long"] = len(coarse) - stats["collapsed"] - stats["diverged"] - len(ok)
-    candidates = [Loop(coarse[i]["points"], coarse[i]["length"], True, raw_loops[i].support,
-                       raw_loops[i].from_maximum, raw_loops[i].critical, raw_loops[i].base) for i in ok]
+    candidates = [Loop(coarse[i]["points"], coarse[i]["length"], True, loops[i].support,
+                       loops[i].from_maximum, loops[i].critical, loops[i].base) for i in ok]
     merged = merge_duplicates(candidates, 2 * p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
     fine = tighten(space, [l.points for l in merged], p.vertex_spacing_voxels * vox, 2, p, min_length)
     fine = finish_tightening(space, fine, p, min_length)
@@ -202,27 +237,21 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
     merged = [l for l, t in zip(merged, fine) if is_loop(t) and t["converged"] and t["length"] <= 4 * finger_length]
     merged = merge_duplicates(merged, p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
     stats["distinct"] = len(merged)
-    timings["tighten and merge"] = time.perf_counter() - clock
-    clock = time.perf_counter()
-    for loop in merged:
-        loop.probe = probe_stability(space, loop, p, min_length)
-        loop.stable = loop.probe["stable"]
-    timings["stability"] = time.perf_counter() - clock
-    stable = [l for l in merged if l.stable]
-    stats["stable"] = len(stable)
-    final = stable if stable else merged
-    dropped = [l for l in merged if not l.stable] if stable else []
+    return merged
+
+
+def slide_and_keep(space: GraspingSpace, loops: list, centre: np.ndarray | None, p: LoopParams,
+                   min_length: float, stats: dict) -> list:
+    """The `loops` slid towards `centre` (3,) when given
+    (:func:`slide_towards`) and merged, without those left farther than
+    :attr:`LoopParams.max_violation_voxels` off G_r, shortest first."""
     if centre is not None:
-        clock = time.perf_counter()
-        stats["slid"] = slide_towards(space, final, np.asarray(centre, float), p, min_length)
-        final = merge_duplicates(final, p.merge_voxels * vox, length_ratio=p.merge_length_ratio)
-        stats["distinct_after_slide"] = len(final)
-        timings["slide"] = time.perf_counter() - clock
-    limit = p.max_violation_voxels * vox
-    stats["off_space"] = sum(l.violation > limit for l in final)
-    final = [l for l in final if l.violation <= limit]
-    final.sort(key=lambda l: l.length)
-    return LoopSearch(final, stats, timings, sorted(dropped, key=lambda l: l.length))
+        stats["slid"] = slide_towards(space, loops, np.asarray(centre, float), p, min_length)
+        loops = merge_duplicates(loops, p.merge_voxels * space.spacing, length_ratio=p.merge_length_ratio)
+        stats["distinct_after_slide"] = len(loops)
+    limit = p.max_violation_voxels * space.spacing
+    stats["off_space"] = sum(l.violation > limit for l in loops)
+    return sorted((l for l in loops if l.violation <= limit), key=lambda l: l.length)
 
 
 def trace(space: GraspingSpace, bases: np.ndarray, radius: float, min_value: float, p: LoopParams,
