@@ -406,12 +406,8 @@ def prefer_margin(loops: list, min_margin: float) -> list:
     wear can take away. benchmarks/noise.py: the two models whose clean
     best loop has 3 mm of margin lose it at noise 0.03 of the size, while
     the clouds keep and rank first their next loop with 6 mm."""
-    def key(loop):  # sorted() is stable: ties keep the ranking's order
-        feasible = loop.grasp is not None and loop.grasp.feasible
-        clear = loop.grasp is None or reachable(loop.grasp)
-        return (not feasible, not clear, loop.unseen, not loop.margin >= min_margin - 1e-12)
-
-    return sorted(loops, key=key)
+    # sorted() is stable: ties keep the ranking's order
+    return sorted(loops, key=lambda l: (*rank_group(l), not l.margin >= min_margin - 1e-12))
 
 
 def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, progress=None) -> None:
@@ -631,7 +627,16 @@ def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: Graspin
         loop.score = score(loop.score_terms, options.weights)
         if progress:
             progress(k + 1, len(loops))
-    return sorted(loops, key=lambda l: (not l.grasp.feasible, not reachable(l.grasp), l.unseen, l.score, l.length))
+    return sorted(loops, key=lambda l: (*rank_group(l), l.score, l.length))
+
+
+def rank_group(loop) -> tuple:
+    """The groups loops are listed in, whatever their score: (not
+    feasible, not :func:`reachable`, ``unseen``), lower first. A loop
+    without a grasp counts as infeasible but reachable."""
+    feasible = loop.grasp is not None and loop.grasp.feasible
+    clear = loop.grasp is None or reachable(loop.grasp)
+    return (not feasible, not clear, bool(loop.unseen))
 
 
 def reachable(grasp) -> bool:
