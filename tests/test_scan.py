@@ -176,7 +176,7 @@ def test_a_scan_without_loops_names_the_unseen_side_in_its_message(monkeypatch):
     """Pliers lying flat at 0.25 m, fitted without the free space the
     cameras saw (load.FREE_SPACE off): the mesh has its loops, the two-view
     scan from 30° above none, because the shadow constraints keep the space
-    under the handles solid (README, "Grasp and lift"); the message says so.
+    under the handles solid (docs/grasp.md); the message says so.
     The message is what is tested."""
     from cageloop import load
     from cageloop.shapes import pliers

@@ -342,7 +342,7 @@ SHADOW_COUNT = 500
 #: every scan, False for none. A scan without its support cannot tell the
 #: space under a resting object from space it saw through: the rays passing
 #: under a mug's rim would open the space under it, where the table is, and
-#: its best loop would pass under it (README, "Grasp and lift";
+#: its best loop would pass under it (docs/grasp.md;
 #: docs/noise.md, "Free space seen by the cameras").
 FREE_SPACE: bool | None = None
 

@@ -688,7 +688,7 @@ def _message(loops: list, counts: dict, hand: Gripper, obj: Surface) -> str:
                f"{closing_slack(noise)} beside the finger")
     if info.get("shadow", 0):
         # measured on the pliers' two-view scans: without the shadow depth
-        # the passages under their handles open (README, "Grasp and lift")
+        # the passages under their handles open (docs/grasp.md)
         why += (f"; {info['shadow']} points just behind what the cameras saw are taken as solid, so passages on "
                 "a side no camera saw stay closed: a view of that side may open them")
     return (f"no caging loop fits the hand: none of length at most 4h = {4 * hand.finger_length:.3f} m "
