@@ -115,6 +115,8 @@ def bad_inputs(tmp):
         ["plan", "torus", "--table-height", "nan"],
         ["plan", "torus", "--table-height", "low"],
         ["plan", "torus", "--table-height", "auto"],  # a mesh: no table to find
+        ["plan", "torus", "--scan-clearance", "-0.001"],
+        ["plan", "torus", "--scan-clearance", "inf"],
         ["plan", "torus", "--out", str(tmp / "no" / "such" / "dir.json")],
         ["plan"],
         ["fly"],

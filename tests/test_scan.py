@@ -172,24 +172,67 @@ def test_torus_two_view_scan_best_loop_threads_the_hole_with_clearance():
     assert clearance(mesh, best.points).min() >= need
 
 
-def test_a_scan_without_loops_names_the_unseen_side_in_its_message(monkeypatch):
-    """Pliers lying flat at 0.25 m, fitted without the free space the
-    cameras saw (load.FREE_SPACE off): the mesh has its loops, the two-view
-    scan from 30° above none, because the shadow constraints keep the space
-    under the handles solid (docs/grasp.md); the message says so.
-    The message is what is tested."""
-    from cageloop import load
-    from cageloop.shapes import pliers
+def test_a_scans_loops_keep_the_extra_clearance_and_a_mesh_ignores_it(tmp_path):
+    """The torus scan's loops round the tube, planned with the default
+    extra clearance δ (1% of the size) and without: with it they are longer
+    by about 2πδ (median; the exact loop at offset ρ is 2π(a + ρ) long) and
+    come about δ farther from the true torus. The plan records δ (offset.r,
+    options.scan_clearance); a mesh is planned at r, with a warning when
+    δ is given."""
+    mesh = torus(0.05, 0.02)
+    cloud = scan_mesh(mesh, views=2, seed=0).to_cloud()
+    core = circle([0, 0, 0], [0, 0, 1], 0.05, 400)
+    plans = [cageloop.plan(cloud), cageloop.plan(cloud, scan_clearance=0.0)]
+    r = plans[0].gripper.finger_radius
+    delta = plans[0].offset.r - r
+    assert delta == pytest.approx(0.01 * np.ptp(plans[0].object.bounds, axis=0).max()) and plans[1].offset.r == r
+    tube = [[l for l in p.loops if round(abs(linking_number(l.points, core))) == 1] for p in plans]
+    assert all(len(t) >= 5 for t in tube)
+    longer = np.median([l.length for l in tube[0]]) - np.median([l.length for l in tube[1]])
+    assert longer == pytest.approx(2 * math.pi * delta, rel=0.3)
+    farther = [np.median([clearance(mesh, l.points).min() for l in t]) for t in tube]
+    assert farther[0] - farther[1] == pytest.approx(delta, abs=0.5e-3)
+    assert plans[0].to_dict()["options"]["scan_clearance"] is None
+    assert plans[1].to_dict()["options"]["scan_clearance"] == 0.0
+    assert plans[0].to_dict()["offset"]["r"] == pytest.approx(r + delta)
+    given = cageloop.plan(mesh, scan_clearance=0.003)
+    assert given.offset.r == r and any("scan-clearance applies to scans" in w for w in given.warnings)
 
-    monkeypatch.setattr(load, "FREE_SPACE", False)
-    mesh = pliers()
-    mesh.apply_scale(0.25 / mesh.extents.max())
-    assert cageloop.plan(mesh).loops
-    plan = cageloop.plan(scan_mesh(mesh, views=2, seed=0).to_cloud())
+
+def test_a_flat_ring_scanned_from_above_keeps_its_loops_through_the_hole():
+    """A washer 0.14 m across and 28 mm thick, floating: the fit guesses its
+    unseen bottom about a centimetre too low and S_r goes past the box of
+    the returns grown by r. The grid grows on that side only (the mesh's
+    grid does not), so loops can pass under the ring: a loop links the
+    ring's core circle and every loop keeps r − voxel from the true ring.
+    With the grid cut at the box, no loop went through the hole."""
+    ring = trimesh.creation.annulus(0.042, 0.07, 0.028)
+    assert not cageloop.plan(ring).space.grown.any()
+    plan = cageloop.plan(scan_mesh(ring, views=2, seed=0).to_cloud())
+    grown = plan.space.grown
+    assert grown[0, 2] > 0 and grown[1, 2] == 0 and not grown[:, :2].any()
+    core = circle([0, 0, 0], [0, 0, 1], 0.056, 400)
+    assert any(round(abs(linking_number(l.points, core))) == 1 for l in plan.loops), plan.message
+    need = plan.gripper.finger_radius - plan.space.spacing
+    assert min(clearance(ring, l.points).min() for l in plan.loops) >= need
+
+
+def test_a_scan_without_loops_names_the_unseen_side_in_its_message():
+    """A 0.1 m cube floating before two cameras 30° above it: the mesh has
+    its loops round four sides (0.475 m, under 4h = 0.52 m); the scan's fit
+    guesses the unseen bottom lower and every loop round it is longer than
+    4h. The message says which passages stay closed and how much clearance
+    the scan's loops keep beyond r. The message is what is tested."""
+    cube = trimesh.creation.box([0.1, 0.1, 0.1])
+    assert cageloop.plan(cube).loops
+    plan = cageloop.plan(scan_mesh(cube, views=2, seed=0).to_cloud())
     shadow = plan.object.cloud_info["shadow"]
     assert plan.loops == [] and shadow > 0
     assert plan.message.startswith("no caging loop fits the hand")
     assert f"{shadow} points just behind what the cameras saw are taken as solid" in plan.message
+    extra = plan.offset.r - plan.gripper.finger_radius
+    assert extra == pytest.approx(0.01 * np.ptp(plan.object.bounds, axis=0).max())
+    assert f"(and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw)" in plan.message
     assert "\n" not in plan.message
 
 
@@ -311,11 +354,15 @@ def test_hands_that_reach_their_loop_come_before_hands_that_meet_the_object_on_t
     hands whose open fingers and palm clear the object (they only fail to
     close fully) are listed before one whose open hand meets it, though
     that one scores better (executed first, it collided on approach in 8
-    of 10 Table I trials)."""
+    of 10 Table I trials). Planned without the extra clearance of scans."""
     from cageloop.plan import reachable
     from cageloop.shapes import kettle
 
-    plan = cageloop.plan(scan_mesh(kettle(), views=2, seed=0, table=0.0).to_cloud(), gripper="bh8-282", seed=0)
+    cloud = scan_mesh(kettle(), views=2, seed=0, table=0.0).to_cloud()
+    # the default extra clearance of scans (1% of the size, 2.3 mm) closes
+    # the scanned handle's passage, 2 mm narrower than the true one
+    assert cageloop.plan(cloud, gripper="bh8-282", seed=0).loops == []
+    plan = cageloop.plan(cloud, gripper="bh8-282", seed=0, scan_clearance=0.0)
     assert plan.loops and not any(l.grasp.feasible for l in plan.loops)
     clear = [reachable(l.grasp) for l in plan.loops]
     assert clear == sorted(clear, reverse=True) and any(clear) and not all(clear)
@@ -396,10 +443,11 @@ def test_loops_left_in_a_pinch_narrower_than_a_voxel_are_not_reported():
     """The Tweezers' two-view scan, seed 1, y up, as in benchmarks/noise.py:
     one tightened loop between the arms kept vertices 2.7 mm inside S_r
     (the voxel mask was open where the field is not) and came within 6.9 mm
-    of the true mesh, r − voxel being 8.0 mm. It is dropped now."""
+    of the true mesh, r − voxel being 8.0 mm. It is dropped now. Planned
+    without the extra clearance of scans, with which no loop enters it."""
     mesh = load_mesh(model_path("tweezers.obj"), size=0.20).mesh
     scan = scan_mesh(mesh, views=2, seed=1, up=OBJ_UP, front=OBJ_FRONT)
-    plan = cageloop.plan(scan.to_cloud(), seed=1, gravity=(0, -1, 0))
+    plan = cageloop.plan(scan.to_cloud(), seed=1, gravity=(0, -1, 0), scan_clearance=0.0)
     assert plan.loops and plan.counts["off_space"] >= 1
     need = plan.gripper.finger_radius - plan.space.spacing
     for loop in plan.loops:
@@ -407,22 +455,29 @@ def test_loops_left_in_a_pinch_narrower_than_a_voxel_are_not_reported():
         assert clearance(mesh, loop.points).min() >= need
 
 
-def test_loops_round_what_no_camera_saw_are_ranked_last():
+def test_no_loop_of_a_scan_is_held_by_the_edge_of_the_grid():
     """Fertility's two-view scan, seed 1, y up: the fit closes the unseen
-    bottom with a bulge, and a horizontal loop round it, 33 mm from the true
-    mesh (r = 12.5 mm), used to be ranked first: a grasp of thin air."""
+    bottom with a bulge that reaches below the box of the returns grown by
+    r. When the grid ended there, a horizontal loop round the bulge, held
+    by the grid's floor and 33 mm from the true mesh (r = 12.5 mm), was
+    reported (ranked last as ``unseen``). The grid now grows under the
+    bulge: no loop comes within two voxels of the grid's faces, every loop
+    passes within 1.5 r of a sample (none is ``unseen``), and the best
+    keeps r − voxel to r + voxel + the scan's extra clearance from the true
+    mesh."""
     mesh = load_mesh(model_path("fertility.obj"), size=0.20).mesh
     scan = scan_mesh(mesh, views=2, seed=1, up=OBJ_UP, front=OBJ_FRONT)
     plan = cageloop.plan(scan.to_cloud(), seed=1, gravity=(0, -1, 0))
-    r, voxel = plan.gripper.finger_radius, plan.space.spacing
-    unseen = [l for l in plan.loops if l.unseen]
-    assert unseen
-    for loop in unseen:  # far from the samples and, in truth, from the object
-        assert loop.reach > 1.5 * r and clearance(mesh, loop.points).min() > 2 * r
-    feasible = [l.unseen for l in plan.loops if l.grasp.feasible]
-    assert feasible == sorted(feasible)  # every seen feasible loop comes first
-    best = plan.loops[0]
-    assert not best.unseen and r - voxel <= clearance(mesh, best.points).min() <= r + voxel
+    space = plan.space
+    r, voxel, extra = plan.gripper.finger_radius, space.spacing, plan.offset.r - plan.gripper.finger_radius
+    assert space.grown[0, 1] > 0 and extra > 0 and plan.loops
+    low = space.origin + 2 * voxel
+    high = space.origin + (np.asarray(space.shape) - 3) * voxel
+    for loop in plan.loops:
+        assert (loop.points >= low).all() and (loop.points <= high).all()
+        assert not loop.unseen and loop.reach <= 1.5 * r
+    best = clearance(mesh, plan.loops[0].points).min()
+    assert r - voxel <= best <= r + voxel + extra
     doc = plan.to_dict()
     assert [l["unseen"] for l in doc["loops"]] == [l.unseen for l in plan.loops]
 

@@ -65,6 +65,10 @@ def add_plan_command(sub) -> None:
                         "the input's frame and units, or 'auto' to find the table in a raw scan and cut it out: "
                         "loops through it get no grasp, and a scan is fitted with the space its cameras saw "
                         "through (default: the table a scan file records, else none)")
+    p.add_argument("--scan-clearance", type=float, metavar="M",
+                   help="for a scan (a cloud that records its view points): keep the loops M metres farther "
+                        "from the fit than r, since the fit guesses what no camera saw (default: 1%% of the "
+                        "object's size; 0: none)")
     p.add_argument("--out", help="write the JSON here instead of standard output")
     p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
     p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
@@ -183,7 +187,7 @@ def run_plan(args) -> int:
                   finger_length=args.finger_length, size=args.size, resolution=args.resolution,
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
                   gravity=args.gravity, weights=args.weights, margins=args.margins, min_margin=args.min_margin,
-                  table_height=args.table_height, progress=not args.quiet)
+                  table_height=args.table_height, scan_clearance=args.scan_clearance, progress=not args.quiet)
     text = result.to_json()
     if args.out:
         write_atomically(args.out, text)

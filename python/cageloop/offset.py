@@ -101,7 +101,8 @@ class OffsetField:
     poly : (4,) float
         Linear polynomial [c0, c1, c2, c3].
     r : float
-        The offset (finger sweep radius), metres.
+        The offset, metres: the finger sweep radius (plus a scan's extra
+        clearance, :func:`cageloop.plan.extra_scan_clearance`).
     accuracy : dict
         Residuals on held-out samples, metres: ``surface_median``,
         ``surface_p95`` (|f| on the surface) and ``offset_median``,

@@ -38,6 +38,9 @@ GRASPING_SPACES = ("embedding", "surface")
 #: in a shell this many voxels thick (blind to the finger thickness, like
 #: the surface-constrained methods of the paper's Fig. 7)
 SURFACE_OFFSET_FRACTION = 0.2
+#: Extra clearance of the loops from a scan's fit, a fraction of the
+#: object's size (extra_scan_clearance).
+SCAN_CLEARANCE_FRACTION = 0.01
 SURFACE_SHELL_VOXELS = 2.0
 #: A cloud whose noise (cageloop.cloud.noise_level) exceeds this fraction of
 #: the finger radius gets a warning, and its stray points are dropped before
@@ -64,6 +67,8 @@ NO_LOOP_NOISE_FRACTION = 0.1
 #: models, three seeds, meshes, scans, noise 0.03): 3–15 mm (0.2–1.2 r) for
 #: every loop but those round the bulge a two-view scan's fit closes under
 #: the unseen bottom, 26–35 mm (2.1–2.8 r), three of them ranked first.
+#: Those were held by the grid's floor; since the grid grows under such a
+#: bulge (space.grid_for_offset) no scan loop of the benchmark is unseen.
 UNSEEN_REACH = 1.5
 #: The growths tried by :func:`measure_margins`, fractions of r, smallest
 #: first (1, 2, 3, 4 and 6 mm for r = 12.5 mm). A loop's margin is the
@@ -85,6 +90,7 @@ class PlanOptions:
     margins: bool = False
     min_margin: float | None = None
     table_height: float | None = None
+    scan_clearance: float | None = None
 
     def to_dict(self) -> dict:
         d = {k: int(getattr(self, k)) for k in ("resolution", "base_points", "seed", "max_loops", "rbf_centres")}
@@ -94,6 +100,7 @@ class PlanOptions:
         d["min_margin"] = None if self.min_margin is None else float(self.min_margin)
         h = self.table_height
         d["table_height"] = None if h is None else h if h == "auto" else float(h)
+        d["scan_clearance"] = None if self.scan_clearance is None else float(self.scan_clearance)
         return d
 
     def validate(self) -> None:
@@ -111,6 +118,10 @@ class PlanOptions:
                                                                                         np.integer))
                                               or not math.isfinite(h)):
             raise CageloopInputError(f"table-height must be a finite number of metres or 'auto', got {h!r}")
+        c = self.scan_clearance
+        if c is not None and (isinstance(c, bool) or not isinstance(c, (int, float, np.floating, np.integer))
+                              or not math.isfinite(c) or c < 0):
+            raise CageloopInputError(f"scan-clearance must be a finite number of metres, 0 or more, got {c!r}")
 
     def table(self):
         """The table's plane (4,) in the input frame (unit normal against
@@ -193,11 +204,12 @@ class Plan:
             },
             "options": self.options.to_dict(),
             "grasping_space": self.grasping_space,
-            "offset": {"centres": int(len(self.offset.centres)),
+            "offset": {"r": _num(self.offset.r), "centres": int(len(self.offset.centres)),
                        **{k: (_num(v) if isinstance(v, float) else int(v)) for k, v in self.offset.terms.items()},
                        "accuracy": {k: _num(v) for k, v in self.offset.accuracy.items()}},
             "space": {"shape": [int(n) for n in self.space.shape], "voxel": _num(self.space.spacing),
-                      "voxels": self.space.voxel_count, "hull_planes": int(len(self.space.hull))},
+                      "voxels": self.space.voxel_count, "hull_planes": int(len(self.space.hull)),
+                      "grown": [[int(n) for n in row] for row in self.space.grown]},
             "base_points": {"candidates": self.bases.candidates, "dropped_concave": self.bases.dropped,
                             "used": int(self.counts.get("bases_used", 0)),
                             "points": _round(self.bases.points)},
@@ -272,7 +284,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
          gravity=(0.0, 0.0, -1.0), weights=None, grasping_space: str = "embedding",
          margins: bool = False, min_margin: float | None = None, table_height: float | None = None,
-         progress: bool = False) -> Plan:
+         scan_clearance: float | None = None, progress: bool = False) -> Plan:
     """Plan caging loops for an object and a gripper.
 
     Parameters
@@ -330,6 +342,12 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         ``"auto"``: find the table in a raw scan and cut it out
         (:func:`cageloop.cloud.find_table`; clouds only). None (default):
         the table a cloud file records, else none.
+    scan_clearance : float, optional
+        Metres: for a scan (a cloud that records its view points), keep
+        the loops this much farther than r from the fit, which guesses
+        the sides no camera saw (:func:`extra_scan_clearance`). None (default):
+        :data:`SCAN_CLEARANCE_FRACTION` of the object's size. Other
+        inputs: none (a warning says so when it is given).
     progress : bool
         Show progress on stderr.
 
@@ -339,7 +357,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     """
     options = PlanOptions(resolution, base_points, seed, max_loops, rbf_centres, gravity,
                           weights if weights is not None else dict(DEFAULT_WEIGHTS),
-                          bool(margins) or min_margin is not None, min_margin, table_height)
+                          bool(margins) or min_margin is not None, min_margin, table_height, scan_clearance)
     options.validate()
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     hand = hand.with_overrides(finger_radius, finger_length)
@@ -355,6 +373,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         obj = load_surface(source, size, SURFACE_SAMPLES, seed, stray_noise=noisy_above(hand.finger_radius),
                            support=options.table())
         pts, nrm = obj.points, obj.normals
+    extra = 0.0 if surface_mode else extra_scan_clearance(obj, options.scan_clearance)
+    r_loops += extra
     if is_very_noisy(obj, hand.finger_radius):
         options.weights = parse_weights(weights, NOISY_CLOUD_WEIGHTS)
     with prog.stage("offset surface"):
@@ -380,8 +400,28 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
-                _message(loops, search.stats, hand, obj), grasping_space,
-                scale_warnings(obj, hand) + noise_warnings(obj, hand.finger_radius), search.unstable)
+                _message(loops, search.stats, hand, obj, extra), grasping_space,
+                scale_warnings(obj, hand) + noise_warnings(obj, hand.finger_radius) + option_warnings(obj, options),
+                search.unstable)
+
+
+def extra_scan_clearance(obj: Surface, given: float | None = None) -> float:
+    """Metres added to r for the loops of a scan (a cloud that records its
+    view points): `given`, else :data:`SCAN_CLEARANCE_FRACTION` of the
+    object's size; 0 for meshes and other clouds.
+
+    A scan's fit guesses the sides no camera saw, and a loop that hugs S_r
+    there keeps r from the guess, not from the object. Under Kitten's tail,
+    seen from behind by both cameras, the guess lies 3.6–6 mm inside the
+    true surface (seeds 0–8, 0.20 m), about a voxel, and one loop in nine
+    seeds came 0.35 mm inside r − voxel. With 1% of the size (2 mm) every
+    scan loop of six models over nine seeds keeps r − voxel (the closest
+    +0.98 mm); docs/noise.md, "Two-view scans", says what it costs."""
+    if obj.viewpoints is None:
+        return 0.0
+    if given is not None:
+        return float(given)
+    return SCAN_CLEARANCE_FRACTION * float(np.ptp(obj.bounds, axis=0).max())
 
 
 def check_min_margin(min_margin, r: float) -> None:
@@ -482,6 +522,13 @@ def scale_warnings(obj: Surface, hand: Gripper) -> list:
         return [f"the object is {1000 * extent:.2g} mm across, less than the finger radius "
                 f"({1000 * hand.finger_radius:g} mm): if its file is not in metres, give its size in metres "
                 f"with --size"]
+    return []
+
+
+def option_warnings(obj: Surface, options: PlanOptions) -> list:
+    """Options given that do nothing for this input."""
+    if options.scan_clearance is not None and obj.viewpoints is None:
+        return ["scan-clearance applies to scans (clouds that record their view points) only: ignored"]
     return []
 
 
@@ -666,7 +713,7 @@ def refuse_through_table(loop, plane: np.ndarray, r: float) -> None:
     loop.grasp.feasible = False
 
 
-def _message(loops: list, counts: dict, hand: Gripper, obj: Surface) -> str:
+def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: float = 0.0) -> str:
     if loops:
         kind = "stable" if loops[0].stable else "unstable (no stable loop exists)"
         if loops[0].unseen:
@@ -691,5 +738,6 @@ def _message(loops: list, counts: dict, hand: Gripper, obj: Surface) -> str:
         # the passages under their handles open (docs/grasp.md)
         why += (f"; {info['shadow']} points just behind what the cameras saw are taken as solid, so passages on "
                 "a side no camera saw stay closed: a view of that side may open them")
+    plus = f" (and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw)" if extra else ""
     return (f"no caging loop fits the hand: none of length at most 4h = {4 * hand.finger_length:.3f} m "
-            f"keeps clearance r = {hand.finger_radius:.4f} m{why}")
+            f"keeps clearance r = {hand.finger_radius:.4f} m{plus}{why}")

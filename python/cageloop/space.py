@@ -1,13 +1,16 @@
 """Stage 3 (paper §IV-B Theorem 2, §VI): the grasping space G_r.
 
 G_r = {f ≥ r} ∩ H_r on a voxel grid over the box of S_r, where H_r is the
-convex hull of S_r grown by `hull_growth` voxels. Growing matters: on convex
+convex hull of S_r grown by `hull_growth` voxels. The box is the object's
+grown by r, and further on any side where a cloud's fit carries S_r beyond
+it (:func:`grid_for_offset`). Growing matters: on convex
 parts S_r and H_r coincide and G_r would have zero thickness there, so no
 loop round a convex tube could close (measured, see the design notes).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 
@@ -38,6 +41,10 @@ class GraspingSpace:
         Grown hull as half-spaces [n, d], unit n, inside where n·x ≤ d.
     r : float
         The offset, metres.
+    grown : (2, 3) int
+        Cells added below (row 0) and above (row 1) the box of the object
+        grown by r along each axis, because S_r reached that side
+        (:func:`grid_for_offset`).
     max_level : float
         Upper bound of f in G_r: +∞ for the paper's embedding space, r plus
         a thin shell for the surface-loop baseline.
@@ -50,6 +57,7 @@ class GraspingSpace:
     hull: np.ndarray
     r: float
     max_level: float = float("inf")
+    grown: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((2, 3), dtype=int))
 
     @property
     def shape(self) -> tuple:
@@ -83,6 +91,55 @@ def grid_for(bounds: np.ndarray, r: float, resolution: int, margin_cells: int = 
     shape = np.ceil((hi - lo) / spacing).astype(int) + 1 + 2 * margin_cells
     origin = lo - margin_cells * spacing
     return origin, spacing, tuple(int(s) for s in shape)
+
+
+#: Cells added at a time, as a fraction of the resolution, on a side of the
+#: grid that S_r reaches, and at most in all (grid_for_offset).
+GROWTH_STEP = 0.1
+GROWTH_MAX = 1.0
+
+
+def grid_for_offset(f: OffsetField, bounds: np.ndarray, resolution: int) -> tuple:
+    """Origin, spacing and shape of :func:`grid_for`'s grid, with cells
+    added on every side where S_r reaches the grid's outer layer (f < r
+    there), and the cells added (2, 3) int (below, above each axis).
+
+    A mesh's S_r lies within its box grown by r. A scan's fit does not: it
+    guesses the unseen side, and under a two-camera scan from above its
+    bottom comes out up to a centimetre or more below the lowest return
+    (a flat ring 28 mm thick scanned from above: S_r 20 mm below the box).
+    Cut off by the grid, that guess became a wall down to the grid's edge,
+    and no loop could pass under the object (the ring's loops through its
+    hole were lost). The voxel stays the object's: cells are added, in
+    steps of :data:`GROWTH_STEP` × `resolution` up to :data:`GROWTH_MAX` ×
+    `resolution` per side, so a grid that does not leak is unchanged.
+    """
+    origin, spacing, shape = grid_for(bounds, f.r, resolution)
+    check_memory(shape)
+    step = max(1, int(round(GROWTH_STEP * resolution)))
+    most = int(round(GROWTH_MAX * resolution))
+    grown = np.zeros((2, 3), dtype=int)
+    while True:
+        at = origin - grown[0] * spacing
+        size = np.asarray(shape) + grown.sum(axis=0)
+        more = sides_reached(f, at, spacing, tuple(int(n) for n in size)) & (grown < most)
+        if not more.any():
+            return at, spacing, tuple(int(n) for n in size), grown
+        grown += step * more
+
+
+def sides_reached(f: OffsetField, origin: np.ndarray, spacing: float, shape: tuple) -> np.ndarray:
+    """Which sides (2, 3) bool (low, high end of each axis) of the grid have
+    a cell of their outer layer inside S_r's region (f < r)."""
+    axes = [origin[a] + spacing * np.arange(n) for a, n in enumerate(shape)]
+    out = np.zeros((2, 3), dtype=bool)
+    for a in range(3):
+        for end, index in ((0, 0), (1, shape[a] - 1)):
+            layer = list(axes)
+            layer[a] = axes[a][index:index + 1]
+            cells = np.stack(np.meshgrid(*layer, indexing="ij"), axis=-1).reshape(-1, 3)
+            out[end, a] = bool((f(cells) < f.r).any())
+    return out
 
 
 def check_memory(shape: tuple, limit_bytes: int | None = None) -> None:
@@ -151,7 +208,7 @@ def build_grasping_space(f: OffsetField, bounds: np.ndarray, resolution: int = 5
         surface, as the surface-constrained methods the paper compares
         with (Fig. 7). None: the paper's grasping space.
     """
-    origin, spacing, shape = grid_for(bounds, f.r, resolution)
+    origin, spacing, shape, grown = grid_for_offset(f, bounds, resolution)
     check_memory(shape)
     values = f(_centres(origin, spacing, shape)).reshape(shape)
     crossings = level_crossings(values, f.r, origin, spacing)
@@ -161,7 +218,7 @@ def build_grasping_space(f: OffsetField, bounds: np.ndarray, resolution: int = 5
     inside = _inside_hull(_centres(origin, spacing, shape), hull).reshape(shape)
     max_level = float("inf") if shell_voxels is None else f.r + float(shell_voxels) * spacing
     mask = (values >= f.r) & (values <= max_level) & inside
-    return GraspingSpace(origin, spacing, values, mask, hull, f.r, max_level)
+    return GraspingSpace(origin, spacing, values, mask, hull, f.r, max_level, grown)
 
 
 def _centres(origin, spacing, shape) -> np.ndarray:

@@ -129,6 +129,8 @@ def check_document(doc: dict, path: str) -> None:
         raise CageloopInputError(f"invalid plan '{path}': input.source must be a path")
     for key in ("object.scale", "gripper.finger_radius", "gripper.finger_length"):
         _positive(doc, key, path)
+    if isinstance(doc.get("offset"), dict) and "r" in doc["offset"]:
+        _positive(doc, "offset.r", path)
     for key in ("options.resolution", "options.rbf_centres", "options.seed"):
         _whole(doc, key, path)
     if doc.get("grasping_space", "embedding") not in ("embedding", "surface"):
@@ -210,8 +212,13 @@ def rebuild_offset(doc: dict, surface):
 
 
 def field_offset(doc: dict) -> float:
-    """The offset (m) the planner fitted f with: r, or the surface-loop
-    baseline's fraction of r when the plan says ``grasping_space: surface``."""
+    """The offset (m) the planner fitted f with: ``offset.r`` when the plan
+    records it (r, plus a scan's extra clearance), else r, or the
+    surface-loop baseline's fraction of r when the plan says
+    ``grasping_space: surface``."""
+    recorded = doc.get("offset", {}).get("r")
+    if recorded is not None:
+        return float(recorded)
     r = float(doc["gripper"]["finger_radius"])
     space = doc.get("grasping_space", "embedding")
     if space == "embedding":
