@@ -231,3 +231,14 @@ def test_loop_labels_carry_the_margin_when_the_plan_measured_it():
     measured, unmeasured = viz.scene_loops(doc, load_gripper("bh8-282"))
     assert viz.loop_label(0, measured) == "loop 1: 3.414 m, stable, no grasp, margin 3.0 mm"
     assert viz.loop_facts(unmeasured) == "3.414 m, stable, no grasp"
+
+
+def test_the_legend_names_the_offset_the_surface_is_drawn_at():
+    """r itself, r and a scan's extra clearance above it, the surface-loop
+    baseline's fraction of r below it."""
+    def label(level):
+        return viz.Scene("t", np.zeros((1, 3)), None, None, None, np.zeros((0, 3)), [], 0.0125, 0.13,
+                         level).offset_label
+    assert label(None) == label(0.0125) == "offset surface S_r (r = 12.5 mm)"
+    assert label(0.0145) == "offset surface at 14.5 mm (r and the scan's extra clearance)"
+    assert label(0.0025) == "offset surface at 2.5 mm (surface-loop baseline)"

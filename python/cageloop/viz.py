@@ -103,7 +103,8 @@ class Scene:
     r, h : float
         Finger radius and length, metres.
     level : float or None
-        Offset of the drawn surface (f = level), metres: r, or less for a
+        Offset of the drawn surface (f = level), metres: r, more for a
+        scan (:func:`cageloop.plan.extra_scan_clearance`), or less for a
         surface-loop baseline plan; None means r.
     """
 
@@ -124,6 +125,8 @@ class Scene:
         level = self.r if self.level is None else self.level
         if abs(level - self.r) <= 1e-12:
             return f"offset surface S_r (r = {1000 * self.r:.1f} mm)"
+        if level > self.r:
+            return f"offset surface at {1000 * level:.1f} mm (r and the scan's extra clearance)"
         return f"offset surface at {1000 * level:.1f} mm (surface-loop baseline)"
 
     @property
