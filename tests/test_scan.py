@@ -232,7 +232,8 @@ def test_a_scan_without_loops_names_the_unseen_side_in_its_message():
     assert f"{shadow} points just behind what the cameras saw are taken as solid" in plan.message
     extra = plan.offset.r - plan.gripper.finger_radius
     assert extra == pytest.approx(0.01 * np.ptp(plan.object.bounds, axis=0).max())
-    assert f"(and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw)" in plan.message
+    assert (f"(and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw; "
+            "--scan-clearance sets it)") in plan.message
     assert "\n" not in plan.message
 
 

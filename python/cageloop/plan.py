@@ -738,6 +738,7 @@ def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: floa
         # the passages under their handles open (docs/grasp.md)
         why += (f"; {info['shadow']} points just behind what the cameras saw are taken as solid, so passages on "
                 "a side no camera saw stay closed: a view of that side may open them")
-    plus = f" (and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw)" if extra else ""
+    plus = (f" (and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw; "
+            "--scan-clearance sets it)") if extra else ""
     return (f"no caging loop fits the hand: none of length at most 4h = {4 * hand.finger_length:.3f} m "
             f"keeps clearance r = {hand.finger_radius:.4f} m{plus}{why}")
