@@ -197,6 +197,11 @@ def test_a_scans_loops_keep_the_extra_clearance_and_a_mesh_ignores_it(tmp_path):
     assert plans[0].to_dict()["offset"]["r"] == pytest.approx(r + delta)
     given = cageloop.plan(mesh, scan_clearance=0.003)
     assert given.offset.r == r and any("scan-clearance applies to scans" in w for w in given.warnings)
+    # margins are growths beyond r + δ, in steps of the finger's r
+    from cageloop.plan import MARGIN_STEPS
+    measured = cageloop.plan(cloud, margins=True, max_loops=3)
+    steps = [0.0] + [k * r for k in MARGIN_STEPS]
+    assert measured.loops and all(min(abs(l.margin - g) for g in steps) < 1e-12 for l in measured.loops)
 
 
 def test_a_flat_ring_scanned_from_above_keeps_its_loops_through_the_hole():

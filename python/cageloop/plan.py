@@ -394,7 +394,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     loops = loops[:max_loops]
     if options.margins:
         with prog.stage("margins", total=len(MARGIN_STEPS)):
-            measure_margins(loops, obj, r_loops, options, prog.update)
+            measure_margins(loops, obj, r_loops, options, prog.update, unit=hand.finger_radius)
         if options.min_margin is not None:
             loops = prefer_margin(loops, options.min_margin)
     timings = dict(prog.timings)
@@ -450,11 +450,14 @@ def prefer_margin(loops: list, min_margin: float) -> list:
     return sorted(loops, key=lambda l: (*rank_group(l), not l.margin >= min_margin - 1e-12))
 
 
-def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, progress=None) -> None:
+def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, progress=None,
+                    unit: float | None = None) -> None:
     """Set each Loop's ``margin`` (metres): the largest growth g of
-    :data:`MARGIN_STEPS` × r such that, with f fitted again to the same
-    samples at the offset r + g, the loop survives (:func:`cageloop.loops.survives`)
-    every growth up to g; 0 when it does not survive the first.
+    :data:`MARGIN_STEPS` × `unit` (the finger radius; None: r) such that,
+    with f fitted again to the same samples at the offset r + g, the loop
+    survives (:func:`cageloop.loops.survives`) every growth up to g; 0 when
+    it does not survive the first. `r` is the offset the plan fitted (the
+    finger radius, plus a scan's extra clearance: the margin is beyond it).
 
     The margin is the slack of the loop's tightest passage: how much
     thicker the object (or the finger) may be than the fit says and the
@@ -473,7 +476,7 @@ def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, p
     for done, step in enumerate(MARGIN_STEPS, start=1):
         if not alive:
             break
-        grown = step * r
+        grown = step * (r if unit is None else unit)
         f = fit_surface_offset(obj, r + grown, options.rbf_centres, options.seed)
         try:
             space = build_grasping_space(f, obj.bounds, options.resolution)
