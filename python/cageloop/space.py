@@ -106,8 +106,8 @@ def grid_for_offset(f: OffsetField, bounds: np.ndarray, resolution: int) -> tupl
 
     A mesh's S_r lies within its box grown by r. A scan's fit does not: it
     guesses the unseen side, and under a two-camera scan from above its
-    bottom comes out up to a centimetre or more below the lowest return
-    (a flat ring 28 mm thick scanned from above: S_r 20 mm below the box).
+    bottom can come out a centimetre below the true one (a flat ring 28 mm
+    thick scanned from above: 11 mm, and S_r 15 mm below that box).
     Cut off by the grid, that guess became a wall down to the grid's edge,
     and no loop could pass under the object (the ring's loops through its
     hole were lost). The voxel stays the object's: cells are added, in
