@@ -121,6 +121,8 @@ def bad_plans(drawn, folder):
              "noloops.json": {k: v for k, v in good.items() if k != "loops"},
              "badpoints.json": dict(good, loops=[dict(good["loops"][0], points=[[0, 0], [1, 1]])]),
              "badscale.json": dict(good, object=dict(good["object"], scale=-1)),
+             "offsetlist.json": dict(good, offset=[1]),
+             "badoffset.json": dict(good, offset=dict(good["offset"], r=-1)),
              "changed.json": dict(good, object=dict(good["object"], scale=2.0))}
     out = []
     for name, content in cases.items():

@@ -416,7 +416,8 @@ def extra_scan_clearance(obj: Surface, given: float | None = None) -> float:
     true surface (seeds 0–8, 0.20 m), about a voxel, and one loop in nine
     seeds came 0.35 mm inside r − voxel. With 1% of the size (2 mm) every
     scan loop of six models over nine seeds keeps r − voxel (the closest
-    +0.98 mm); docs/noise.md, "Two-view scans", says what it costs."""
+    +0.98 mm); docs/noise.md, "The grid over all of S_r, and the scans'
+    extra clearance", says what it costs."""
     if obj.viewpoints is None:
         return 0.0
     if given is not None:

@@ -129,7 +129,10 @@ def check_document(doc: dict, path: str) -> None:
         raise CageloopInputError(f"invalid plan '{path}': input.source must be a path")
     for key in ("object.scale", "gripper.finger_radius", "gripper.finger_length"):
         _positive(doc, key, path)
-    if isinstance(doc.get("offset"), dict) and "r" in doc["offset"]:
+    offset = doc.get("offset")
+    if offset is not None and not isinstance(offset, dict):
+        raise CageloopInputError(f"invalid plan '{path}': offset must be an object")
+    if offset is not None and "r" in offset:
         _positive(doc, "offset.r", path)
     for key in ("options.resolution", "options.rbf_centres", "options.seed"):
         _whole(doc, key, path)
@@ -216,7 +219,7 @@ def field_offset(doc: dict) -> float:
     records it (r, plus a scan's extra clearance), else r, or the
     surface-loop baseline's fraction of r when the plan says
     ``grasping_space: surface``."""
-    recorded = doc.get("offset", {}).get("r")
+    recorded = (doc.get("offset") or {}).get("r")  # checked by check_document
     if recorded is not None:
         return float(recorded)
     r = float(doc["gripper"]["finger_radius"])
