@@ -226,8 +226,9 @@ def test_a_scan_without_loops_names_the_unseen_side_in_its_message():
     """A 0.1 m cube floating before two cameras 30° above it: the mesh has
     its loops round four sides (0.475 m, under 4h = 0.52 m); the scan's fit
     guesses the unseen bottom lower and every loop round it is longer than
-    4h. The message says which passages stay closed and how much clearance
-    the scan's loops keep beyond r. The message is what is tested."""
+    4h, with the scans' default extra clearance and without it (the plan
+    tries both). The message says which passages stay closed and that the
+    extra clearance was dropped. The message is what is tested."""
     cube = trimesh.creation.box([0.1, 0.1, 0.1])
     assert cageloop.plan(cube).loops
     plan = cageloop.plan(scan_mesh(cube, views=2, seed=0).to_cloud())
@@ -235,10 +236,10 @@ def test_a_scan_without_loops_names_the_unseen_side_in_its_message():
     assert plan.loops == [] and shadow > 0
     assert plan.message.startswith("no caging loop fits the hand")
     assert f"{shadow} points just behind what the cameras saw are taken as solid" in plan.message
-    extra = plan.offset.r - plan.gripper.finger_radius
-    assert extra == pytest.approx(0.01 * np.ptp(plan.object.bounds, axis=0).max())
-    assert (f"(and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw; "
-            "--scan-clearance sets it)") in plan.message
+    assert plan.offset.r == plan.gripper.finger_radius and plan.warnings == []
+    extra = 0.01 * np.ptp(plan.object.bounds, axis=0).max()
+    assert (f"keeps clearance r = 0.0125 m from the scan's fit, even without the {1000 * extra:.1f} mm more that "
+            "scans keep by default") in plan.message
     assert "\n" not in plan.message
 
 
@@ -360,15 +361,21 @@ def test_hands_that_reach_their_loop_come_before_hands_that_meet_the_object_on_t
     hands whose open fingers and palm clear the object (they only fail to
     close fully) are listed before one whose open hand meets it, though
     that one scores better (executed first, it collided on approach in 8
-    of 10 Table I trials). Planned without the extra clearance of scans."""
-    from cageloop.plan import reachable
+    of 10 Table I trials). The scan's default extra clearance (1% of the
+    size, 2.3 mm) closes the scanned handle's passage, 2 mm narrower than
+    the true one: the plan says so and is made at r alone; the same
+    clearance asked for by name is kept, and no loop is left."""
+    from cageloop.plan import extra_scan_clearance, reachable
     from cageloop.shapes import kettle
 
     cloud = scan_mesh(kettle(), views=2, seed=0, table=0.0).to_cloud()
-    # the default extra clearance of scans (1% of the size, 2.3 mm) closes
-    # the scanned handle's passage, 2 mm narrower than the true one
-    assert cageloop.plan(cloud, gripper="bh8-282", seed=0).loops == []
-    plan = cageloop.plan(cloud, gripper="bh8-282", seed=0, scan_clearance=0.0)
+    plan = cageloop.plan(cloud, gripper="bh8-282", seed=0)
+    assert plan.offset.r == plan.gripper.finger_radius
+    assert any("no loop keeps the scan's extra clearance (2.3 mm" in w for w in plan.warnings)
+    default = extra_scan_clearance(plan.object)
+    insisted = cageloop.plan(cloud, gripper="bh8-282", seed=0, scan_clearance=default)
+    assert insisted.loops == [] and "--scan-clearance sets it" in insisted.message
+    assert insisted.offset.r == pytest.approx(plan.gripper.finger_radius + default)
     assert plan.loops and not any(l.grasp.feasible for l in plan.loops)
     clear = [reachable(l.grasp) for l in plan.loops]
     assert clear == sorted(clear, reverse=True) and any(clear) and not all(clear)

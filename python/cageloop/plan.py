@@ -346,8 +346,11 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         Metres: for a scan (a cloud that records its view points), keep
         the loops this much farther than r from the fit, which guesses
         the sides no camera saw (:func:`extra_scan_clearance`). None (default):
-        :data:`SCAN_CLEARANCE_FRACTION` of the object's size. Other
-        inputs: none (a warning says so when it is given).
+        :data:`SCAN_CLEARANCE_FRACTION` of the object's size, and when no
+        loop keeps it the scan is planned again at r alone, with a line in
+        ``warnings`` (the kettle's scanned handle, 2 mm narrower than the
+        true one: docs/noise.md). A given value is kept whatever it leaves.
+        Other inputs: none (a warning says so when it is given).
     progress : bool
         Show progress on stderr.
 
@@ -372,37 +375,59 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     with prog.stage("load"):
         obj = load_surface(source, size, SURFACE_SAMPLES, seed, stray_noise=noisy_above(hand.finger_radius),
                            support=options.table())
-        pts, nrm = obj.points, obj.normals
     extra = 0.0 if surface_mode else extra_scan_clearance(obj, options.scan_clearance)
-    r_loops += extra
     if is_very_noisy(obj, hand.finger_radius):
         options.weights = parse_weights(weights, NOISY_CLOUD_WEIGHTS)
+    found = _search(obj, hand, options, r_loops + extra, surface_mode, prog)
+    fallback, dropped = [], 0.0
+    if not found[0] and extra > 0 and options.scan_clearance is None:
+        dropped, extra = extra, 0.0
+        found = _search(obj, hand, options, r_loops, surface_mode, prog)
+        fallback = [scan_clearance_fallback_warning(dropped)] if found[0] else []
+    loops, f, space, bases, search = found
+    timings = dict(prog.timings)
+    timings.update({f"loops: {k}": v for k, v in search.timings.items()})
+    return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
+                _message(loops, search.stats, hand, obj, extra, dropped), grasping_space,
+                scale_warnings(obj, hand) + noise_warnings(obj, hand.finger_radius) + option_warnings(obj, options)
+                + fallback, search.unstable)
+
+
+def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, surface_mode: bool,
+            prog: Progress) -> tuple:
+    """Fit S_r at ``r_loops`` metres, build G_r, trace, rank and configure
+    the loops (and measure their margins when asked): stages 2–9 of one
+    plan. Returns (loops best first, OffsetField, GraspingSpace,
+    BasePoints, the loop search's result)."""
     with prog.stage("offset surface"):
-        f = fit_surface_offset(obj, r_loops, rbf_centres, seed)
+        f = fit_surface_offset(obj, r_loops, options.rbf_centres, options.seed)
     with prog.stage("grasping space"):
-        space = build_grasping_space(f, obj.bounds, resolution,
+        space = build_grasping_space(f, obj.bounds, options.resolution,
                                      shell_voxels=SURFACE_SHELL_VOXELS if surface_mode else None)
     with prog.stage("base points"):
-        bases = choose_base_points(f, pts, nrm, options.base_points, seed, obj.two_sided)
+        bases = choose_base_points(f, obj.points, obj.normals, options.base_points, options.seed, obj.two_sided)
     with prog.stage("loops", total=len(bases.points)):
         cog = centre_of_gravity(obj)
         search = find_loops(space, bases.points, hand.finger_length, LoopParams(), progress=prog.update,
                             centre=cog)
-    with prog.stage("grasps", total=min(len(search.loops), 2 * max_loops)):
-        loops = rank_and_configure(search.loops[: 2 * max_loops], obj, f, space, hand, options, prog.update,
+    with prog.stage("grasps", total=min(len(search.loops), 2 * options.max_loops)):
+        loops = rank_and_configure(search.loops[: 2 * options.max_loops], obj, f, space, hand, options, prog.update,
                                    bases_used=search.stats.get("bases_used", len(bases.points)), cog=cog)
-    loops = loops[:max_loops]
+    loops = loops[: options.max_loops]
     if options.margins:
         with prog.stage("margins", total=len(MARGIN_STEPS)):
             measure_margins(loops, obj, r_loops, options, prog.update, unit=hand.finger_radius)
         if options.min_margin is not None:
             loops = prefer_margin(loops, options.min_margin)
-    timings = dict(prog.timings)
-    timings.update({f"loops: {k}": v for k, v in search.timings.items()})
-    return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
-                _message(loops, search.stats, hand, obj, extra), grasping_space,
-                scale_warnings(obj, hand) + noise_warnings(obj, hand.finger_radius) + option_warnings(obj, options),
-                search.unstable)
+    return loops, f, space, bases, search
+
+
+def scan_clearance_fallback_warning(extra: float) -> str:
+    """What a scan's plan says when the default extra clearance (`extra`
+    metres) left no loop and the loops were traced at r alone."""
+    return (f"no loop keeps the scan's extra clearance ({1000 * extra:.1f} mm beyond r from the fit, which guesses "
+            "what no camera saw): these loops keep r from the fit only; --scan-clearance 0 plans so directly, "
+            "--scan-clearance M insists on M metres")
 
 
 def extra_scan_clearance(obj: Surface, given: float | None = None) -> float:
@@ -717,7 +742,11 @@ def refuse_through_table(loop, plane: np.ndarray, r: float) -> None:
     loop.grasp.feasible = False
 
 
-def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: float = 0.0) -> str:
+def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: float = 0.0,
+             dropped: float = 0.0) -> str:
+    """The plan's one-line summary. `extra`: metres the loops keep beyond r
+    (a scan's extra clearance); `dropped`: the default extra clearance that
+    was tried first and left no loop (then `extra` is 0)."""
     if loops:
         kind = "stable" if loops[0].stable else "unstable (no stable loop exists)"
         if loops[0].unseen:
@@ -744,5 +773,8 @@ def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: floa
                 "a side no camera saw stay closed: a view of that side may open them")
     plus = (f" (and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw; "
             "--scan-clearance sets it)") if extra else ""
+    if dropped:
+        plus = (f" from the scan's fit, even without the {1000 * dropped:.1f} mm more that scans keep by default "
+                "(the fit guesses what no camera saw)")
     return (f"no caging loop fits the hand: none of length at most 4h = {4 * hand.finger_length:.3f} m "
             f"keeps clearance r = {hand.finger_radius:.4f} m{plus}{why}")

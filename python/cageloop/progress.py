@@ -32,7 +32,8 @@ class Progress:
         try:
             yield self
         finally:
-            self.timings[name] = time.perf_counter() - start
+            # a stage run twice (a scan planned again without its extra clearance) counts both runs
+            self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - start
             if self._bar is not None:
                 self._bar.close()
                 self._bar = None
