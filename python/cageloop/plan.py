@@ -442,7 +442,8 @@ def extra_scan_clearance(obj: Surface, given: float | None = None) -> float:
     seeds came 0.35 mm inside r − voxel. With 1% of the size (2 mm) every
     scan loop of six models over nine seeds keeps r − voxel (the closest
     +0.98 mm); docs/noise.md, "The grid over all of S_r, and the scans'
-    extra clearance", says what it costs."""
+    extra clearance", says what it costs. When the default leaves no loop,
+    :func:`plan` plans again at r alone (:func:`scan_clearance_fallback_warning`)."""
     if obj.viewpoints is None:
         return 0.0
     if given is not None:
