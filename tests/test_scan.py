@@ -154,6 +154,20 @@ def test_bad_scan_options_end_in_one_line_and_exit_2(tmp_path, capsys, args, exp
     assert not out.exists()
 
 
+def test_a_mesh_in_millimetres_is_not_seen_and_the_message_says_why(tmp_path, capsys):
+    """The torus written in millimetres is read as 140 m across: the cameras
+    at 0.8 m stand inside it. The message gives the size and asks about
+    units; with --size the same file scans."""
+    path = tmp_path / "torus_mm.stl"
+    torus(0.05, 0.02).apply_scale(1000.0).export(path)
+    out = tmp_path / "x.ply"
+    assert main(["scan", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "it is 140 m across and the cameras stand 0.8 m from its centre" in err and "millimetres" in err
+    assert not out.exists()
+    assert main(["scan", str(path), "--size", "0.14", "--quiet", "--out", str(out)]) == 0 and out.exists()
+
+
 def test_scan_refuses_an_output_that_is_not_a_cloud(tmp_path, capsys):
     assert main(["scan", "torus", "--out", str(tmp_path / "x.obj")]) == 2
     assert "expected a .ply" in capsys.readouterr().err

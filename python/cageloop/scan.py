@@ -415,9 +415,22 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         true.append(face_n)
         views_of.append(np.full(len(p), i, dtype=np.int64))
     if not pts:
-        raise CageloopInputError("no camera sees the object: check the distance, elevation and the mesh's size")
+        raise CageloopInputError(no_returns_message(size, distance if cameras is None else None))
     return Scan(np.vstack(pts), np.vstack(nrm), np.concatenate(views_of), list(cams), size, np.vstack(true),
                 support)
+
+
+def no_returns_message(size: float, distance: float | None) -> str:
+    """Why a scan has no points: the object's size (metres across) and the
+    cameras' ``distance`` (metres; None for cameras the caller placed)
+    against the sensor's :data:`DEPTH_RANGE`. A mesh in millimetres read as
+    metres, or a toy of 2 mm, are the usual causes."""
+    near, far = DEPTH_RANGE
+    where = f" and the cameras stand {distance:.3g} m from its centre" if distance is not None else ""
+    hint = "--size scales the mesh, --distance and --elevation move the cameras"
+    if distance is not None and size > distance:
+        hint = "is the mesh in millimetres? --size scales it"
+    return f"no camera sees the object: it is {size:.3g} m across{where}, the sensor measures {near}-{far} m; {hint}"
 
 
 def _any_side(up) -> np.ndarray:
