@@ -564,14 +564,21 @@ def option_warnings(obj: Surface, options: PlanOptions) -> list:
 
 def noise_warnings(obj: Surface, r: float) -> list:
     """A warning (list of one str, else empty) when the object is a very
-    noisy cloud (:func:`is_very_noisy`)."""
+    noisy cloud (:func:`is_very_noisy`).
+
+    The tips it names: Kitten at 0.20 m with noise 0.03 of its size (5.2 mm
+    estimated), seeds 9–17 of ``benchmarks/noise.py``: at an ear's tip the
+    fit lies 6.8 mm inside the true surface, and three loops ranked third or
+    fourth come 0.4–1.7 mm inside r − voxel of the true mesh (docs/noise.md,
+    "Seeds 9–17")."""
     if not is_very_noisy(obj, r):
         return []
     noise = obj.cloud_info["noise"]
     return [f"the cloud is noisy (about {1000 * noise:.1f} mm, {noise / r:.2f} of the finger radius): the fit may "
             f"close passages that leave less than {closing_slack(noise)} beside the finger and merge thin parts, "
             f"so loops through or round them may be missing (benchmarks/noise.py --slack; --margins gives a "
-            f"loop's room on a clean object); loops few base points found are ranked lower"]
+            f"loop's room on a clean object), and it rounds off tips, so loops that pass near one may come closer "
+            f"to the object than r; loops few base points found are ranked lower"]
 
 
 def closing_slack(noise: float) -> str:
