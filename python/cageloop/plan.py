@@ -382,6 +382,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     fallback, dropped = [], 0.0
     if not found[0] and extra > 0 and options.scan_clearance is None:
         dropped, extra = extra, 0.0
+        prog.note(f"no loop keeps the scan's extra clearance ({1000 * dropped:.1f} mm): planning again at r alone")
         found = _search(obj, hand, options, r_loops, surface_mode, prog)
         fallback = [scan_clearance_fallback_warning(dropped)] if found[0] else []
     loops, f, space, bases, search = found

@@ -44,3 +44,8 @@ class Progress:
             self._bar.total = total
             self._bar.n = done
             self._bar.refresh()
+
+    def note(self, text: str) -> None:
+        """Write one line between the bars (when shown), e.g. why stages run again."""
+        if self.enabled:
+            tqdm.write(text, file=self.stream)
