@@ -1,4 +1,8 @@
-"""Errors that cageloop reports to its user."""
+"""Errors that cageloop reports to its user, and the check its options share."""
+
+import math
+
+import numpy as np
 
 
 class CageloopInputError(ValueError):
@@ -16,3 +20,11 @@ class CageloopInputError(ValueError):
 
     def __init__(self, message: str) -> None:
         super().__init__(" ".join(str(message).split()))
+
+
+def is_finite_number(value) -> bool:
+    """Whether `value` is a real, finite number (an int, float or numpy
+    scalar; not a bool, str or None): what every numeric option is checked
+    for before its range."""
+    return (not isinstance(value, bool) and isinstance(value, (int, float, np.floating, np.integer))
+            and math.isfinite(value))

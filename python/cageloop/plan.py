@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +16,7 @@ from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
 from .cloud import FindTable, undo_shrinkage
-from .errors import CageloopInputError
+from .errors import CageloopInputError, is_finite_number
 from .files import compact_json
 from .grasp import ObjectDistance, configure
 from .gripper import Gripper, load_gripper
@@ -114,13 +113,10 @@ class PlanOptions:
         self.gravity = tuple(float(x) for x in parse_gravity(self.gravity))
         self.weights = parse_weights(self.weights)
         h = self.table_height
-        if h is not None and h != "auto" and (isinstance(h, bool) or not isinstance(h, (int, float, np.floating,
-                                                                                        np.integer))
-                                              or not math.isfinite(h)):
+        if h is not None and h != "auto" and not is_finite_number(h):
             raise CageloopInputError(f"table-height must be a finite number of metres or 'auto', got {h!r}")
         c = self.scan_clearance
-        if c is not None and (isinstance(c, bool) or not isinstance(c, (int, float, np.floating, np.integer))
-                              or not math.isfinite(c) or c < 0):
+        if c is not None and not (is_finite_number(c) and c >= 0):
             raise CageloopInputError(f"scan-clearance must be a finite number of metres, 0 or more, got {c!r}")
 
     def table(self):
@@ -378,14 +374,13 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     extra = 0.0 if surface_mode else extra_scan_clearance(obj, options.scan_clearance)
     if is_very_noisy(obj, hand.finger_radius):
         options.weights = parse_weights(weights, NOISY_CLOUD_WEIGHTS)
-    found = _search(obj, hand, options, r_loops + extra, surface_mode, prog)
+    loops, f, space, bases, search = _search(obj, hand, options, r_loops + extra, surface_mode, prog)
     fallback, dropped = [], 0.0
-    if not found[0] and extra > 0 and options.scan_clearance is None:
+    if not loops and extra > 0 and options.scan_clearance is None:
         dropped, extra = extra, 0.0
         prog.note(f"no loop keeps the scan's extra clearance ({1000 * dropped:.1f} mm): planning again at r alone")
-        found = _search(obj, hand, options, r_loops, surface_mode, prog)
-        fallback = [scan_clearance_fallback_warning(dropped)] if found[0] else []
-    loops, f, space, bases, search = found
+        loops, f, space, bases, search = _search(obj, hand, options, r_loops, surface_mode, prog)
+        fallback = [scan_clearance_fallback_warning(dropped)] if loops else []
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
@@ -458,8 +453,7 @@ def check_min_margin(min_margin, r: float) -> None:
     if min_margin is None:
         return
     cap = MARGIN_STEPS[-1] * r
-    if isinstance(min_margin, bool) or not isinstance(min_margin, (int, float, np.floating, np.integer)) \
-            or not 0.0 <= float(min_margin) <= cap + 1e-12:
+    if not (is_finite_number(min_margin) and 0.0 <= float(min_margin) <= cap + 1e-12):
         raise CageloopInputError(f"min-margin must be a number of metres from 0 to {cap:g} "
                                  f"({MARGIN_STEPS[-1]:g} r), got {min_margin!r}")
 

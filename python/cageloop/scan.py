@@ -51,7 +51,7 @@ import numpy as np
 import trimesh
 
 from .cloud import Cloud, estimate_normals, fit_plane, neighbourhood_size, orient_toward_viewpoints, plane_range
-from .errors import CageloopInputError
+from .errors import CageloopInputError, is_finite_number
 
 #: Image size (pixels) and field of view (degrees) of an Xtion Pro / Kinect v1.
 IMAGE_SIZE = (640, 480)
@@ -454,22 +454,19 @@ def _noisy(cam: Camera, depth: np.ndarray, incidence: np.ndarray, dirs: np.ndarr
 
 def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table=None) -> None:
     """Raise CageloopInputError for scan options out of range."""
-    def number(v):
-        return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
-
     if not (isinstance(views, (int, np.integer)) and 1 <= views <= 64):
         raise CageloopInputError(f"views must be a whole number from 1 to 64, got {views!r}")
-    if not (number(distance) and distance > 0):
+    if not (is_finite_number(distance) and distance > 0):
         raise CageloopInputError(f"invalid distance {distance!r}: expected a length > 0 in metres")
-    if not (number(elevation_deg) and -90 < elevation_deg < 90):
+    if not (is_finite_number(elevation_deg) and -90 < elevation_deg < 90):
         raise CageloopInputError(f"invalid elevation {elevation_deg!r}: expected degrees between -90 and 90")
-    if not (number(noise) and 0 <= noise <= 1):
+    if not (is_finite_number(noise) and 0 <= noise <= 1):
         raise CageloopInputError(f"invalid noise {noise!r}: expected a fraction of the object's size from 0 to 1")
     if not (isinstance(stride, (int, np.integer)) and 1 <= stride <= 64):
         raise CageloopInputError(f"stride must be a whole number from 1 to 64, got {stride!r}")
-    if not (number(max_incidence_deg) and 0 < max_incidence_deg <= 90):
+    if not (is_finite_number(max_incidence_deg) and 0 < max_incidence_deg <= 90):
         raise CageloopInputError(f"invalid incidence limit {max_incidence_deg!r}: expected degrees in (0, 90]")
-    if table is not None and not (number(table) and 0 <= table <= 10):
+    if table is not None and not (is_finite_number(table) and 0 <= table <= 10):
         raise CageloopInputError(f"invalid table gap {table!r}: expected metres from 0 to 10 below the object")
 
 
