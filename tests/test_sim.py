@@ -18,6 +18,7 @@ pytest.importorskip("coacd")
 
 from cageloop import sim  # noqa: E402
 from cageloop.decompose import Decomposition, mug_hole_probe, probe_points  # noqa: E402
+from cageloop.errors import CageloopInputError  # noqa: E402
 from cageloop.gripper import HandModel, load_gripper  # noqa: E402
 from cageloop.sim_scene import ObjectBody, scene_xml  # noqa: E402
 
@@ -180,6 +181,10 @@ def test_simulate_a_given_plan(tmp_path, mug):
     doc = json.loads(plan_json.read_text())
     res = sim.simulate("mug", trials=1, plan_doc=doc, obj=mug)
     assert res.trials[0].success, res.trials[0].detail
+    # the same plan for a mug twice the size (another --size) is refused
+    doc["object"]["bounds"] = (2 * np.asarray(doc["object"]["bounds"])).tolist()
+    with pytest.raises(CageloopInputError, match="another object or size"):
+        sim.simulate("mug", trials=1, plan_doc=doc, obj=mug)
 
 
 def test_grasp_planned_from_a_scan_lifts_the_true_mug(mug):

@@ -372,6 +372,33 @@ def order_candidates(cands: list, method: str) -> list:
     return cands
 
 
+#: How far (a fraction of the object's longest extent) a plan's recorded
+#: bounds may lie from the simulated object's: a scan's plan sees a few
+#: millimetres less of the object, another object or --size is far off.
+PLAN_BOUNDS_TOLERANCE = 0.1
+
+
+def check_plan_object(doc: dict, obj: SimObject) -> None:
+    """Refuse a plan JSON whose ``object.bounds`` (2, 3), metres in the
+    input frame, are not those of `obj` (within :data:`PLAN_BOUNDS_TOLERANCE`):
+    it was made for another object, or at another ``--size``."""
+    try:
+        recorded = np.asarray(doc["object"]["bounds"], float).reshape(2, 3)
+    except (KeyError, TypeError, ValueError):
+        return  # a hand-written plan without bounds: nothing to compare
+    if not np.isfinite(recorded).all():
+        return
+    mesh = obj.mesh.copy()
+    mesh.apply_transform(np.linalg.inv(obj.rest))
+    extent = float(mesh.extents.max())
+    off = float(np.abs(recorded - mesh.bounds).max())
+    if off > PLAN_BOUNDS_TOLERANCE * extent:
+        fmt = lambda b: "(" + ", ".join(f"{v:.3f}" for v in b.reshape(-1)) + ")"  # noqa: E731
+        raise CageloopInputError(
+            f"the plan was made for another object or size: its bounds {fmt(recorded)} m are {1000 * off:.0f} mm "
+            f"from this object's {fmt(mesh.bounds)} m (give the plan's input and the same --size)")
+
+
 def candidates_from_json(doc: dict, hand: Gripper, transform: np.ndarray, method: str = "cageloop") -> list:
     """Candidates from a ``cageloop plan`` JSON document (input frame)."""
     if not isinstance(doc, dict) or not isinstance(doc.get("loops"), list):
@@ -798,6 +825,7 @@ def plan_candidates(obj: SimObject, hand: Gripper, method: str, seed: int = 0, p
     if method == "topdown":
         return [topdown_candidate(obj, hand)]
     if plan_doc is not None:
+        check_plan_object(plan_doc, obj)
         return candidates_from_json(plan_doc, hand, obj.rest, method)
     from .plan import plan
 
