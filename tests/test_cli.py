@@ -95,6 +95,10 @@ def bad_inputs(tmp):
     nan_mesh.write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
     flat = tmp / "flat.obj"
     flat.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
+    huge = tmp / "huge.xyz"  # a sphere 1e300 across: squared distances overflow
+    np.savetxt(huge, 1e300 * np.random.default_rng(0).normal(size=(2000, 3)))
+    no_radius = tmp / "no_radius.toml"
+    no_radius.write_text('name = "x"\nfinger_length = 0.1\n')
     return [
         ["plan", str(tmp / "missing.obj")],
         ["plan", str(garbage)],
@@ -118,6 +122,14 @@ def bad_inputs(tmp):
         ["plan", "torus", "--scan-clearance", "-0.001"],
         ["plan", "torus", "--scan-clearance", "inf"],
         ["plan", "torus", "--out", str(tmp / "no" / "such" / "dir.json")],
+        ["plan", str(huge)],
+        ["plan", "torus", "--size", "1e9"],
+        ["plan", "torus", "--size", "1e-5"],  # 10 µm: below r / 100, no S_r on the grid
+        ["plan", "torus", "--table-height", "0.5"],  # above the whole 40 mm torus
+        ["plan", "torus", "--gripper", str(no_radius)],
+        ["plan", "torus", "--png", str(tmp / "figure.jpg")],
+        ["scan", "torus", "--out", str(tmp / "x.ply"), "--seed", "-3"],
+        ["scan", "sphere", "--out", str(tmp / "x.ply"), "--stride", "64"],
         ["plan"],
         ["fly"],
     ]
@@ -149,6 +161,37 @@ def test_the_api_to_json_is_exactly_the_cli_output(tmp_path):
     assert main(["plan", "torus", *FAST, "--out", str(out)]) == 0
     api = cageloop.plan("torus", resolution=30, base_points=150).to_json()
     assert api.split('"timings"')[0] == out.read_text().split('"timings"')[0]
+
+
+def test_outputs_that_would_overwrite_the_input_or_each_other_are_refused(tmp_path):
+    """--out naming the input file, or --out and --png naming one file, end
+    in exit 2 before any work: the input is left as it was, no file made."""
+    mesh = tmp_path / "torus.stl"
+    torus(0.05, 0.02).export(mesh)
+    before = mesh.read_bytes()
+    cases = [
+        (["plan", str(mesh), "--out", str(mesh)], "is the input file"),
+        (["plan", "torus", "--out", str(tmp_path / "a.json"), "--png", str(tmp_path / "a.json")], "both name"),
+        (["plan", "torus", "--out", ""], "empty"),
+    ]
+    for args, words in cases:
+        code, out, err = run_cli(*args, "--quiet")
+        assert code == 2 and words in err and len(err.strip().splitlines()) == 1, (args, err)
+    assert mesh.read_bytes() == before and not (tmp_path / "a.json").exists()
+    plan_json = tmp_path / "p.json"
+    assert main(["plan", "torus", *FAST, "--out", str(plan_json)]) == 0
+    code, _, err = run_cli("view", str(plan_json), "--png", str(plan_json))
+    assert code == 2 and "is the input file" in err
+    json.loads(plan_json.read_text())  # still the plan
+
+
+def test_a_reader_that_closes_stdout_early_ends_the_command_quietly():
+    """``cageloop plan torus | head -c 0``: exit 141 as Unix tools, no traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "cageloop", "plan", "torus", *FAST], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader is gone before the plan is written
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=600) == 141 and err == ""
 
 
 def test_an_object_in_millimetres_is_warned_about(tmp_path, capsys):

@@ -199,7 +199,7 @@ BAD_INPUTS = {
     "garbage obj": (_write("garbage.obj", "hello world\nno obj here\n"), None, "not a valid OBJ"),
     "empty obj": (_write("empty.obj", ""), None, "empty"),
     "random stl": (_write("junk.stl", np.random.default_rng(0).bytes(4096)), None, "not a valid STL"),
-    "ply point cloud": (_cloud_ply, None, "no faces (a point cloud: load it with load_surface)"),
+    "ply point cloud": (_cloud_ply, None, "no faces (a point cloud: cageloop plan reads it; scan and simulate need a mesh)"),
     "text as ply": (_write("text.ply", "this is not a ply\n"), None,
                     "not a valid PLY file (it does not start with 'ply')"),
     "text as glb": (_write("text.glb", "this is not a glb\n"), None,

@@ -1,9 +1,11 @@
-"""Command line: ``cageloop plan INPUT [options]`` and ``cageloop view
-PLAN.json`` (:mod:`cageloop.view`).
+"""Command line: ``cageloop plan INPUT [options]``, ``cageloop view
+PLAN.json`` (:mod:`cageloop.view`), ``cageloop scan MESH --out CLOUD``
+(:mod:`cageloop.scan`) and ``cageloop simulate INPUT`` (:mod:`cageloop.sim`).
 
 Exit status: 0 on success (also when no loop fits the hand: then ``loops``
 is empty and ``message`` says why), 2 with one line on stderr for bad input
-or options, 1 for an internal error, 130 when interrupted. Output files are
+or options, 1 for an internal error, 130 when interrupted, 141 when the
+reader of standard output closed it early. Output files are
 written whole or not at all.
 """
 
@@ -16,7 +18,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import CageloopInputError
-from .files import write_atomically, write_target_check
+from .files import check_outputs, check_picture_targets, write_atomically
 from .gripper import builtin_names
 from .view import add_view_command
 
@@ -43,16 +45,20 @@ def add_plan_command(sub) -> None:
     p = sub.add_parser("plan", help="compute caging loops for an object and a gripper")
     p.add_argument("input", help="mesh file (OBJ, PLY, STL, OFF, GLB), point cloud (PLY without faces, PCD, XYZ, NPY) "
                    "or a bundled shape: torus, sphere, mug")
-    p.add_argument("--size", type=float, help="scale the object so its longest extent is SIZE metres")
-    p.add_argument("--gripper", default="bh8-282", help=f"profile name ({', '.join(builtin_names())}) or .toml/.json file")
-    p.add_argument("--finger-radius", type=float, help="override the finger sweep radius r (m)")
-    p.add_argument("--finger-length", type=float, help="override the finger length h (m)")
-    p.add_argument("--resolution", type=int, default=50, help="voxels along the longest axis (default 50)")
-    p.add_argument("--base-points", type=int, default=500, help="base points on S_r (default 500)")
-    p.add_argument("--max-loops", type=int, default=10, help="distinct loops to keep, best first (default 10)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--gravity", default="0,0,-1", help="gravity direction x,y,z for ranking (default 0,0,-1)")
-    p.add_argument("--weights", help="ranking weights over the defaults centre=1,tilt=1,length=0.5,stability=0.5,support=1 "
+    p.add_argument("--size", type=float, metavar="M",
+                   help="scale the object so its longest extent is M metres (default: the file's units, read as metres)")
+    p.add_argument("--gripper", default="bh8-282", metavar="PROFILE",
+                   help=f"profile name ({', '.join(builtin_names())}) or .toml/.json file (default bh8-282)")
+    p.add_argument("--finger-radius", type=float, metavar="M",
+                   help="override the finger sweep radius r, metres (default: the profile's)")
+    p.add_argument("--finger-length", type=float, metavar="M",
+                   help="override the finger length h, metres (default: the profile's)")
+    p.add_argument("--resolution", type=int, default=50, metavar="N", help="voxels along the longest axis (default 50)")
+    p.add_argument("--base-points", type=int, default=500, metavar="N", help="base points on S_r (default 500)")
+    p.add_argument("--max-loops", type=int, default=10, metavar="N", help="distinct loops to keep, best first (default 10)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default 0)")
+    p.add_argument("--gravity", default="0,0,-1", metavar="X,Y,Z", help="gravity direction x,y,z for ranking (default 0,0,-1)")
+    p.add_argument("--weights", metavar="NAME=V,...", help="ranking weights over the defaults centre=1,tilt=1,length=0.5,stability=0.5,support=1 "
                         "(support=3 on clouds noisier than a quarter of the finger radius)")
     p.add_argument("--margins", action="store_true",
                    help="also measure how far the object may grow with each loop still there (loops[].margin; "
@@ -69,7 +75,7 @@ def add_plan_command(sub) -> None:
                    help="for a scan (a cloud that records its view points): keep the loops M metres farther "
                         "from the fit than r, since the fit guesses what no camera saw (default: 1%% of the "
                         "object's size; 0: none)")
-    p.add_argument("--out", help="write the JSON here instead of standard output")
+    p.add_argument("--out", metavar="FILE", help="write the JSON here instead of standard output")
     p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
     p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
@@ -80,8 +86,9 @@ def add_scan_command(sub) -> None:
     """``cageloop scan``: simulated depth cameras around a mesh (paper Fig. 5a)."""
     p = sub.add_parser("scan", help="simulate depth cameras around a mesh and write the fused point cloud")
     p.add_argument("input", help="mesh file (OBJ, PLY, STL, OFF, GLB) or a bundled shape: torus, sphere, mug")
-    p.add_argument("--out", required=True, help="cloud file to write: .ply (default binary), .pcd, .xyz or .npy")
-    p.add_argument("--size", type=float, help="scale the mesh first so its longest extent is SIZE metres")
+    p.add_argument("--out", required=True, metavar="FILE", help="cloud file to write: .ply (default binary), .pcd, .xyz or .npy")
+    p.add_argument("--size", type=float, metavar="M",
+                   help="scale the mesh first so its longest extent is M metres (default: the file's units)")
     p.add_argument("--views", type=int, default=2, help="cameras evenly spaced around the object (default 2: front and back)")
     p.add_argument("--noise", type=float, default=0.0,
                    help="extra Gaussian depth noise, a fraction of the object's size (default 0; sensor noise is always on)")
@@ -118,14 +125,16 @@ def add_simulate_command(sub) -> None:
                    help="cageloop loops (default), surface-shell loops, or a top-down power grasp")
     p.add_argument("--trials", type=int, default=10, help="trials, the object turned each time (default 10)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the turns and shifts (default 0)")
-    p.add_argument("--size", type=float, help="scale the object so its longest extent is SIZE metres")
-    p.add_argument("--gripper", default="bh8-282", help="gripper profile name or .toml/.json file")
+    p.add_argument("--size", type=float, metavar="M",
+                   help="scale the object so its longest extent is M metres (default: the file's units)")
+    p.add_argument("--gripper", default="bh8-282", metavar="PROFILE",
+                   help="gripper profile name or .toml/.json file (default bh8-282)")
     p.add_argument("--density", type=float, default=600.0, help="object density, kg/m^3 (default 600)")
-    p.add_argument("--mass", type=float, help="object mass in kg (instead of the density)")
-    p.add_argument("--fixture", type=float, help="present the object this many metres above the table, held "
-                   "until the lift (for objects lying flat)")
+    p.add_argument("--mass", type=float, help="object mass in kg (default: from the density and volume)")
+    p.add_argument("--fixture", type=float, metavar="M", help="present the object this many metres above the table, held "
+                   "until the lift (for objects lying flat; default: on the table)")
     p.add_argument("--frames", help="render the first trial into this folder (PNG every 0.1 s)")
-    p.add_argument("--out", help="write the JSON here instead of standard output")
+    p.add_argument("--out", metavar="FILE", help="write the JSON here instead of standard output")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
 
     def run(args) -> int:
@@ -133,8 +142,7 @@ def add_simulate_command(sub) -> None:
 
         from .sim import simulate
 
-        if args.out:
-            write_target_check(args.out)
+        check_outputs({"--out": args.out}, inputs=(args.input, args.plan))
         if args.trials is None or not 1 <= args.trials <= 1000:
             raise CageloopInputError(f"--trials must be a whole number from 1 to 1000, got {args.trials}")
         if args.fixture is not None and not (0.0 < args.fixture <= 2.0):
@@ -154,7 +162,7 @@ def add_simulate_command(sub) -> None:
                           frames=args.frames, progress=report,
                           stand=None if args.fixture is None else (0.0, args.fixture))
         text = result.to_json()
-        if args.out:
+        if args.out is not None:
             write_atomically(args.out, text)
         else:
             sys.stdout.write(text)
@@ -180,16 +188,15 @@ def build_parser() -> argparse.ArgumentParser:
 def run_plan(args) -> int:
     from .plan import plan  # heavy imports only when needed
 
-    for target in (args.out, args.png, args.html):
-        if target:
-            write_target_check(target)
+    check_outputs({"--out": args.out, "--png": args.png, "--html": args.html}, inputs=(args.input,))
+    check_picture_targets(args.png, args.html)
     result = plan(args.input, gripper=args.gripper, finger_radius=args.finger_radius,
                   finger_length=args.finger_length, size=args.size, resolution=args.resolution,
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
                   gravity=args.gravity, weights=args.weights, margins=args.margins, min_margin=args.min_margin,
                   table_height=args.table_height, scan_clearance=args.scan_clearance, progress=not args.quiet)
     text = result.to_json()
-    if args.out:
+    if args.out is not None:
         write_atomically(args.out, text)
     else:
         sys.stdout.write(text)
@@ -212,7 +219,7 @@ def run_scan(args) -> int:
 
     if cloud_format(args.out) is None:
         raise CageloopInputError(f"cannot write '{args.out}': expected a .ply, .pcd, .xyz or .npy file")
-    write_target_check(args.out)
+    check_outputs({"--out": args.out}, inputs=(args.input,))
     if args.keep_table and args.table is None:
         raise CageloopInputError("--keep-table keeps the returns of a table: give it with --table GAP")
     up, front = parse_direction(args.up, "up"), parse_direction(args.front, "front")
@@ -228,7 +235,7 @@ def run_scan(args) -> int:
         counts = ", ".join(str(int((result.view == i).sum())) for i in range(len(result.cameras)))
         table = ", the table's returns kept" if args.keep_table else "" if result.support is None else (
             f", table plane at {result.support[3]:.4f} m along ({', '.join(f'{v:.3f}' for v in result.support[:3])})")
-        print(f"cageloop: {len(result.points)} points from {len(result.cameras)} views ({counts}){table} "
+        print(f"cageloop: {len(result.points)} points from {len(result.cameras)} views ({counts}){table}, "
               f"written to {args.out}", file=sys.stderr)
     return 0
 
@@ -244,6 +251,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("cageloop: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader of stdout (e.g. head) left: stop quietly, as Unix tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except MemoryError:
         print("cageloop: error: out of memory: lower --resolution or --base-points", file=sys.stderr)
         return 2

@@ -728,6 +728,9 @@ def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
     if bad:
         raise CageloopInputError(
             f"invalid cloud '{name}': NaN or infinite coordinates in {bad} of {len(pts)} points")
+    from .load import check_magnitude, check_spans  # load imports this module lazily too
+
+    check_magnitude(pts, name, "cloud")
     nrm = None if cloud.normals is None else np.asarray(cloud.normals, dtype=np.float64)
     view = None if cloud.view is None else np.asarray(cloud.view).astype(np.int64)
     vps = None if cloud.viewpoints is None else np.asarray(cloud.viewpoints, dtype=np.float64).reshape(-1, 3)
@@ -739,8 +742,6 @@ def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
     if len(pts) < MIN_POINTS:
         raise CageloopInputError(
             f"invalid cloud '{name}': {len(pts)} distinct points, at least {MIN_POINTS} are needed")
-    from .load import check_spans  # load imports this module lazily too
-
     check_spans(pts, name, "cloud", "points", flat=_FLAT)
     if nrm is not None:
         length = np.linalg.norm(nrm, axis=1)

@@ -22,6 +22,47 @@ def write_target_check(path: str) -> None:
         raise CageloopInputError(f"cannot write '{path}': folder '{folder}' is not writable")
 
 
+def check_outputs(outputs: dict, inputs=()) -> None:
+    """Fail early, before any work, when an output target cannot be written,
+    is empty, names the same file as another output, or is one of the
+    `inputs` (which it would overwrite).
+
+    outputs : {option name: path or None}, e.g. ``{"--out": "plan.json"}``;
+    inputs : paths (or None, or a bundled shape's name) read by the command.
+    """
+    seen = {}
+    for name, path in outputs.items():
+        if path is None:
+            continue
+        if not str(path).strip():
+            raise CageloopInputError(f"{name} needs a file name, got an empty one")
+        write_target_check(path)
+        key = os.path.abspath(path)
+        if key in seen:
+            raise CageloopInputError(f"{seen[key]} and {name} both name '{path}': one would overwrite the other")
+        seen[key] = name
+        for source in inputs:
+            if source and _same_file(source, path):
+                raise CageloopInputError(f"{name} '{path}' is the input file: writing it would overwrite the input")
+
+
+def check_picture_targets(png: str | None, html: str | None) -> None:
+    """Refuse a ``--png`` target not named .png, or an ``--html`` one not
+    named .html/.htm: the file would hold another format than its name says."""
+    for option, path, suffixes in (("--png", png, (".png",)), ("--html", html, (".html", ".htm"))):
+        if path and Path(path).suffix.lower() not in suffixes:
+            raise CageloopInputError(f"{option} writes {suffixes[0][1:].upper()}: name the file "
+                                     f"{' or '.join(suffixes)}, got '{path}'")
+
+
+def _same_file(a, b) -> bool:
+    """Whether paths a and b name one existing file (hard and symbolic links too)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # either does not exist (yet)
+        return False
+
+
 def write_atomically(path: str, text: str | bytes) -> None:
     """Write `text` (str, or bytes such as a PNG) to `path` via a temporary
     file in the same folder."""

@@ -179,6 +179,8 @@ def load_gripper(name_or_path: str) -> Gripper:
         return make_gripper(data)
     except (KeyError, TypeError) as exc:
         raise CageloopInputError(f"gripper profile '{path}' is incomplete or malformed: {exc}") from None
+    except CageloopInputError as exc:
+        raise CageloopInputError(f"gripper profile '{path}': {exc}") from None
 
 
 @dataclass

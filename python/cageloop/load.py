@@ -86,8 +86,12 @@ def load_mesh(source, size: float | None = None) -> LoadedObject:
     return LoadedObject(mesh=mesh, scale=scale, source=name, watertight=bool(mesh.is_watertight))
 
 
+#: The sizes ``size`` may ask for, metres: a micro-gripper's object to a crane's.
+SIZE_RANGE = (1e-6, 1e3)
+
+
 def _check_size(size) -> None:
-    """Raise unless ``size`` is None or a finite length > 0 (metres)."""
+    """Raise unless ``size`` is None or a length in :data:`SIZE_RANGE` (metres)."""
     if size is None:
         return
     try:
@@ -96,6 +100,9 @@ def _check_size(size) -> None:
         raise CageloopInputError(f"invalid size {size!r}: expected a length in metres") from None
     if isinstance(size, bool) or not math.isfinite(value) or value <= 0:
         raise CageloopInputError(f"invalid size {size!r}: must be a finite length > 0 in metres")
+    low, high = SIZE_RANGE
+    if not low <= value <= high:
+        raise CageloopInputError(f"invalid size {size!r}: expected metres from {low:g} to {high:g}")
 
 
 def _read(source, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -118,7 +125,12 @@ def _read(source, name: str) -> tuple[np.ndarray, np.ndarray]:
 def _check_file(path: Path, name: str) -> str:
     """Trimesh file type of ``path``; raise if missing, unreadable, empty or unsupported."""
     if not os.path.exists(path):
-        raise CageloopInputError(f"cannot read '{name}': no such file")
+        hint = ""
+        if not path.suffix:  # a word, as the bundled shapes' names are
+            from .shapes import DEFAULT_OBJECTS
+
+            hint = f" (the bundled shapes are {', '.join(DEFAULT_OBJECTS)})"
+        raise CageloopInputError(f"cannot read '{name}': no such file{hint}")
     if os.path.isdir(path):
         raise CageloopInputError(f"cannot read '{name}': is a directory")
     ext = path.suffix.lower()
@@ -177,7 +189,7 @@ def _gather(geometries: list, name: str, file_type: str | None = None) -> tuple[
         if points:
             raise CageloopInputError(
                 f"cannot use '{name}' as a mesh: it has {points} points but no faces "
-                "(a point cloud: load it with load_surface)")
+                "(a point cloud: cageloop plan reads it; scan and simulate need a mesh)")
         if file_type:
             raise CageloopInputError(
                 f"cannot read '{name}': not a valid {file_type.upper()} file (no vertices or faces found)")
@@ -189,6 +201,7 @@ def _gather(geometries: list, name: str, file_type: str | None = None) -> tuple[
     if bad:
         raise CageloopInputError(
             f"invalid mesh '{name}': NaN or infinite coordinates in {bad} of {len(vertices)} vertices")
+    check_magnitude(vertices, name, "mesh")
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise CageloopInputError(f"invalid mesh '{name}': faces refer to vertices that do not exist")
     return vertices, faces
@@ -221,6 +234,20 @@ def _clean(vertices: np.ndarray, faces: np.ndarray, name: str) -> trimesh.Trimes
     with np.errstate(divide="ignore", invalid="ignore"):  # bodies of zero volume
         trimesh.repair.fix_inversion(mesh, multibody=True)
     return mesh
+
+
+#: Coordinates beyond this (in the file's units) are refused: squared
+#: distances of 1e300 overflow, and no unit puts a graspable object there.
+MAX_COORDINATE = 1e12
+
+
+def check_magnitude(coordinates: np.ndarray, name: str, kind: str = "mesh") -> None:
+    """Raise CageloopInputError when any of the finite `coordinates` (n, 3)
+    is larger in size than :data:`MAX_COORDINATE`."""
+    largest = float(np.abs(coordinates).max()) if len(coordinates) else 0.0
+    if largest > MAX_COORDINATE:
+        raise CageloopInputError(f"invalid {kind} '{name}': coordinates as large as {largest:.3g}, more than "
+                                 f"{MAX_COORDINATE:.0e} in any unit, cannot be computed with")
 
 
 def check_spans(vertices: np.ndarray, name: str, kind: str = "mesh", items: str = "vertices",

@@ -54,6 +54,7 @@ clouds noisy enough to have them filtered out are not smoothed
 from __future__ import annotations
 
 import functools
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -223,7 +224,11 @@ def solve_rbf(centres: np.ndarray, values: np.ndarray, smoothing: float = 0.0):
     try:
         # one BLAS thread: multi-threaded OpenBLAS spin-waits and slows down
         # many-fold when the cores are shared (measured: 0.3 s → 5 s)
-        with threadpool_limits(1, user_api="blas"):
+        # an ill-conditioning warning is dropped: far from the origin (a scan's
+        # world frame) or very large, the polynomial block dominates, yet
+        # the solution is as good there (held-out residuals in f.accuracy)
+        with threadpool_limits(1, user_api="blas"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
             sol = scipy.linalg.solve(system, rhs, assume_a="sym", check_finite=False)
     except (np.linalg.LinAlgError, scipy.linalg.LinAlgError) as exc:
         raise CageloopInputError(f"the offset surface cannot be fitted: {exc}") from None

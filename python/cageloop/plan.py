@@ -114,7 +114,7 @@ class PlanOptions:
         self.weights = parse_weights(self.weights)
         h = self.table_height
         if h is not None and h != "auto" and not is_finite_number(h):
-            raise CageloopInputError(f"table-height must be a finite number of metres or 'auto', got {h!r}")
+            raise CageloopInputError(f"table-height must be a finite height (the input's units) or 'auto', got {h!r}")
         c = self.scan_clearance
         if c is not None and not (is_finite_number(c) and c >= 0):
             raise CageloopInputError(f"scan-clearance must be a finite number of metres, 0 or more, got {c!r}")
@@ -331,8 +331,9 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         paper's ranking alone.
     table_height : float, optional
         The object stands on (or is held above) a table whose top is at
-        this height against gravity, metres in the input's frame (scaled
-        with it by ``size``): loops that pass through it get no grasp
+        this height against gravity, in the input's frame and units
+        (scaled with it by ``size``; ``options.table_height`` records it as
+        given): loops that pass through it get no grasp
         (:func:`refuse_through_table`), and a scan's fit holds to the space
         its cameras saw through down to it (:data:`cageloop.load.FREE_SPACE`).
         ``"auto"``: find the table in a raw scan and cut it out
@@ -371,6 +372,8 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     with prog.stage("load"):
         obj = load_surface(source, size, SURFACE_SAMPLES, seed, stray_noise=noisy_above(hand.finger_radius),
                            support=options.table())
+    check_scale(obj, hand)
+    check_table(obj)
     extra = 0.0 if surface_mode else extra_scan_clearance(obj, options.scan_clearance)
     if is_very_noisy(obj, hand.finger_radius):
         options.weights = parse_weights(weights, NOISY_CLOUD_WEIGHTS)
@@ -385,7 +388,7 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
                 _message(loops, search.stats, hand, obj, extra, dropped), grasping_space,
-                scale_warnings(obj, hand) + noise_warnings(obj, hand.finger_radius) + option_warnings(obj, options)
+                scale_warnings(obj, hand, size is not None) + noise_warnings(obj, hand.finger_radius) + option_warnings(obj, options)
                 + fallback, search.unstable)
 
 
@@ -532,21 +535,52 @@ def is_very_noisy(obj: Surface, r: float) -> bool:
 SCALE_WARNING_REACHES = 20
 
 
-def scale_warnings(obj: Surface, hand: Gripper) -> list:
+def check_scale(obj: Surface, hand: Gripper) -> None:
+    """Refuse an object smaller than 1/:data:`SMALLEST_OBJECT_RADII` of the
+    finger radius r: its S_r is a ball round a point (the fit then finds
+    no S_r on the grid), and no hand of that size can cage it."""
+    extent = float(np.ptp(obj.bounds, axis=0).max())
+    if extent < hand.finger_radius / SMALLEST_OBJECT_RADII:
+        raise CageloopInputError(
+            f"the object is {1000 * extent:.2g} mm across, less than 1/{SMALLEST_OBJECT_RADII} of the finger radius "
+            f"({1000 * hand.finger_radius:g} mm): give its size in metres with --size, or a smaller hand")
+
+
+#: :func:`check_scale`'s limit: objects at least r / 100 across are planned.
+SMALLEST_OBJECT_RADII = 100
+
+
+def check_table(obj: Surface) -> None:
+    """Refuse a table (:attr:`cageloop.load.Surface.support`) above the
+    whole object: its height was given in other units or frame."""
+    if obj.support is None:
+        return
+    heights = obj.points @ obj.support[:3]
+    if heights.max() < obj.support[3]:
+        raise CageloopInputError(
+            f"the table's top, at height {obj.support[3]:.4g} m against gravity, is above the whole object "
+            f"(its top at {heights.max():.4g} m, its bottom at {heights.min():.4g} m): give the height of what it "
+            "stands on, in the input's frame and units")
+
+
+def scale_warnings(obj: Surface, hand: Gripper, size_given: bool = False) -> list:
     """A warning (list of one str, else empty) when the object's longest
     extent (metres) is implausible for the hand: more than
     :data:`SCALE_WARNING_REACHES` × 4h, or less than the finger radius r;
-    both are what a file in other units than metres looks like."""
+    both are what a file in other units than metres looks like, unless
+    `size_given` (the user scaled it so)."""
     extent = float(np.ptp(obj.bounds, axis=0).max())
     reach = 4 * hand.finger_length
     if extent > SCALE_WARNING_REACHES * reach:
+        advice = ("a hand this size cannot cage it" if size_given else
+                  f"if its file is in millimetres, scale it to metres with --size {extent / 1000:g}")
         return [f"the object is {extent:g} m across, {extent / reach:.0f} times the longest loop the hand can wrap "
-                f"(4h = {reach:.3f} m): if its file is in millimetres, scale it to metres with --size "
-                f"{extent / 1000:g}"]
+                f"(4h = {reach:.3f} m): {advice}"]
     if extent < hand.finger_radius:
+        advice = ("its loops are rings round it, not cages of a part" if size_given else
+                  "if its file is not in metres, give its size in metres with --size")
         return [f"the object is {1000 * extent:.2g} mm across, less than the finger radius "
-                f"({1000 * hand.finger_radius:g} mm): if its file is not in metres, give its size in metres "
-                f"with --size"]
+                f"({1000 * hand.finger_radius:g} mm): {advice}"]
     return []
 
 
@@ -569,7 +603,7 @@ def noise_warnings(obj: Surface, r: float) -> list:
     if not is_very_noisy(obj, r):
         return []
     noise = obj.cloud_info["noise"]
-    return [f"the cloud is noisy (about {1000 * noise:.1f} mm, {noise / r:.2f} of the finger radius): the fit may "
+    return [f"the cloud is noisy (about {1000 * noise:.1f} mm, {noise / r:.2f} times the finger radius): the fit may "
             f"close passages that leave less than {closing_slack(noise)} beside the finger and merge thin parts, "
             f"so loops through or round them may be missing (benchmarks/noise.py --slack; --margins gives a "
             f"loop's room on a clean object), and it rounds off tips, so loops that pass near one may come closer "

@@ -379,7 +379,7 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
     Raises CageloopInputError for invalid options or when no camera sees
     the object.
     """
-    _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table)
+    _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table, seed)
     sensor = NoiseModel() if sensor is None else sensor
     size = float(np.max(mesh.extents))
     target = np.asarray(mesh.bounds, dtype=np.float64).mean(axis=0)
@@ -415,21 +415,24 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         true.append(face_n)
         views_of.append(np.full(len(p), i, dtype=np.int64))
     if not pts:
-        raise CageloopInputError(no_returns_message(size, distance if cameras is None else None))
+        raise CageloopInputError(no_returns_message(size, distance if cameras is None else None, stride))
     return Scan(np.vstack(pts), np.vstack(nrm), np.concatenate(views_of), list(cams), size, np.vstack(true),
                 support)
 
 
-def no_returns_message(size: float, distance: float | None) -> str:
+def no_returns_message(size: float, distance: float | None, stride: int = 1) -> str:
     """Why a scan has no points: the object's size (metres across) and the
     cameras' ``distance`` (metres; None for cameras the caller placed)
-    against the sensor's :data:`DEPTH_RANGE`. A mesh in millimetres read as
-    metres, or a toy of 2 mm, are the usual causes."""
+    against the sensor's :data:`DEPTH_RANGE`, and a ``stride`` above 1 that
+    casts too few pixels. A mesh in millimetres read as metres, or a toy of
+    2 mm, are the usual causes."""
     near, far = DEPTH_RANGE
     where = f" and the cameras stand {distance:.3g} m from its centre" if distance is not None else ""
     hint = "--size scales the mesh, --distance and --elevation move the cameras"
     if distance is not None and size > distance:
         hint = "is the mesh in millimetres? --size scales it"
+    if stride > 1:
+        hint = f"--stride {stride} casts only every {stride}th pixel row and column, a smaller one sees more; {hint}"
     return f"no camera sees the object: it is {size:.3g} m across{where}, the sensor measures {near}-{far} m; {hint}"
 
 
@@ -452,8 +455,10 @@ def _noisy(cam: Camera, depth: np.ndarray, incidence: np.ndarray, dirs: np.ndarr
     return p + (lateral[:, None] * rng.standard_normal((len(p), 2))) @ cam.rotation[:, :2].T
 
 
-def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table=None) -> None:
+def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table=None, seed=0) -> None:
     """Raise CageloopInputError for scan options out of range."""
+    if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and 0 <= seed <= MAX_SEED):
+        raise CageloopInputError(f"seed must be a whole number from 0 to {MAX_SEED}, got {seed!r}")
     if not (isinstance(views, (int, np.integer)) and 1 <= views <= 64):
         raise CageloopInputError(f"views must be a whole number from 1 to 64, got {views!r}")
     if not (is_finite_number(distance) and distance > 0):
@@ -469,6 +474,9 @@ def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_
     if table is not None and not (is_finite_number(table) and 0 <= table <= 10):
         raise CageloopInputError(f"invalid table gap {table!r}: expected metres from 0 to 10 below the object")
 
+
+#: The largest seed, as :class:`cageloop.plan.PlanOptions` allows.
+MAX_SEED = 2**63 - 1
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 

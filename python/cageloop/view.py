@@ -41,13 +41,12 @@ def add_view_command(sub) -> None:
 
 def run_view(args) -> int:
     """Read the plan, rebuild its scene, write the pictures."""
-    from .files import write_target_check
+    from .files import check_outputs, check_picture_targets
 
-    if not args.png and not args.html:
+    if args.png is None and args.html is None:
         raise CageloopInputError("nothing to draw: give --png FILE and/or --html FILE")
-    for target in (args.png, args.html):
-        if target:
-            write_target_check(target)
+    check_outputs({"--png": args.png, "--html": args.html}, inputs=(args.plan,))
+    check_picture_targets(args.png, args.html)
     doc = read_plan(args.plan)
     scene = scene_from_document(doc, args.plan, args.gripper)
     from .viz import write_pictures
