@@ -721,7 +721,10 @@ def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
     unit length); finite view points and per-point views that index them.
     """
     name = name or cloud.source
-    pts = np.asarray(cloud.points, dtype=np.float64)
+    try:
+        pts = np.asarray(cloud.points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise CageloopInputError(f"invalid cloud '{name}': points must be numbers") from None
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise CageloopInputError(f"invalid cloud '{name}': points must be an N×3 array, got shape {pts.shape}")
     bad = int((~np.isfinite(pts)).any(axis=1).sum())
@@ -731,9 +734,7 @@ def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
     from .load import check_magnitude, check_spans  # load imports this module lazily too
 
     check_magnitude(pts, name, "cloud")
-    nrm = None if cloud.normals is None else np.asarray(cloud.normals, dtype=np.float64)
-    view = None if cloud.view is None else np.asarray(cloud.view).astype(np.int64)
-    vps = None if cloud.viewpoints is None else np.asarray(cloud.viewpoints, dtype=np.float64).reshape(-1, 3)
+    nrm, vps, view = _checked_extras(cloud, len(pts), name)
     _, first = np.unique(pts, axis=0, return_index=True)
     keep = np.sort(first)
     pts = pts[keep]
@@ -759,13 +760,41 @@ def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
     return Cloud(pts, nrm, vps, view, name, check_support(cloud.support, name))
 
 
+def _checked_extras(cloud: Cloud, n: int, name: str) -> tuple:
+    """The cloud's normals (n, 3) float, view points (m, 3) float and views
+    (n,) int, each None when absent; raise CageloopInputError for any of
+    another shape or not numbers."""
+    def array(value, what, dtype):
+        try:
+            return np.asarray(value, dtype=dtype)
+        except (TypeError, ValueError):
+            raise CageloopInputError(f"invalid cloud '{name}': {what} must be numbers") from None
+
+    nrm = None if cloud.normals is None else array(cloud.normals, "normals", np.float64)
+    if nrm is not None and nrm.shape != (n, 3):
+        raise CageloopInputError(f"invalid cloud '{name}': normals must be an N×3 array for its {n} points, "
+                                 f"got shape {nrm.shape}")
+    vps = None if cloud.viewpoints is None else array(cloud.viewpoints, "view points", np.float64)
+    if vps is not None and (vps.ndim != 2 or vps.shape[1] != 3):
+        raise CageloopInputError(f"invalid cloud '{name}': view points must be an M×3 array, got shape {vps.shape}")
+    view = None if cloud.view is None else array(cloud.view, "views", np.float64)
+    if view is not None:
+        if view.shape != (n,) or not np.isfinite(view).all() or (view != np.round(view)).any():
+            raise CageloopInputError(f"invalid cloud '{name}': views must be {n} whole numbers, one per point")
+        view = view.astype(np.int64)
+    return nrm, vps, view
+
+
 def check_support(support, name: str = "<cloud>") -> np.ndarray | None:
     """A support plane (4,) with its normal made unit, or None; raises
     CageloopInputError for one that is not four finite numbers with a
     non-zero normal."""
     if support is None:
         return None
-    plane = np.asarray(support, dtype=np.float64).reshape(-1)
+    try:
+        plane = np.asarray(support, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        plane = np.zeros(0)
     if plane.shape != (4,) or not np.isfinite(plane).all() or np.linalg.norm(plane[:3]) < 1e-12:
         raise CageloopInputError(
             f"invalid cloud '{name}': its support plane must be a non-zero normal and an offset, four finite numbers")

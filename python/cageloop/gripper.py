@@ -26,13 +26,14 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import CageloopInputError
+from .errors import CageloopInputError, is_finite_number
 
 PROFILE_DIR = Path(__file__).with_name("grippers")
 
@@ -101,7 +102,7 @@ class Gripper:
 
 
 def _check_positive(label: str, v) -> None:
-    if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+    if not is_finite_number(v) or v <= 0:
         raise CageloopInputError(f"{label} must be a positive number of metres, got {v!r}")
 
 
@@ -134,9 +135,7 @@ def make_gripper(data: dict) -> Gripper:
     links = tuple(float(l) for l in data.get("links", (0.55 * h, 0.45 * h)))
     if not links or any(not math.isfinite(l) or l <= 0 for l in links):
         raise CageloopInputError(f"finger links must be positive lengths in metres, got {links!r}")
-    layout = data.get("finger_layout") or tuple(
-        Finger(str(f.get("name", f"F{i + 1}")), tuple(float(x) for x in f["base"]), bool(f.get("spreads", False)))
-        for i, f in enumerate(data.get("finger", [])))
+    layout = data.get("finger_layout") or tuple(_finger(f, i) for i, f in enumerate(data.get("finger", [])))
     palm_radius = float(data.get("palm_radius", 2 * r + 0.02))
     layout = tuple(layout) or default_layout(int(data.get("fingers", 3)), 0.6 * palm_radius)
     if len(layout) < 2:
@@ -154,13 +153,28 @@ def make_gripper(data: dict) -> Gripper:
         distal_coupling=float(data.get("distal_coupling", 0.0)), finger_layout=layout)
 
 
+def _finger(entry: dict, i: int) -> Finger:
+    """A ``[[finger]]`` table of a profile: ``name``, ``base`` (y, z)
+    metres on the palm face, ``spreads``."""
+    base = tuple(float(x) for x in entry["base"])
+    if len(base) != 2 or not all(math.isfinite(x) for x in base):
+        raise CageloopInputError(f"finger {i + 1}'s base must be 2 numbers (y, z) of metres, got {entry['base']!r}")
+    return Finger(str(entry.get("name", f"F{i + 1}")), base, bool(entry.get("spreads", False)))
+
+
 def builtin_names() -> list:
     """Names of the shipped profiles."""
     return sorted(p.stem for p in PROFILE_DIR.glob("*.toml"))
 
 
-def load_gripper(name_or_path: str) -> Gripper:
-    """A built-in profile by name, or a profile file (.toml or .json)."""
+def load_gripper(name_or_path) -> Gripper:
+    """A built-in profile by name, a profile file (.toml or .json), or a
+    profile dict (keys as in the files, :func:`make_gripper`)."""
+    if isinstance(name_or_path, dict):
+        return _made(dict(name_or_path), "the gripper profile")
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise CageloopInputError(f"gripper must be a profile name, a .toml/.json file, a dict or a Gripper, "
+                                 f"got {type(name_or_path).__name__}")
     path = PROFILE_DIR / f"{name_or_path}.toml"
     if not path.is_file():
         path = Path(name_or_path)
@@ -175,12 +189,17 @@ def load_gripper(name_or_path: str) -> Gripper:
     if not isinstance(data, dict):
         raise CageloopInputError(f"gripper profile '{path}' is not a table of settings")
     data.setdefault("name", path.stem)
+    return _made(data, f"gripper profile '{path}'")
+
+
+def _made(data: dict, what: str) -> Gripper:
+    """:func:`make_gripper`, its errors naming `what` the profile is."""
     try:
         return make_gripper(data)
-    except (KeyError, TypeError) as exc:
-        raise CageloopInputError(f"gripper profile '{path}' is incomplete or malformed: {exc}") from None
     except CageloopInputError as exc:
-        raise CageloopInputError(f"gripper profile '{path}': {exc}") from None
+        raise CageloopInputError(f"{what}: {exc}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CageloopInputError(f"{what} is incomplete or malformed: {type(exc).__name__}: {exc}") from None
 
 
 @dataclass

@@ -353,7 +353,13 @@ def _scaled_plane(plane, scale: float) -> np.ndarray | None:
     scaled uniformly about the origin by `scale`."""
     if plane is None:
         return None
-    plane = np.asarray(plane, dtype=np.float64).reshape(4)
+    try:
+        plane = np.asarray(plane, dtype=np.float64).reshape(4)
+    except (TypeError, ValueError):
+        plane = None
+    if plane is None or not np.isfinite(plane).all() or np.linalg.norm(plane[:3]) < 1e-12:
+        raise CageloopInputError("support must be a table's plane: four finite numbers, a normal against gravity "
+                                 "and an offset")
     return np.append(plane[:3], plane[3] * scale)
 
 
@@ -489,6 +495,18 @@ def is_cloud_file(source) -> bool:
     return False
 
 
+def _check_sampling(count, seed) -> None:
+    """Refuse a sample `count` that is not a whole number from 1 to 10⁷, or
+    a `seed` that is not a whole number ≥ 0."""
+    def whole(v):
+        return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+    if not (whole(count) and 1 <= count <= 10_000_000):
+        raise CageloopInputError(f"count must be a whole number of samples from 1 to 10000000, got {count!r}")
+    if not (whole(seed) and 0 <= seed <= 2**63 - 1):
+        raise CageloopInputError(f"seed must be a whole number from 0 to {2**63 - 1}, got {seed!r}")
+
+
 def load_surface(source, size: float | None = None, count: int = 20000, seed: int = 0,
                  stray_noise: float | None = None, support=None) -> Surface:
     """The object of any supported input as a :class:`Surface`.
@@ -508,6 +526,7 @@ def load_surface(source, size: float | None = None, count: int = 20000, seed: in
     from .cloud import Cloud, read_cloud
     from .shapes import DEFAULT_OBJECTS, default_object
 
+    _check_sampling(count, seed)
     if isinstance(source, str) and source in DEFAULT_OBJECTS and not Path(source).exists():
         loaded = load_mesh(default_object(source), size=size)
         loaded.source = source
@@ -520,6 +539,8 @@ def load_surface(source, size: float | None = None, count: int = 20000, seed: in
     if isinstance(source, np.ndarray):
         if source.ndim != 2 or source.shape[1] not in (3, 6):
             raise CageloopInputError(f"cannot use an array of shape {source.shape}: expected N×3 or N×6")
+        if not np.issubdtype(source.dtype, np.number) or np.iscomplexobj(source):
+            raise CageloopInputError(f"cannot use an array of {source.dtype}: expected real numbers")
         array = np.asarray(source, dtype=np.float64)
         return cloud_surface(Cloud(array[:, :3], array[:, 3:] if array.shape[1] == 6 else None),
                              size, count, seed, stray_noise, support)

@@ -148,8 +148,12 @@ def camera_ring(target, views: int = 2, distance: float = 0.8, elevation_deg: fl
 
 def _frame(up, front) -> tuple:
     """Unit ``up`` (3,) and the unit part of ``front`` (3,) perpendicular to it."""
-    up = np.asarray(up, dtype=np.float64).reshape(3)
-    front = np.asarray(front, dtype=np.float64).reshape(3)
+    try:
+        up = np.asarray(up, dtype=np.float64).reshape(3)
+        front = np.asarray(front, dtype=np.float64).reshape(3)
+    except (TypeError, ValueError):
+        raise CageloopInputError(f"up and front must be three numbers each (or 'z', '-y', ...), got {up!r} "
+                                 f"and {front!r}") from None
     if not (np.isfinite(up).all() and np.linalg.norm(up) > 0):
         raise CageloopInputError(f"invalid up direction {up.tolist()}: expected a non-zero vector")
     up = up / np.linalg.norm(up)
@@ -380,6 +384,8 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
     the object.
     """
     _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table, seed)
+    _check_inputs(mesh, sensor, normal_neighbours)
+    up, front = (parse_direction(d, what) if isinstance(d, str) else d for d, what in ((up, "up"), (front, "front")))
     sensor = NoiseModel() if sensor is None else sensor
     size = float(np.max(mesh.extents))
     target = np.asarray(mesh.bounds, dtype=np.float64).mean(axis=0)
@@ -455,11 +461,25 @@ def _noisy(cam: Camera, depth: np.ndarray, incidence: np.ndarray, dirs: np.ndarr
     return p + (lateral[:, None] * rng.standard_normal((len(p), 2))) @ cam.rotation[:, :2].T
 
 
+def _check_inputs(mesh, sensor, normal_neighbours) -> None:
+    """Raise CageloopInputError unless `mesh` is a trimesh.Trimesh with
+    faces, `sensor` None or a :class:`NoiseModel`, and `normal_neighbours`
+    None or a whole number from 3 to 1000."""
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise CageloopInputError(f"scan_mesh needs a trimesh.Trimesh with faces (cageloop.load.load_mesh reads one), "
+                                 f"got {type(mesh).__name__}")
+    if sensor is not None and not isinstance(sensor, NoiseModel):
+        raise CageloopInputError(f"sensor must be a cageloop.scan.NoiseModel, got {type(sensor).__name__}")
+    k = normal_neighbours
+    if k is not None and not (isinstance(k, (int, np.integer)) and not isinstance(k, bool) and 3 <= k <= 1000):
+        raise CageloopInputError(f"normal_neighbours must be a whole number from 3 to 1000, got {k!r}")
+
+
 def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table=None, seed=0) -> None:
     """Raise CageloopInputError for scan options out of range."""
     if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and 0 <= seed <= MAX_SEED):
         raise CageloopInputError(f"seed must be a whole number from 0 to {MAX_SEED}, got {seed!r}")
-    if not (isinstance(views, (int, np.integer)) and 1 <= views <= 64):
+    if not (isinstance(views, (int, np.integer)) and not isinstance(views, bool) and 1 <= views <= 64):
         raise CageloopInputError(f"views must be a whole number from 1 to 64, got {views!r}")
     if not (is_finite_number(distance) and distance > 0):
         raise CageloopInputError(f"invalid distance {distance!r}: expected a length > 0 in metres")
@@ -467,7 +487,7 @@ def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_
         raise CageloopInputError(f"invalid elevation {elevation_deg!r}: expected degrees between -90 and 90")
     if not (is_finite_number(noise) and 0 <= noise <= 1):
         raise CageloopInputError(f"invalid noise {noise!r}: expected a fraction of the object's size from 0 to 1")
-    if not (isinstance(stride, (int, np.integer)) and 1 <= stride <= 64):
+    if not (isinstance(stride, (int, np.integer)) and not isinstance(stride, bool) and 1 <= stride <= 64):
         raise CageloopInputError(f"stride must be a whole number from 1 to 64, got {stride!r}")
     if not (is_finite_number(max_incidence_deg) and 0 < max_incidence_deg <= 90):
         raise CageloopInputError(f"invalid incidence limit {max_incidence_deg!r}: expected degrees in (0, 90]")

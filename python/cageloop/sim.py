@@ -834,6 +834,32 @@ def plan_candidates(obj: SimObject, hand: Gripper, method: str, seed: int = 0, p
     return candidates_from_plan(result, method, np.eye(4))
 
 
+def _check_simulate_options(method, trials, seed, plan_doc, plan_options: dict) -> None:
+    """Raise CageloopInputError, before any work, for a method not in
+    :data:`METHODS`, trials not from 1 to 1000, a seed not ≥ 0, a
+    `plan_doc` that is not a parsed JSON document, or `plan_options` that
+    :func:`cageloop.plan` does not take."""
+    def whole(v):
+        return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+    if method not in METHODS:
+        raise CageloopInputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if not (whole(trials) and 1 <= trials <= 1000):
+        raise CageloopInputError(f"trials must be a whole number from 1 to 1000, got {trials!r}")
+    if not (whole(seed) and 0 <= seed <= 2**63 - 1):
+        raise CageloopInputError(f"seed must be a whole number from 0 to {2**63 - 1}, got {seed!r}")
+    if plan_doc is not None and not isinstance(plan_doc, dict):
+        raise CageloopInputError(f"plan_doc must be the plan's JSON document as a dict (json.load of the file), "
+                                 f"got {type(plan_doc).__name__}")
+    import inspect
+
+    from .plan import plan
+
+    unknown = sorted(set(plan_options) - set(inspect.signature(plan).parameters))
+    if unknown:
+        raise CageloopInputError(f"unknown planning option(s) {', '.join(unknown)}: see cageloop.plan")
+
+
 def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, size: float | None = None,
              gripper: str | Gripper = "bh8-282", plan_doc: dict | None = None, density: float = DENSITY,
              mass: float | None = None, frames: str | None = None, obj: SimObject | None = None,
@@ -849,6 +875,12 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
         the top-down power grasp at the centre of mass.
     trials : int
         Trials, the object turned by a new angle each time.
+    seed : int
+        Seed of the turns, shifts and pose errors (and of the plan).
+    size : float, optional
+        Scale the object so its longest extent is this many metres.
+    gripper : str or Gripper
+        Built-in profile name, profile file, profile dict or Gripper.
     plan_doc : dict, optional
         A ``cageloop plan`` JSON document for the object in its input frame
         (scaled): used instead of planning.
@@ -859,11 +891,19 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
     obj, candidates : optional
         A prepared object (:func:`prepare_object`) and its candidates, to
         share between calls.
+    probes : sequence
+        Segments (input frame, scaled) the convex decomposition must leave
+        free of parts, e.g. through a handle's hole (:func:`prepare_object`).
+    stand : (radius, height) or None
+        Present the object on a fixture, its lowest point `height` metres
+        above the table, until the lift (:func:`prepare_object`).
+    progress : callable, optional
+        Called after each trial as ``progress(k, trials, TrialResult)``.
+    **plan_options
+        Passed to :func:`cageloop.plan` when the method plans (not with
+        ``plan_doc`` or ``"topdown"``), e.g. ``resolution``.
     """
-    if method not in METHODS:
-        raise CageloopInputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    if not isinstance(trials, int) or isinstance(trials, bool) or not 1 <= trials <= 1000:
-        raise CageloopInputError(f"trials must be a whole number from 1 to 1000, got {trials!r}")
+    _check_simulate_options(method, trials, seed, plan_doc, plan_options)
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     if frames is not None:
         if not Path(frames).is_dir():
