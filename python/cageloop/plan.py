@@ -1,8 +1,16 @@
 """The whole pipeline (stages 1–8 of the design notes) behind one call.
 
->>> import cageloop
->>> p = cageloop.plan("fertility.obj", gripper="bh8-282", size=0.20)
->>> p.loops[0].points.shape, p.loops[0].length
+Example, on the bundled torus (a mesh or cloud file, with ``size=`` in
+metres, works the same)::
+
+    import cageloop
+    p = cageloop.plan("torus", gripper="bh8-282", seed=0)
+    print(p.message)        # one line: loops found, feasible, the best's length
+    p.loops[0].points       # (k, 3) metres, the best loop (the first point not repeated)
+    p.to_json()             # the CLI's JSON document
+
+Its module's helpers import by name (``from cageloop.plan import
+reachable``): the package's ``cageloop.plan`` is this function.
 """
 
 from __future__ import annotations
@@ -246,9 +254,8 @@ def _loop_dict(loop, hand: Gripper) -> dict:
         "support": int(loop.support),
         "critical": "maximum" if loop.from_maximum else "saddle",
     }
-    if loop.probe is not None:
-        out["stability_probe"] = {k: None if loop.probe[k] is None else [_num(v) for v in loop.probe[k]]
-                                  for k in ("small", "girth", "half")}
+    out["stability_probe"] = None if loop.probe is None else {
+        k: None if loop.probe[k] is None else [_num(v) for v in loop.probe[k]] for k in ("small", "girth", "half")}
     if loop.critical is not None:
         out["critical_point"] = _round(loop.critical)
         out["base_point"] = _round(loop.base)
@@ -275,7 +282,7 @@ def single_blas_thread(func):
 
 
 @single_blas_thread
-def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None = None,
+def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float | None = None,
          finger_length: float | None = None, size: float | None = None, resolution: int = 50,
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
          gravity=(0.0, 0.0, -1.0), weights=None, grasping_space: str = "embedding",
@@ -289,8 +296,9 @@ def plan(source, gripper: str | Gripper = "bh8-282", finger_radius: float | None
         Mesh file (OBJ, PLY, STL, OFF, GLB), point-cloud file (PLY without
         faces, PCD, XYZ, NPY), mesh, cloud, or bundled shape name; see
         :func:`cageloop.load.load_surface`.
-    gripper : str or Gripper
-        Built-in profile name (``bh8-282``), profile file, or Gripper.
+    gripper : str, dict or Gripper
+        Built-in profile name (``bh8-282``), profile file (.toml/.json),
+        profile dict (keys as in the files), or Gripper.
     finger_radius, finger_length : float, optional
         Override the profile's r and h (metres).
     size : float, optional
