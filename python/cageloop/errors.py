@@ -1,4 +1,4 @@
-"""Errors that cageloop reports to its user, and the check its options share."""
+"""Errors that cageloop reports to its user, and the checks its options share."""
 
 import math
 
@@ -28,3 +28,9 @@ def is_finite_number(value) -> bool:
     for before its range."""
     return (not isinstance(value, bool) and isinstance(value, (int, float, np.floating, np.integer))
             and math.isfinite(value))
+
+
+def is_whole_number(value, low: int, high: int) -> bool:
+    """Whether `value` is an int or numpy integer (not a bool) from `low`
+    to `high`: what every count, seed and size in cells is checked for."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool) and low <= value <= high

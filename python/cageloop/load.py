@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .errors import CageloopInputError
+from .errors import CageloopInputError, is_whole_number
 
 #: Mesh file types read by load_mesh: extension -> trimesh file type.
 MESH_TYPES = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".off": "off",
@@ -498,12 +498,9 @@ def is_cloud_file(source) -> bool:
 def _check_sampling(count, seed) -> None:
     """Refuse a sample `count` that is not a whole number from 1 to 10⁷, or
     a `seed` that is not a whole number ≥ 0."""
-    def whole(v):
-        return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
-
-    if not (whole(count) and 1 <= count <= 10_000_000):
+    if not is_whole_number(count, 1, 10_000_000):
         raise CageloopInputError(f"count must be a whole number of samples from 1 to 10000000, got {count!r}")
-    if not (whole(seed) and 0 <= seed <= 2**63 - 1):
+    if not is_whole_number(seed, 0, 2**63 - 1):
         raise CageloopInputError(f"seed must be a whole number from 0 to {2**63 - 1}, got {seed!r}")
 
 

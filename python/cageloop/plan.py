@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
 from .cloud import FindTable, undo_shrinkage
-from .errors import CageloopInputError, is_finite_number
+from .errors import CageloopInputError, is_finite_number, is_whole_number
 from .files import compact_json
 from .grasp import ObjectDistance, configure
 from .gripper import Gripper, load_gripper
@@ -115,7 +115,7 @@ class PlanOptions:
                   ("rbf_centres", 20, 20000), ("seed", 0, 2**63 - 1))
         for name, lo, hi in checks:
             v = getattr(self, name)
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or not lo <= v <= hi:
+            if not is_whole_number(v, lo, hi):
                 raise CageloopInputError(
                     f"{name.replace('_', '-')} must be a whole number from {lo} to {hi}, got {v!r}")
         self.gravity = tuple(float(x) for x in parse_gravity(self.gravity))

@@ -51,13 +51,15 @@ import numpy as np
 import trimesh
 
 from .cloud import Cloud, estimate_normals, fit_plane, neighbourhood_size, orient_toward_viewpoints, plane_range
-from .errors import CageloopInputError, is_finite_number
+from .errors import CageloopInputError, is_finite_number, is_whole_number
 
 #: Image size (pixels) and field of view (degrees) of an Xtion Pro / Kinect v1.
 IMAGE_SIZE = (640, 480)
 FIELD_OF_VIEW = (58.0, 45.0)
 #: Sensor range, metres.
 DEPTH_RANGE = (0.5, 4.0)
+#: The largest seed, as :class:`cageloop.plan.PlanOptions` allows.
+MAX_SEED = 2**63 - 1
 
 
 @dataclass
@@ -471,15 +473,15 @@ def _check_inputs(mesh, sensor, normal_neighbours) -> None:
     if sensor is not None and not isinstance(sensor, NoiseModel):
         raise CageloopInputError(f"sensor must be a cageloop.scan.NoiseModel, got {type(sensor).__name__}")
     k = normal_neighbours
-    if k is not None and not (isinstance(k, (int, np.integer)) and not isinstance(k, bool) and 3 <= k <= 1000):
+    if k is not None and not is_whole_number(k, 3, 1000):
         raise CageloopInputError(f"normal_neighbours must be a whole number from 3 to 1000, got {k!r}")
 
 
 def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table=None, seed=0) -> None:
     """Raise CageloopInputError for scan options out of range."""
-    if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and 0 <= seed <= MAX_SEED):
+    if not is_whole_number(seed, 0, MAX_SEED):
         raise CageloopInputError(f"seed must be a whole number from 0 to {MAX_SEED}, got {seed!r}")
-    if not (isinstance(views, (int, np.integer)) and not isinstance(views, bool) and 1 <= views <= 64):
+    if not is_whole_number(views, 1, 64):
         raise CageloopInputError(f"views must be a whole number from 1 to 64, got {views!r}")
     if not (is_finite_number(distance) and distance > 0):
         raise CageloopInputError(f"invalid distance {distance!r}: expected a length > 0 in metres")
@@ -487,16 +489,13 @@ def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_
         raise CageloopInputError(f"invalid elevation {elevation_deg!r}: expected degrees between -90 and 90")
     if not (is_finite_number(noise) and 0 <= noise <= 1):
         raise CageloopInputError(f"invalid noise {noise!r}: expected a fraction of the object's size from 0 to 1")
-    if not (isinstance(stride, (int, np.integer)) and not isinstance(stride, bool) and 1 <= stride <= 64):
+    if not is_whole_number(stride, 1, 64):
         raise CageloopInputError(f"stride must be a whole number from 1 to 64, got {stride!r}")
     if not (is_finite_number(max_incidence_deg) and 0 < max_incidence_deg <= 90):
         raise CageloopInputError(f"invalid incidence limit {max_incidence_deg!r}: expected degrees in (0, 90]")
     if table is not None and not (is_finite_number(table) and 0 <= table <= 10):
         raise CageloopInputError(f"invalid table gap {table!r}: expected metres from 0 to 10 below the object")
 
-
-#: The largest seed, as :class:`cageloop.plan.PlanOptions` allows.
-MAX_SEED = 2**63 - 1
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 

@@ -96,7 +96,7 @@ import trimesh  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
 from .files import compact_json
-from .errors import CageloopInputError  # noqa: E402
+from .errors import CageloopInputError, is_whole_number  # noqa: E402
 from .gripper import Gripper, HandModel, HandPose, load_gripper  # noqa: E402
 from .sim_scene import ObjectBody, quat_to_rotation, rotation_to_quat, scene_xml, TIMESTEP  # noqa: E402
 
@@ -839,14 +839,11 @@ def _check_simulate_options(method, trials, seed, plan_doc, plan_options: dict) 
     :data:`METHODS`, trials not from 1 to 1000, a seed not ≥ 0, a
     `plan_doc` that is not a parsed JSON document, or `plan_options` that
     :func:`cageloop.plan` does not take."""
-    def whole(v):
-        return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
-
     if method not in METHODS:
         raise CageloopInputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    if not (whole(trials) and 1 <= trials <= 1000):
+    if not is_whole_number(trials, 1, 1000):
         raise CageloopInputError(f"trials must be a whole number from 1 to 1000, got {trials!r}")
-    if not (whole(seed) and 0 <= seed <= 2**63 - 1):
+    if not is_whole_number(seed, 0, 2**63 - 1):
         raise CageloopInputError(f"seed must be a whole number from 0 to {2**63 - 1}, got {seed!r}")
     if plan_doc is not None and not isinstance(plan_doc, dict):
         raise CageloopInputError(f"plan_doc must be the plan's JSON document as a dict (json.load of the file), "
