@@ -44,7 +44,7 @@ def run_cli(*args, cwd=None):
 def test_png_is_a_figure_of_the_right_size_and_not_blank(drawn):
     assert drawn["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     pixels = image(drawn["png"])
-    assert pixels.shape[:2] == (540, 1500)
+    assert pixels.shape[:2] == (600, 1500)
     assert pixels.std() > 0.1
     # each of the three panels has drawing in it
     for k in range(3):
@@ -233,6 +233,27 @@ def test_loop_labels_carry_the_margin_when_the_plan_measured_it():
     measured, unmeasured = viz.scene_loops(doc, load_gripper("bh8-282"))
     assert viz.loop_label(0, measured) == "loop 1: 3.414 m, stable, no grasp, margin 3.0 mm"
     assert viz.loop_facts(unmeasured) == "3.414 m, stable, no grasp"
+
+
+def test_the_legend_names_every_drawn_loop_and_fades_infeasible_ones():
+    """Seven loops: the best and the next four (PNG_LOOPS) each get their
+    own entry in their own colour with their facts; an infeasible one is
+    dashed and faded; the two not drawn are counted; a cloud's object
+    entry says it is points."""
+    ring = np.array([[np.cos(t), np.sin(t), 0.0] for t in np.linspace(0, 2 * np.pi, 12, endpoint=False)])
+    loops = [viz.SceneLoop(ring * (1 + k), 6.0 * (1 + k), feasible=k != 2) for k in range(7)]
+    cloud = viz.Scene("t", ring, None, None, None, np.zeros((0, 3)), loops, 0.0125, 0.13)
+    handles = viz._legend_handles(cloud)
+    labels = [h.get_label() for h in handles]
+    assert labels[0] == "object (cloud points)"
+    drawn = [h for h in handles if h.get_label().startswith(("best loop", "loop "))]
+    assert [h.get_label() for h in drawn] == ["best " + viz.loop_label(0, loops[0])] + [
+        viz.loop_label(k, loops[k]) for k in range(1, viz.PNG_LOOPS)]
+    assert [h.get_color() for h in drawn] == [viz.loop_colour(k) for k in range(viz.PNG_LOOPS)]
+    assert [h.get_linestyle() for h in drawn] == ["-", "-", "--", "-", "-"]
+    assert "infeasible grasp" in drawn[2].get_label()
+    assert "(2 more in the JSON)" in labels
+    assert len(set(viz.loop_colour(k) for k in range(10))) == 10  # the default ten loops, no colour repeated
 
 
 def test_the_legend_names_the_offset_the_surface_is_drawn_at():

@@ -33,8 +33,13 @@ BEST_COLOUR = "#d62728"
 HAND_COLOUR = "#5f6368"
 AXIS_COLOURS = ("#e6194b", "#2ca02c", "#1f3fd6")
 AXIS_NAMES = ("Dir1", "Dir2", "n")
+AXIS_MEANINGS = ("loop centre to palm", "along the loop", "loop normal")  # the grasp frame of §V-B
+CLOUD_COLOUR = "#8a6d3b"  # a cloud's points: darker than the mesh's tone to show over S_r
 #: Colours of the other loops, in rank order.
-LOOP_COLOURS = ("#ff7f0e", "#9467bd", "#e6b800", "#8c564b", "#e377c2", "#7f7f7f", "#ff9896", "#c5b0d5")
+LOOP_COLOURS = ("#ff7f0e", "#9467bd", "#e6b800", "#8c564b", "#e377c2", "#7f7f7f", "#ff9896", "#c5b0d5",
+                "#17becf", "#bcbd22")  # nine others of the default ten loops, none repeated
+#: Opacity of a loop whose grasp failed the interference check (or has none).
+INFEASIBLE_ALPHA = 0.4
 
 PNG_MAX_FACES = 6000      # object faces in the figure (vertex-clustered above)
 PNG_MAX_OFFSET_FACES = 5000
@@ -345,7 +350,8 @@ def loop_label(k: int, loop: SceneLoop) -> str:
 
 def summary(scene: Scene) -> str:
     """One line under the title: sizes, r, h and the best loop."""
-    head = f"object {scene.size:.3f} m, r = {1000 * scene.r:.1f} mm, h = {1000 * scene.h:.0f} mm"
+    what = "object" if scene.vertices is not None else "point cloud"
+    head = f"{what} {scene.size:.3f} m across, r = {1000 * scene.r:.1f} mm, h = {1000 * scene.h:.0f} mm"
     if not scene.loops:
         return head + ", no caging loop"
     return f"{head}, {len(scene.loops)} loop(s); best: {loop_facts(scene.loops[0])}"
@@ -382,7 +388,9 @@ def figure_views(scene: Scene) -> list:
     thinnest axis, an oblique view and a side view."""
     order = np.argsort(np.ptp(scene.points, axis=0), kind="stable")
     thin, middle = np.eye(3)[order[0]], np.eye(3)[order[1]]  # longest axis across the (wide) panel
-    views = [(f"the best {min(len(scene.loops), PNG_LOOPS)} loops, seen from near {'xyz'[order[0]]}",
+    drawn = min(len(scene.loops), PNG_LOOPS)
+    which = "the loop" if drawn == 1 else f"the best {drawn} loops" if drawn else "the object"
+    views = [(f"{which}, seen from near {'xyz'[order[0]]}",
               thin - 0.35 * middle, False, middle)]  # a little from below: loops show as rings
     best = scene.loops[0] if scene.loops else None
     if best is None or best.frame is None:
@@ -423,8 +431,8 @@ def _polygons(scene: Scene, towards: np.ndarray, hand: bool) -> tuple:
                 add(*hand_mesh(loop, palm=False), HAND_COLOUR, alpha=0.6, ambient=0.45)
                 add(*hand_mesh(loop, fingers=False), HAND_COLOUR, alpha=0.35, ambient=0.45)
         else:
-            add(*tube(loop.points, 0.35 * scene.r, closed=True, sides=6),
-                LOOP_COLOURS[(k - 1) % len(LOOP_COLOURS)], ambient=0.6)
+            add(*tube(loop.points, 0.35 * scene.r, closed=True, sides=6), loop_colour(k),
+                alpha=1.0 if loop.feasible else INFEASIBLE_ALPHA, ambient=0.6)
     if scene.offset is not None:
         add(*decimate(*scene.offset, PNG_MAX_OFFSET_FACES), OFFSET_COLOUR, alpha=0.15, ambient=0.6)
     if not tris:
@@ -438,6 +446,9 @@ def _draw_view(ax, scene: Scene, label: str, towards: np.ndarray, hand: bool, up
     critical point and, in hand views, the frame arrows on top."""
     from matplotlib.collections import PolyCollection
 
+    from matplotlib import patheffects
+
+    outline = [patheffects.withStroke(linewidth=3, foreground="white")]  # labels readable over tubes and palm
     rot = camera(towards, up)
     tris, colours = _polygons(scene, rot[2], hand)
     screen = tris @ rot.T                                  # (m, 3, 3): right, up, depth
@@ -445,9 +456,9 @@ def _draw_view(ax, scene: Scene, label: str, towards: np.ndarray, hand: bool, up
     edges = colours.copy()
     edges[colours[:, 3] < 1, 3] = 0.0                      # seams hidden on opaque faces only
     extent = [screen[:, :, :2].reshape(-1, 2)]
-    if scene.vertices is None:
+    if scene.vertices is None:  # a cloud: its points over S_r's see-through triangles, or they vanish under it
         pts = scene.points[:: max(1, len(scene.points) // 6000)] @ rot[:2].T
-        ax.scatter(*pts.T, s=0.5, c=OBJECT_COLOUR, zorder=1, linewidths=0)
+        ax.scatter(*pts.T, s=2.0, c=CLOUD_COLOUR, zorder=3, linewidths=0)
         extent.append(pts)
     ax.add_collection(PolyCollection(screen[order, :, :2], facecolors=colours[order], edgecolors=edges[order],
                                      linewidths=0.25, zorder=2))
@@ -464,13 +475,13 @@ def _draw_view(ax, scene: Scene, label: str, towards: np.ndarray, hand: bool, up
                 ax.scatter(*a, s=110, facecolors="white", edgecolors=AXIS_COLOURS[k], linewidths=2, zorder=5)
                 ax.scatter(*a, s=18 if towards else 60, c=AXIS_COLOURS[k], marker="o" if towards else "x", zorder=6)
                 ax.text(a[0] + 0.06 * length, a[1] - 0.12 * length, AXIS_NAMES[k], color=AXIS_COLOURS[k],
-                        fontsize=10, fontweight="bold", zorder=6, ha="left", va="top")
+                        fontsize=10, fontweight="bold", zorder=6, ha="left", va="top", path_effects=outline)
                 continue
             ax.annotate("", xy=b, xytext=a, zorder=5,
                         arrowprops=dict(arrowstyle="-|>", color=AXIS_COLOURS[k], lw=2.2, mutation_scale=16,
                                         shrinkA=0, shrinkB=0))
             ax.text(*(b + 0.18 * (b - a)), AXIS_NAMES[k], color=AXIS_COLOURS[k], fontsize=10,
-                    fontweight="bold", zorder=6, ha="center", va="center")
+                    fontweight="bold", zorder=6, ha="center", va="center", path_effects=outline)
             extent.append(np.array([b + 0.3 * (b - a)]))
     _fit(ax, np.vstack(extent))
     ax.set_title(label, fontsize=10)
@@ -486,30 +497,41 @@ def _fit(ax, points: np.ndarray, margin: float = 0.03) -> None:
 
 
 def _legend_handles(scene: Scene) -> list:
-    """Proxy artists for the figure legend."""
+    """Proxy artists for the figure legend: the object, S_r, each drawn
+    loop with its facts (faded and dashed when its grasp is infeasible),
+    the critical point, the hand and its frame's axes."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles = [Patch(color=OBJECT_COLOUR, label="object"),
-               Patch(color=OFFSET_COLOUR, alpha=0.35, label=scene.offset_label)]
-    if scene.loops:
-        handles.append(Line2D([], [], color=BEST_COLOUR, lw=4, label=f"best loop ({scene.loops[0].length:.3f} m)"))
-        if len(scene.loops) > 1:
-            shown = min(len(scene.loops), PNG_LOOPS) - 1
-            handles.append(Line2D([], [], color=LOOP_COLOURS[0], lw=1.5,
-                                  label=f"next {shown} loop(s) of {len(scene.loops)}"))
-        if scene.loops[0].critical is not None:
-            handles.append(Line2D([], [], color="k", marker="x", lw=0, label=f"{scene.loops[0].kind} of the best loop"))
-        if scene.loops[0].frame is not None:
-            handles.append(Patch(color=HAND_COLOUR, alpha=0.45, label="hand, wrapped (best grasp)"))
-            handles += [Line2D([], [], color=c, lw=2.2, label=n) for c, n in zip(AXIS_COLOURS, AXIS_NAMES)]
+    obj = (Patch(color=OBJECT_COLOUR, label="object") if scene.vertices is not None else
+           Line2D([], [], color=CLOUD_COLOUR, marker="o", markersize=3, lw=0, label="object (cloud points)"))
+    handles = [obj, Patch(color=OFFSET_COLOUR, alpha=0.35, label=scene.offset_label)]
+    for k, loop in enumerate(scene.loops[:PNG_LOOPS]):
+        faded = k > 0 and not loop.feasible
+        handles.append(Line2D([], [], color=loop_colour(k), lw=4 if k == 0 else 2, ls="--" if faded else "-",
+                              alpha=INFEASIBLE_ALPHA if faded else 1.0,
+                              label=("best " if k == 0 else "") + loop_label(k, loop)))
+    if len(scene.loops) > PNG_LOOPS:
+        handles.append(Line2D([], [], lw=0, label=f"({len(scene.loops) - PNG_LOOPS} more in the JSON)"))
+    if scene.loops and scene.loops[0].critical is not None:
+        handles.append(Line2D([], [], color="k", marker="x", lw=0,
+                              label=f"{scene.loops[0].kind} the best loop was traced from"))
+    if scene.loops and scene.loops[0].frame is not None:
+        handles.append(Patch(color=HAND_COLOUR, alpha=0.45, label="hand, wrapped (best grasp)"))
+        handles += [Line2D([], [], color=c, lw=2.2, label=f"{n}: {what}")
+                    for c, n, what in zip(AXIS_COLOURS, AXIS_NAMES, AXIS_MEANINGS)]
     return handles
 
 
-def render_png(scene: Scene, width: float = 15.0, height: float = 5.4, dpi: int = 100) -> bytes:
+def loop_colour(k: int) -> str:
+    """Colour of loop k (0 = best) in both pictures."""
+    return BEST_COLOUR if k == 0 else LOOP_COLOURS[(k - 1) % len(LOOP_COLOURS)]
+
+
+def render_png(scene: Scene, width: float = 15.0, height: float = 6.0, dpi: int = 100) -> bytes:
     """The figure as PNG bytes: three views side by side, legend below.
 
-    width, height : inches; dpi : pixels per inch (default 1500 × 540 px).
+    width, height : inches; dpi : pixels per inch (default 1500 × 600 px).
     Deterministic: the same scene gives the same bytes.
     """
     from matplotlib.figure import Figure  # Agg canvas, no display, no pyplot state
@@ -519,15 +541,16 @@ def render_png(scene: Scene, width: float = 15.0, height: float = 5.4, dpi: int 
     for i, (label, towards, hand, up) in enumerate(views):
         _draw_view(fig.add_subplot(1, len(views), i + 1), scene, label, towards, hand, up)
     fig.suptitle(f"{scene.title}\n{summary(scene)}", fontsize=11, y=0.985)
-    fig.legend(handles=_legend_handles(scene), loc="lower center", ncol=6, fontsize=9, frameon=False)
-    fig.subplots_adjust(left=0.01, right=0.99, top=0.84, bottom=0.13, wspace=0.04)
+    fig.legend(handles=_legend_handles(scene), loc="lower center", ncol=4, fontsize=8.5, frameon=False,
+               columnspacing=1.2, handlelength=2.2)
+    fig.subplots_adjust(left=0.01, right=0.99, top=0.86, bottom=0.2, wspace=0.04)
     out = io.BytesIO()
     fig.savefig(out, format="png", dpi=dpi, metadata={"Software": None})
     return _quantize(out.getvalue())
 
 
 def _quantize(png: bytes) -> bytes:
-    """The PNG with a 256-colour palette (a third of the size): 240 adaptive
+    """The PNG with a 256-colour palette (a third of the size): adaptive
     colours plus the exact key colours (loops, axes, black, white), each
     pixel mapped to its nearest palette colour, so that small items such as
     the arrows keep their colour. Unchanged without Pillow (a matplotlib
@@ -541,9 +564,10 @@ def _quantize(png: bytes) -> bytes:
     from scipy.spatial import cKDTree
 
     image = Image.open(io.BytesIO(png)).convert("RGB")
-    adaptive = image.quantize(240, method=median_cut, dither=Image.Dither.NONE)
-    keys = [BEST_COLOUR, HAND_COLOUR, *AXIS_COLOURS, *LOOP_COLOURS, "#000000", "#ffffff"]
-    palette = np.vstack([np.reshape(adaptive.getpalette()[: 3 * 240], (-1, 3)),
+    keys = [BEST_COLOUR, HAND_COLOUR, CLOUD_COLOUR, *AXIS_COLOURS, *LOOP_COLOURS, "#000000", "#ffffff"]
+    free = 256 - len(keys)
+    adaptive = image.quantize(free, method=median_cut, dither=Image.Dither.NONE)
+    palette = np.vstack([np.reshape(adaptive.getpalette()[: 3 * free], (-1, 3)),
                          np.round(255 * np.array([_rgba(k)[:3] for k in keys]))]).astype(np.uint8)
     pixels = np.asarray(image).reshape(-1, 3).astype(np.int32)
     packed, inverse = np.unique((pixels[:, 0] << 16) | (pixels[:, 1] << 8) | pixels[:, 2], return_inverse=True)
@@ -589,10 +613,10 @@ def _loop_trace(k: int, loop: SceneLoop):
     import plotly.graph_objects as go
 
     closed = np.vstack([loop.points, loop.points[:1]])
-    colour = BEST_COLOUR if k == 0 else LOOP_COLOURS[(k - 1) % len(LOOP_COLOURS)]
+    faded = k > 0 and not loop.feasible  # plotly's 3-D lines have no dashes: thinner and see-through
     return go.Scatter3d(x=_r(closed[:, 0]), y=_r(closed[:, 1]), z=_r(closed[:, 2]), mode="lines",
-                        name=loop_label(k, loop), line=dict(color=colour, width=12 if k == 0 else 5),
-                        hoverinfo="name")
+                        name=loop_label(k, loop), line=dict(color=loop_colour(k), width=12 if k == 0 else 3 if faded else 5),
+                        opacity=INFEASIBLE_ALPHA if faded else 1.0, hoverinfo="name")
 
 
 def _frame_trace(k: int, loop: SceneLoop, length: float, radius: float):
