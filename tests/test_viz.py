@@ -265,3 +265,22 @@ def test_the_legend_names_the_offset_the_surface_is_drawn_at():
     assert label(None) == label(0.0125) == "offset surface S_r (r = 12.5 mm)"
     assert label(0.0145) == "offset surface at 14.5 mm (r and the scan's extra clearance)"
     assert label(0.0025) == "offset surface at 2.5 mm (surface-loop baseline)"
+
+
+def test_the_table_is_drawn_where_the_plan_put_it_and_the_view_redraws_it():
+    """A torus on a table 20 mm below its centre: the scene's table square
+    lies in that plane under the torus, the legend names it, and the scene
+    rebuilt from the JSON (cageloop view) has the same table."""
+    import json
+
+    import cageloop
+    from cageloop.view import recorded_table
+
+    plan = cageloop.plan("torus", resolution=30, base_points=100, table_height=-0.02)
+    scene = viz.scene_from_plan(plan)
+    np.testing.assert_allclose(scene.support, [0.0, 0.0, 1.0, -0.02], atol=1e-12)
+    corners, faces = viz.table_mesh(scene)
+    np.testing.assert_allclose(corners[:, 2], -0.02, atol=1e-12)
+    assert faces.shape == (2, 3) and np.allclose(corners.mean(axis=0)[:2], scene.points.mean(axis=0)[:2])
+    assert any("table top" in h.get_label() for h in viz._legend_handles(scene))
+    np.testing.assert_allclose(recorded_table(json.loads(plan.to_json())), scene.support)

@@ -188,10 +188,11 @@ def rebuild_object(doc: dict, plan_path: str):
     source = resolve_source(doc["input"]["source"], plan_path)
     seed, scale = doc["options"]["seed"], float(doc["object"]["scale"])
     stray_noise = noisy_above(float(doc["gripper"]["finger_radius"]))  # the strays plan() dropped
-    surface = load_surface(source, None, SURFACE_SAMPLES, seed, stray_noise)
+    table = recorded_table(doc)
+    surface = load_surface(source, None, SURFACE_SAMPLES, seed, stray_noise, support=table)
     if scale != 1.0:
         extent = float(np.ptp(surface.bounds, axis=0).max())
-        surface = load_surface(source, scale * extent, SURFACE_SAMPLES, seed, stray_noise)
+        surface = load_surface(source, scale * extent, SURFACE_SAMPLES, seed, stray_noise, support=table)
     recorded = np.asarray(doc["object"]["bounds"], float)
     gap = float(np.abs(surface.bounds - recorded).max())
     if gap > 1e-6 + 1e-4 * float(np.ptp(recorded, axis=0).max()):
@@ -199,6 +200,19 @@ def rebuild_object(doc: dict, plan_path: str):
                                  f"{gap * 1000:.3g} mm): has the input changed since the plan was made?")
     surface.source = doc["input"]["source"]
     return surface
+
+
+def recorded_table(doc: dict):
+    """The table the plan was given (``options.table_height`` against its
+    gravity), as :meth:`cageloop.plan.PlanOptions.table` makes it, or None."""
+    from .plan import PlanOptions
+
+    o = doc["options"]
+    if o.get("table_height") is None:
+        return None
+    options = PlanOptions(gravity=tuple(o["gravity"]), table_height=o["table_height"])
+    options.validate()
+    return options.table()
 
 
 def rebuild_offset(doc: dict, surface):
@@ -260,4 +274,4 @@ def scene_from_document(doc: dict, path: str, profile: str | None = None):
                  None if mesh is None else np.asarray(mesh.vertices, float),
                  None if mesh is None else np.asarray(mesh.faces, np.int64),
                  rebuild_offset(doc, surface), bases, loops, hand.finger_radius, hand.finger_length,
-                 field_offset(doc))
+                 field_offset(doc), surface.support)

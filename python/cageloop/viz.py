@@ -34,6 +34,7 @@ HAND_COLOUR = "#5f6368"
 AXIS_COLOURS = ("#e6194b", "#2ca02c", "#1f3fd6")
 AXIS_NAMES = ("Dir1", "Dir2", "n")
 AXIS_MEANINGS = ("loop centre to palm", "along the loop", "loop normal")  # the grasp frame of §V-B
+TABLE_COLOUR = "#7f7f7f"
 CLOUD_COLOUR = "#8a6d3b"  # a cloud's points: darker than the mesh's tone to show over S_r
 #: Colours of the other loops, in rank order.
 LOOP_COLOURS = ("#ff7f0e", "#9467bd", "#e6b800", "#8c564b", "#e377c2", "#7f7f7f", "#ff9896", "#c5b0d5",
@@ -111,6 +112,10 @@ class Scene:
         Offset of the drawn surface (f = level), metres: r, more for a
         scan (:func:`cageloop.plan.extra_scan_clearance`), or less for a
         surface-loop baseline plan; None means r.
+    support : (4,) float or None
+        The table top the object stands on (unit normal against gravity,
+        offset; :attr:`cageloop.load.Surface.support`), drawn as a square
+        under it; None: no table.
     """
 
     title: str
@@ -123,6 +128,7 @@ class Scene:
     r: float
     h: float
     level: float | None = None
+    support: np.ndarray | None = None
 
     @property
     def offset_label(self) -> str:
@@ -220,6 +226,23 @@ def tube(points: np.ndarray, radius: float, closed: bool = False, sides: int = 8
     return verts, faces
 
 
+def table_mesh(scene: "Scene", half: float = 0.6):
+    """The table top as a square (vertices (4, 3), faces (2, 3)) on
+    ``scene.support``, centred under the object, 2·`half` × its size on a
+    side; None without a table."""
+    if scene.support is None:
+        return None
+    n, d = np.asarray(scene.support[:3], float), float(scene.support[3])
+    n = n / np.linalg.norm(n)
+    centre = scene.points.mean(axis=0)
+    centre = centre - (centre @ n - d) * n
+    u = _perpendicular(n)
+    v = np.cross(n, u)
+    a = half * scene.size
+    corners = np.array([centre + a * (su * u + sv * v) for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    return corners, np.array([[0, 1, 2], [0, 2, 3]])
+
+
 def merge_meshes(parts: list):
     """One mesh from [(vertices (v_i, 3), faces (m_i, 3))]: (vertices, faces)."""
     if not parts:
@@ -283,7 +306,8 @@ def scene_from_plan(plan, title: str | None = None) -> Scene:
                  None if mesh is None else np.asarray(mesh.faces, np.int64),
                  level_surface(space.field, space.origin, space.spacing, space.r),
                  np.asarray(doc["base_points"]["points"], float).reshape(-1, 3), scene_loops(doc, plan.gripper),
-                 float(plan.gripper.finger_radius), float(plan.gripper.finger_length), float(space.r))
+                 float(plan.gripper.finger_radius), float(plan.gripper.finger_length), float(space.r),
+                 None if obj.support is None else np.asarray(obj.support, float))
 
 
 def hand_pose(angles: dict, hand, label: str, path: str):
@@ -435,6 +459,8 @@ def _polygons(scene: Scene, towards: np.ndarray, hand: bool) -> tuple:
                 alpha=1.0 if loop.feasible else INFEASIBLE_ALPHA, ambient=0.6)
     if scene.offset is not None:
         add(*decimate(*scene.offset, PNG_MAX_OFFSET_FACES), OFFSET_COLOUR, alpha=0.15, ambient=0.6)
+    if scene.support is not None:
+        add(*table_mesh(scene), TABLE_COLOUR, alpha=0.3, ambient=0.8)
     if not tris:
         return np.zeros((0, 3, 3)), np.zeros((0, 4))
     return np.concatenate(tris), np.concatenate(colours)
@@ -506,6 +532,8 @@ def _legend_handles(scene: Scene) -> list:
     obj = (Patch(color=OBJECT_COLOUR, label="object") if scene.vertices is not None else
            Line2D([], [], color=CLOUD_COLOUR, marker="o", markersize=3, lw=0, label="object (cloud points)"))
     handles = [obj, Patch(color=OFFSET_COLOUR, alpha=0.35, label=scene.offset_label)]
+    if scene.support is not None:
+        handles.append(Patch(color=TABLE_COLOUR, alpha=0.4, label="table top (loops through it get no grasp)"))
     for k, loop in enumerate(scene.loops[:PNG_LOOPS]):
         faded = k > 0 and not loop.feasible
         handles.append(Line2D([], [], color=loop_colour(k), lw=4 if k == 0 else 2, ls="--" if faded else "-",
@@ -648,6 +676,8 @@ def html_figure(scene: Scene):
                               OBJECT_COLOUR, 1.5))
     if scene.offset is not None:
         traces.append(_mesh3d(*scene.offset, scene.offset_label, OFFSET_COLOUR, opacity=0.25))
+    if scene.support is not None:
+        traces.append(_mesh3d(*table_mesh(scene), "table top", TABLE_COLOUR, opacity=0.35))
     traces.append(_points(scene.bases, f"base points ({len(scene.bases)})", "#444444", 2, visible="legendonly"))
     crit = [(k, l) for k, l in enumerate(scene.loops) if l.critical is not None]
     if crit:
