@@ -424,15 +424,19 @@ def print_rows(header: list, rows: list, markdown: bool) -> None:
 
 
 def draw(rows, path: str) -> None:
-    """Fig. 8-like grid: a row per model, a column per input."""
+    """Fig. 8-like grid: a row per model, a column per input; each panel
+    the first seed's cloud (grey), its best loop (red) and the clean mesh's
+    best loop (blue, dashed, on top), in a cube so loops keep their shape."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     models = list(dict.fromkeys(r["model"] for r in rows))
     inputs = list(dict.fromkeys(r["input"] for r in rows if "λ" not in r["input"]))
-    fig = plt.figure(figsize=(2.6 * len(inputs), 2.6 * len(models)))
+    height = 2.6 * len(models) + 0.9  # inches: the rows, the title and the legend
+    fig = plt.figure(figsize=(2.6 * len(inputs), height))
     ref = {r["model"]: r["best"] for r in rows if r["input"] == "mesh"}
     for i, m in enumerate(models):
         for j, label in enumerate(inputs):
@@ -444,21 +448,35 @@ def draw(rows, path: str) -> None:
             pts = np.asarray(row["cloud"])
             pts = pts[np.random.default_rng(0).permutation(len(pts))[:2500]]
             ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=1.5, c="0.3", alpha=0.35, linewidths=0)
-            for loop, colour in ((ref.get(m), "tab:blue"), (row["best"], "tab:red")):
+            for loop, colour, style in ((row["best"], "tab:red", "-"), (ref.get(m), "tab:blue", "--")):
                 if loop is not None:
                     closed = np.vstack([loop, loop[:1]])
-                    ax.plot(closed[:, 0], closed[:, 1], closed[:, 2], color=colour, lw=1.2)
+                    ax.plot(closed[:, 0], closed[:, 1], closed[:, 2], color=colour, ls=style, lw=1.4)
             lo, hi = pts.min(axis=0), pts.max(axis=0)
             c, h = (lo + hi) / 2, (hi - lo).max() / 2
             ax.set_xlim(c[0] - h, c[0] + h), ax.set_ylim(c[1] - h, c[1] + h), ax.set_zlim(c[2] - h, c[2] + h)
+            ax.set_box_aspect((1, 1, 1), zoom=1.25)  # matplotlib's default box is 4:4:3: circles would squash
             up_axis = "z" if m == "torus" else "y"  # the scene's up, see model()
             ax.view_init(elev=20, azim=-60, vertical_axis=up_axis)
-            ax.set_title(f"{m}: {label}\n{row['loops']:.0f} loops (median)", fontsize=7)
-    fig.suptitle("cageloop: best loop on noisy clouds (red) and on the clean mesh (blue), first seed", fontsize=9)
-    fig.tight_layout()
+            ax.set_title(f"{m}: {panel_name(label)}\n{row['loops']:.0f} loops (median of seeds)", fontsize=9)
+    fig.suptitle("cageloop: best loop of each input (first seed) against the clean mesh's", fontsize=11,
+                 y=1 - 0.1 / height)
+    fig.legend(handles=[Line2D([], [], color="tab:red", lw=1.4, label="best loop of the noisy cloud or scan"),
+                        Line2D([], [], color="tab:blue", ls="--", lw=1.4, label="best loop of the clean mesh"),
+                        Line2D([], [], color="0.3", marker="o", markersize=3, lw=0, alpha=0.6,
+                               label="the input's points (2,500 shown)")],
+               loc="lower center", ncol=3, fontsize=9, frameon=False)
+    fig.tight_layout(rect=(0, 0.4 / height, 1, 1 - 0.45 / height))
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     print(f"benchmarks/noise.py: figure written to {path}", file=sys.stderr)
+
+
+def panel_name(label: str) -> str:
+    """'noise 0.01' → 'σ = 0.01 × size'; other input labels as they are."""
+    if label.startswith("noise "):
+        return f"σ = {label.split()[1]} × size"
+    return label
 
 
 #: Finger radius increases (m) tried by --margins.

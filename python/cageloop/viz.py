@@ -694,9 +694,11 @@ def html_figure(scene: Scene):
     fig = go.Figure(traces)
     fig.update_layout(
         title=dict(text=f"{scene.title}<br><sub>{summary(scene)}</sub>", x=0.01),
-        scene=dict(aspectmode="data", xaxis_title="x (m)", yaxis_title="y (m)", zaxis_title="z (m)"),
+        # the plot keeps the left three quarters, the legend the rest: on a narrow window it covered the object
+        scene=dict(aspectmode="data", xaxis_title="x (m)", yaxis_title="y (m)", zaxis_title="z (m)",
+                   domain=dict(x=[0.0, 0.74], y=[0.0, 1.0])),
         legend=dict(itemclick="toggle", itemdoubleclick="toggleothers", groupclick="toggleitem",
-                    title=dict(text="click to show / hide")),
+                    title=dict(text="click to show / hide"), x=0.75, xanchor="left", y=1.0),
         margin=dict(l=0, r=0, t=60, b=0), paper_bgcolor="white", template="plotly_white")
     return fig
 
