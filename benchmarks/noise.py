@@ -96,8 +96,9 @@ the column head gives the median noise the planner estimated at that σ),
 the smallest clearance of any loop of any seed from the true torus (mm)
 and r − one voxel.
 
-The figure shows each run's cloud (grey) with its best loop (red) and the
-clean mesh's best loop (blue). Progress goes to stderr, the table to stdout.
+The figure shows the first seed's cloud of each run (grey) with its best
+loop (red) and the clean mesh's best loop (blue, dashed), each panel in a
+cube of the cloud's extent. Progress goes to stderr, the table to stdout.
 ``--smoothing`` repeats the cloud runs with RBF smoothing λ (metres, see
 :func:`cageloop.offset.solve_rbf`) to measure its effect.
 ``--check-from-resampled`` plans every run (any of the tables) with
