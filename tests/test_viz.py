@@ -284,3 +284,22 @@ def test_the_table_is_drawn_where_the_plan_put_it_and_the_view_redraws_it():
     assert faces.shape == (2, 3) and np.allclose(corners.mean(axis=0)[:2], scene.points.mean(axis=0)[:2])
     assert any("table top" in h.get_label() for h in viz._legend_handles(scene))
     np.testing.assert_allclose(recorded_table(json.loads(plan.to_json())), scene.support)
+
+
+def test_the_panels_share_one_scale_and_the_bar_is_a_round_length():
+    """Two panels drawing 0.1 m and 0.3 m wide things get the same metres
+    per pixel in x and in y; the bar is 1, 2 or 5 × 10^k m near a fifth of
+    the width."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, 4))
+    axes = [fig.add_subplot(1, 2, i + 1) for i in range(2)]
+    fig.subplots_adjust(left=0.0, right=1.0, top=1.0, bottom=0.0, wspace=0.0)
+    width = viz._share_scale(axes, [np.array([[0.0, 0.0], [0.1, 0.05]]), np.array([[1.0, 1.0], [1.3, 1.02]])])
+    for ax in axes:
+        box = ax.get_position()
+        per_px_x = np.ptp(ax.get_xlim()) / (box.width * 10)
+        per_px_y = np.ptp(ax.get_ylim()) / (box.height * 4)
+        assert per_px_x == pytest.approx(per_px_y) and np.ptp(ax.get_xlim()) == pytest.approx(width)
+    assert width == pytest.approx(0.3 * 1.06)
+    assert [viz.scale_bar_length(w) for w in (0.3, 0.5, 1.2, 0.012)] == [0.05, 0.1, 0.2, 0.002]

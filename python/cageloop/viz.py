@@ -466,10 +466,11 @@ def _polygons(scene: Scene, towards: np.ndarray, hand: bool) -> tuple:
     return np.concatenate(tris), np.concatenate(colours)
 
 
-def _draw_view(ax, scene: Scene, label: str, towards: np.ndarray, hand: bool, up=None) -> None:
+def _draw_view(ax, scene: Scene, label: str, towards: np.ndarray, hand: bool, up=None) -> np.ndarray:
     """One panel, orthographic: triangles of the object, S_r, loops and hand
-    drawn far to near (painter's algorithm); cloud points below them; the
-    critical point and, in hand views, the frame arrows on top."""
+    drawn far to near (painter's algorithm); a cloud's points over them; the
+    critical point and, in hand views, the frame arrows on top. Returns the
+    drawing's screen points (n, 2), metres, for :func:`_share_scale`."""
     from matplotlib.collections import PolyCollection
 
     from matplotlib import patheffects
@@ -509,17 +510,46 @@ def _draw_view(ax, scene: Scene, label: str, towards: np.ndarray, hand: bool, up
             ax.text(*(b + 0.18 * (b - a)), AXIS_NAMES[k], color=AXIS_COLOURS[k], fontsize=10,
                     fontweight="bold", zorder=6, ha="center", va="center", path_effects=outline)
             extent.append(np.array([b + 0.3 * (b - a)]))
-    _fit(ax, np.vstack(extent))
-    ax.set_title(label, fontsize=10)
-
-
-def _fit(ax, points: np.ndarray, margin: float = 0.03) -> None:
-    """Equal-aspect view round 2-D points (n, 2) with a relative margin."""
-    ax.update_datalim(points)
-    ax.margins(margin)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.autoscale_view()
     ax.set_axis_off()
+    ax.set_title(label, fontsize=10)
+    return np.vstack(extent)
+
+
+def _share_scale(axes: list, extents: list, margin: float = 0.03) -> float:
+    """Give every panel the same metres per pixel: each is centred on its
+    own drawing (screen points (n, 2), metres, of `extents`) and spans the
+    largest width and height of them all, plus a relative margin, widened
+    to the panel's shape so that x and y have one scale. Call after the
+    figure's layout is set. Returns the panels' width, metres."""
+    lo = [e.min(axis=0) for e in extents]
+    hi = [e.max(axis=0) for e in extents]
+    span = (1 + 2 * margin) * np.max([h - l for l, h in zip(lo, hi)], axis=0)
+    fig = axes[0].figure
+    box = axes[0].get_position()
+    shape = (box.height * fig.get_figheight()) / (box.width * fig.get_figwidth())  # panel height over width
+    span = np.array([max(span[0], span[1] / shape), max(span[1], span[0] * shape)])
+    for ax, l, h in zip(axes, lo, hi):
+        centre = (l + h) / 2
+        ax.set_xlim(centre[0] - span[0] / 2, centre[0] + span[0] / 2)
+        ax.set_ylim(centre[1] - span[1] / 2, centre[1] + span[1] / 2)
+    return float(span[0])
+
+
+def scale_bar_length(width: float) -> float:
+    """A round length (1, 2 or 5 × a power of ten metres) near a fifth of
+    `width` (metres), for the scale bar."""
+    target = width / 5
+    power = 10.0 ** math.floor(math.log10(target))
+    return max(m * power for m in (1, 2, 5) if m * power <= target)
+
+
+def _draw_scale_bar(ax, length: float) -> None:
+    """A bar of `length` metres at the panel's lower left, labelled in mm or cm."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    x, y = x0 + 0.04 * (x1 - x0), y0 + 0.05 * (y1 - y0)
+    ax.plot([x, x + length], [y, y], color="k", lw=2.5, solid_capstyle="butt", zorder=7)
+    text = f"{1000 * length:g} mm" if length < 0.01 else f"{100 * length:g} cm"
+    ax.text(x + length / 2, y + 0.015 * (y1 - y0), text, ha="center", va="bottom", fontsize=9, zorder=7)
 
 
 def _legend_handles(scene: Scene) -> list:
@@ -566,12 +596,15 @@ def render_png(scene: Scene, width: float = 15.0, height: float = 6.0, dpi: int 
 
     fig = Figure(figsize=(width, height), dpi=dpi, facecolor="white")
     views = figure_views(scene)
-    for i, (label, towards, hand, up) in enumerate(views):
-        _draw_view(fig.add_subplot(1, len(views), i + 1), scene, label, towards, hand, up)
+    axes = [fig.add_subplot(1, len(views), i + 1) for i in range(len(views))]
+    extents = [_draw_view(ax, scene, label, towards, hand, up)
+               for ax, (label, towards, hand, up) in zip(axes, views)]
+    fig.subplots_adjust(left=0.01, right=0.99, top=0.86, bottom=0.2, wspace=0.04)
+    width_m = _share_scale(axes, extents)  # one scale for all panels, shown by the bar in the first
+    _draw_scale_bar(axes[0], scale_bar_length(width_m))
     fig.suptitle(f"{scene.title}\n{summary(scene)}", fontsize=11, y=0.985)
     fig.legend(handles=_legend_handles(scene), loc="lower center", ncol=4, fontsize=8.5, frameon=False,
                columnspacing=1.2, handlelength=2.2)
-    fig.subplots_adjust(left=0.01, right=0.99, top=0.86, bottom=0.2, wspace=0.04)
     out = io.BytesIO()
     fig.savefig(out, format="png", dpi=dpi, metadata={"Software": None})
     return _quantize(out.getvalue())
