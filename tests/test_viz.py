@@ -283,6 +283,7 @@ def test_the_table_is_drawn_where_the_plan_put_it_and_the_view_redraws_it():
     np.testing.assert_allclose(corners[:, 2], -0.02, atol=1e-12)
     assert faces.shape == (2, 3) and np.allclose(corners.mean(axis=0)[:2], scene.points.mean(axis=0)[:2])
     assert any("table top" in h.get_label() for h in viz._legend_handles(scene))
+    np.testing.assert_allclose(scene.gravity, [0.0, 0.0, -1.0])  # drawn as "g" in every panel
     np.testing.assert_allclose(recorded_table(json.loads(plan.to_json())), scene.support)
 
 

@@ -274,4 +274,4 @@ def scene_from_document(doc: dict, path: str, profile: str | None = None):
                  None if mesh is None else np.asarray(mesh.vertices, float),
                  None if mesh is None else np.asarray(mesh.faces, np.int64),
                  rebuild_offset(doc, surface), bases, loops, hand.finger_radius, hand.finger_length,
-                 field_offset(doc), surface.support)
+                 field_offset(doc), surface.support, np.asarray(doc["options"]["gravity"], float))

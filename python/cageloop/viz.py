@@ -116,6 +116,9 @@ class Scene:
         The table top the object stands on (unit normal against gravity,
         offset; :attr:`cageloop.load.Surface.support`), drawn as a square
         under it; None: no table.
+    gravity : (3,) float or None
+        The plan's gravity direction (its ranking's down), drawn as an
+        arrow "g" in each panel; None: not drawn.
     """
 
     title: str
@@ -129,6 +132,7 @@ class Scene:
     h: float
     level: float | None = None
     support: np.ndarray | None = None
+    gravity: np.ndarray | None = None
 
     @property
     def offset_label(self) -> str:
@@ -307,7 +311,8 @@ def scene_from_plan(plan, title: str | None = None) -> Scene:
                  level_surface(space.field, space.origin, space.spacing, space.r),
                  np.asarray(doc["base_points"]["points"], float).reshape(-1, 3), scene_loops(doc, plan.gripper),
                  float(plan.gripper.finger_radius), float(plan.gripper.finger_length), float(space.r),
-                 None if obj.support is None else np.asarray(obj.support, float))
+                 None if obj.support is None else np.asarray(obj.support, float),
+                 np.asarray(plan.options.gravity, float))
 
 
 def hand_pose(angles: dict, hand, label: str, path: str):
@@ -535,6 +540,27 @@ def _share_scale(axes: list, extents: list, margin: float = 0.03) -> float:
     return float(span[0])
 
 
+def _draw_gravity(ax, rot: np.ndarray, gravity: np.ndarray) -> None:
+    """An arrow "g" at the panel's upper right along gravity (3,) as the
+    camera `rot` (3, 3) sees it; a dot in a ring (towards the viewer) or a
+    cross in one (away) when it points along the view."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    size = 0.1 * (y1 - y0)
+    g = np.asarray(gravity, float) / np.linalg.norm(gravity)
+    at = np.array([x1 - 0.06 * (x1 - x0), y1 - 0.1 * (y1 - y0)])
+    d = rot[:2] @ g
+    if np.linalg.norm(d) < 0.3:
+        ax.scatter(*at, s=110, facecolors="white", edgecolors="k", linewidths=1.5, zorder=7)
+        ax.scatter(*at, s=18 if g @ rot[2] > 0 else 60, c="k", marker="o" if g @ rot[2] > 0 else "x", zorder=8)
+        ax.text(at[0] - 0.03 * (x1 - x0), at[1], "g", ha="right", va="center", fontsize=10, zorder=8)
+        return
+    tail = at - 0.5 * size * d / np.linalg.norm(d)
+    tip = tail + size * d
+    ax.annotate("", xy=tip, xytext=tail, zorder=7,
+                arrowprops=dict(arrowstyle="-|>", color="k", lw=1.5, mutation_scale=12, shrinkA=0, shrinkB=0))
+    ax.text(tail[0] - 0.02 * (x1 - x0), tail[1], "g", ha="right", va="center", fontsize=10, zorder=8)
+
+
 def scale_bar_length(width: float) -> float:
     """A round length (1, 2 or 5 × a power of ten metres) near a fifth of
     `width` (metres), for the scale bar."""
@@ -599,9 +625,13 @@ def render_png(scene: Scene, width: float = 15.0, height: float = 6.0, dpi: int 
     axes = [fig.add_subplot(1, len(views), i + 1) for i in range(len(views))]
     extents = [_draw_view(ax, scene, label, towards, hand, up)
                for ax, (label, towards, hand, up) in zip(axes, views)]
+    rotations = [camera(towards, up) for _, towards, _, up in views]
     fig.subplots_adjust(left=0.01, right=0.99, top=0.86, bottom=0.2, wspace=0.04)
     width_m = _share_scale(axes, extents)  # one scale for all panels, shown by the bar in the first
     _draw_scale_bar(axes[0], scale_bar_length(width_m))
+    if scene.gravity is not None:
+        for ax, rot in zip(axes, rotations):
+            _draw_gravity(ax, rot, scene.gravity)
     fig.suptitle(f"{scene.title}\n{summary(scene)}", fontsize=11, y=0.985)
     fig.legend(handles=_legend_handles(scene), loc="lower center", ncol=4, fontsize=8.5, frameon=False,
                columnspacing=1.2, handlelength=2.2)
