@@ -791,14 +791,23 @@ def check_support(support, name: str = "<cloud>") -> np.ndarray | None:
     non-zero normal."""
     if support is None:
         return None
-    try:
-        plane = np.asarray(support, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        plane = np.zeros(0)
-    if plane.shape != (4,) or not np.isfinite(plane).all() or np.linalg.norm(plane[:3]) < 1e-12:
+    plane = plane_array(support)
+    if plane is None:
         raise CageloopInputError(
             f"invalid cloud '{name}': its support plane must be a non-zero normal and an offset, four finite numbers")
     return plane / np.linalg.norm(plane[:3])
+
+
+def plane_array(plane) -> np.ndarray | None:
+    """`plane` as a (4,) float array [normal, offset] when it is four finite
+    numbers with a non-zero normal, else None (for the caller's message)."""
+    try:
+        array = np.asarray(plane, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    if array.shape != (4,) or not np.isfinite(array).all() or np.linalg.norm(array[:3]) < 1e-12:
+        return None
+    return array
 
 
 # ---------------------------------------------------------------- the table

@@ -34,3 +34,14 @@ def is_whole_number(value, low: int, high: int) -> bool:
     """Whether `value` is an int or numpy integer (not a bool) from `low`
     to `high`: what every count, seed and size in cells is checked for."""
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool) and low <= value <= high
+
+
+#: The largest seed any stage takes (numpy's generators take 64-bit seeds).
+MAX_SEED = 2**63 - 1
+
+
+def check_seed(seed) -> None:
+    """Raise CageloopInputError unless `seed` is a whole number from 0 to
+    :data:`MAX_SEED`."""
+    if not is_whole_number(seed, 0, MAX_SEED):
+        raise CageloopInputError(f"seed must be a whole number from 0 to {MAX_SEED}, got {seed!r}")

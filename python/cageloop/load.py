@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .errors import CageloopInputError, is_whole_number
+from .errors import CageloopInputError, check_seed, is_whole_number
 
 #: Mesh file types read by load_mesh: extension -> trimesh file type.
 MESH_TYPES = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".off": "off",
@@ -353,11 +353,10 @@ def _scaled_plane(plane, scale: float) -> np.ndarray | None:
     scaled uniformly about the origin by `scale`."""
     if plane is None:
         return None
-    try:
-        plane = np.asarray(plane, dtype=np.float64).reshape(4)
-    except (TypeError, ValueError):
-        plane = None
-    if plane is None or not np.isfinite(plane).all() or np.linalg.norm(plane[:3]) < 1e-12:
+    from .cloud import plane_array
+
+    plane = plane_array(plane)
+    if plane is None:
         raise CageloopInputError("support must be a table's plane: four finite numbers, a normal against gravity "
                                  "and an offset")
     return np.append(plane[:3], plane[3] * scale)
@@ -500,8 +499,7 @@ def _check_sampling(count, seed) -> None:
     a `seed` that is not a whole number ≥ 0."""
     if not is_whole_number(count, 1, 10_000_000):
         raise CageloopInputError(f"count must be a whole number of samples from 1 to 10000000, got {count!r}")
-    if not is_whole_number(seed, 0, 2**63 - 1):
-        raise CageloopInputError(f"seed must be a whole number from 0 to {2**63 - 1}, got {seed!r}")
+    check_seed(seed)
 
 
 def load_surface(source, size: float | None = None, count: int = 20000, seed: int = 0,

@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
 from .cloud import FindTable, undo_shrinkage
-from .errors import CageloopInputError, is_finite_number, is_whole_number
+from .errors import MAX_SEED, CageloopInputError, is_finite_number, is_whole_number
 from .files import compact_json
 from .grasp import ObjectDistance, configure
 from .gripper import Gripper, load_gripper
@@ -112,7 +112,7 @@ class PlanOptions:
 
     def validate(self) -> None:
         checks = (("resolution", 8, 1000), ("base_points", 1, 100000), ("max_loops", 1, 10000),
-                  ("rbf_centres", 20, 20000), ("seed", 0, 2**63 - 1))
+                  ("rbf_centres", 20, 20000), ("seed", 0, MAX_SEED))
         for name, lo, hi in checks:
             v = getattr(self, name)
             if not is_whole_number(v, lo, hi):

@@ -51,15 +51,13 @@ import numpy as np
 import trimesh
 
 from .cloud import Cloud, estimate_normals, fit_plane, neighbourhood_size, orient_toward_viewpoints, plane_range
-from .errors import CageloopInputError, is_finite_number, is_whole_number
+from .errors import CageloopInputError, check_seed, is_finite_number, is_whole_number
 
 #: Image size (pixels) and field of view (degrees) of an Xtion Pro / Kinect v1.
 IMAGE_SIZE = (640, 480)
 FIELD_OF_VIEW = (58.0, 45.0)
 #: Sensor range, metres.
 DEPTH_RANGE = (0.5, 4.0)
-#: The largest seed, as :class:`cageloop.plan.PlanOptions` allows.
-MAX_SEED = 2**63 - 1
 
 
 @dataclass
@@ -479,8 +477,7 @@ def _check_inputs(mesh, sensor, normal_neighbours) -> None:
 
 def _check_options(views, distance, elevation_deg, noise, stride, max_incidence_deg, table=None, seed=0) -> None:
     """Raise CageloopInputError for scan options out of range."""
-    if not is_whole_number(seed, 0, MAX_SEED):
-        raise CageloopInputError(f"seed must be a whole number from 0 to {MAX_SEED}, got {seed!r}")
+    check_seed(seed)
     if not is_whole_number(views, 1, 64):
         raise CageloopInputError(f"views must be a whole number from 1 to 64, got {views!r}")
     if not (is_finite_number(distance) and distance > 0):

@@ -70,6 +70,7 @@ than MAX_SLIP in the hand).
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import os
@@ -96,7 +97,7 @@ import trimesh  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
 from .files import compact_json
-from .errors import CageloopInputError, is_whole_number  # noqa: E402
+from .errors import CageloopInputError, check_seed, is_whole_number  # noqa: E402
 from .gripper import Gripper, HandModel, HandPose, load_gripper  # noqa: E402
 from .sim_scene import ObjectBody, quat_to_rotation, rotation_to_quat, scene_xml, TIMESTEP  # noqa: E402
 
@@ -388,15 +389,14 @@ def check_plan_object(doc: dict, obj: SimObject) -> None:
         return  # a hand-written plan without bounds: nothing to compare
     if not np.isfinite(recorded).all():
         return
-    mesh = obj.mesh.copy()
-    mesh.apply_transform(np.linalg.inv(obj.rest))
-    extent = float(mesh.extents.max())
-    off = float(np.abs(recorded - mesh.bounds).max())
-    if off > PLAN_BOUNDS_TOLERANCE * extent:
+    vertices = trimesh.transform_points(obj.mesh.vertices, np.linalg.inv(obj.rest))  # back to the input frame
+    bounds = np.array([vertices.min(axis=0), vertices.max(axis=0)])
+    off = float(np.abs(recorded - bounds).max())
+    if off > PLAN_BOUNDS_TOLERANCE * float(np.ptp(bounds, axis=0).max()):
         fmt = lambda b: "(" + ", ".join(f"{v:.3f}" for v in b.reshape(-1)) + ")"  # noqa: E731
         raise CageloopInputError(
             f"the plan was made for another object or size: its bounds {fmt(recorded)} m are {1000 * off:.0f} mm "
-            f"from this object's {fmt(mesh.bounds)} m (give the plan's input and the same --size)")
+            f"from this object's {fmt(bounds)} m (give the plan's input and the same --size)")
 
 
 def candidates_from_json(doc: dict, hand: Gripper, transform: np.ndarray, method: str = "cageloop") -> list:
@@ -843,13 +843,10 @@ def _check_simulate_options(method, trials, seed, plan_doc, plan_options: dict) 
         raise CageloopInputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if not is_whole_number(trials, 1, 1000):
         raise CageloopInputError(f"trials must be a whole number from 1 to 1000, got {trials!r}")
-    if not is_whole_number(seed, 0, 2**63 - 1):
-        raise CageloopInputError(f"seed must be a whole number from 0 to {2**63 - 1}, got {seed!r}")
+    check_seed(seed)
     if plan_doc is not None and not isinstance(plan_doc, dict):
         raise CageloopInputError(f"plan_doc must be the plan's JSON document as a dict (json.load of the file), "
                                  f"got {type(plan_doc).__name__}")
-    import inspect
-
     from .plan import plan
 
     unknown = sorted(set(plan_options) - set(inspect.signature(plan).parameters))

@@ -461,7 +461,7 @@ def _polygons(scene: Scene, towards: np.ndarray, hand: bool) -> tuple:
                 add(*hand_mesh(loop, fingers=False), HAND_COLOUR, alpha=0.35, ambient=0.45)
         else:
             add(*tube(loop.points, 0.35 * scene.r, closed=True, sides=6), loop_colour(k),
-                alpha=1.0 if loop.feasible else INFEASIBLE_ALPHA, ambient=0.6)
+                alpha=INFEASIBLE_ALPHA if is_faded(k, loop) else 1.0, ambient=0.6)
     if scene.offset is not None:
         add(*decimate(*scene.offset, PNG_MAX_OFFSET_FACES), OFFSET_COLOUR, alpha=0.15, ambient=0.6)
     if scene.support is not None:
@@ -471,17 +471,16 @@ def _polygons(scene: Scene, towards: np.ndarray, hand: bool) -> tuple:
     return np.concatenate(tris), np.concatenate(colours)
 
 
-def _draw_view(ax, scene: Scene, label: str, towards: np.ndarray, hand: bool, up=None) -> np.ndarray:
-    """One panel, orthographic: triangles of the object, S_r, loops and hand
-    drawn far to near (painter's algorithm); a cloud's points over them; the
-    critical point and, in hand views, the frame arrows on top. Returns the
+def _draw_view(ax, scene: Scene, label: str, rot: np.ndarray, hand: bool) -> np.ndarray:
+    """One panel, orthographic through the camera `rot` (3, 3,
+    :func:`camera`): triangles of the object, S_r, loops and hand drawn far
+    to near (painter's algorithm); a cloud's points over them; the critical
+    point and, in hand views, the frame arrows on top. Returns the
     drawing's screen points (n, 2), metres, for :func:`_share_scale`."""
+    from matplotlib import patheffects
     from matplotlib.collections import PolyCollection
 
-    from matplotlib import patheffects
-
     outline = [patheffects.withStroke(linewidth=3, foreground="white")]  # labels readable over tubes and palm
-    rot = camera(towards, up)
     tris, colours = _polygons(scene, rot[2], hand)
     screen = tris @ rot.T                                  # (m, 3, 3): right, up, depth
     order = np.argsort(screen[:, :, 2].mean(axis=1), kind="stable")
@@ -502,10 +501,8 @@ def _draw_view(ax, scene: Scene, label: str, towards: np.ndarray, hand: bool, up
         length = 0.25 * scene.size
         for k, (tail, tip) in enumerate(arrow_parts(best, length)):
             a, b = tail @ rot[:2].T, tip @ rot[:2].T
-            if np.linalg.norm(b - a) < 0.2 * length:  # pointing at the viewer (or away): a dot in a ring
-                towards = (tip - tail) @ rot[2] > 0
-                ax.scatter(*a, s=110, facecolors="white", edgecolors=AXIS_COLOURS[k], linewidths=2, zorder=5)
-                ax.scatter(*a, s=18 if towards else 60, c=AXIS_COLOURS[k], marker="o" if towards else "x", zorder=6)
+            if np.linalg.norm(b - a) < 0.2 * length:  # pointing at the viewer (or away)
+                _ring_marker(ax, a, (tip - tail) @ rot[2] > 0, AXIS_COLOURS[k], linewidth=2, zorder=5)
                 ax.text(a[0] + 0.06 * length, a[1] - 0.12 * length, AXIS_NAMES[k], color=AXIS_COLOURS[k],
                         fontsize=10, fontweight="bold", zorder=6, ha="left", va="top", path_effects=outline)
                 continue
@@ -550,8 +547,7 @@ def _draw_gravity(ax, rot: np.ndarray, gravity: np.ndarray) -> None:
     at = np.array([x1 - 0.06 * (x1 - x0), y1 - 0.1 * (y1 - y0)])
     d = rot[:2] @ g
     if np.linalg.norm(d) < 0.3:
-        ax.scatter(*at, s=110, facecolors="white", edgecolors="k", linewidths=1.5, zorder=7)
-        ax.scatter(*at, s=18 if g @ rot[2] > 0 else 60, c="k", marker="o" if g @ rot[2] > 0 else "x", zorder=8)
+        _ring_marker(ax, at, g @ rot[2] > 0, "k", linewidth=1.5, zorder=7)
         ax.text(at[0] - 0.03 * (x1 - x0), at[1], "g", ha="right", va="center", fontsize=10, zorder=8)
         return
     tail = at - 0.5 * size * d / np.linalg.norm(d)
@@ -559,6 +555,14 @@ def _draw_gravity(ax, rot: np.ndarray, gravity: np.ndarray) -> None:
     ax.annotate("", xy=tip, xytext=tail, zorder=7,
                 arrowprops=dict(arrowstyle="-|>", color="k", lw=1.5, mutation_scale=12, shrinkA=0, shrinkB=0))
     ax.text(tail[0] - 0.02 * (x1 - x0), tail[1], "g", ha="right", va="center", fontsize=10, zorder=8)
+
+
+def _ring_marker(ax, at: np.ndarray, towards_viewer: bool, colour: str, linewidth: float, zorder: int) -> None:
+    """A direction along the view at screen point `at` (2,): a dot in a ring
+    when it points at the viewer, a cross in one when away."""
+    ax.scatter(*at, s=110, facecolors="white", edgecolors=colour, linewidths=linewidth, zorder=zorder)
+    ax.scatter(*at, s=18 if towards_viewer else 60, c=colour, marker="o" if towards_viewer else "x",
+               zorder=zorder + 1)
 
 
 def scale_bar_length(width: float) -> float:
@@ -591,7 +595,7 @@ def _legend_handles(scene: Scene) -> list:
     if scene.support is not None:
         handles.append(Patch(color=TABLE_COLOUR, alpha=0.4, label="table top (loops through it get no grasp)"))
     for k, loop in enumerate(scene.loops[:PNG_LOOPS]):
-        faded = k > 0 and not loop.feasible
+        faded = is_faded(k, loop)
         handles.append(Line2D([], [], color=loop_colour(k), lw=4 if k == 0 else 2, ls="--" if faded else "-",
                               alpha=INFEASIBLE_ALPHA if faded else 1.0,
                               label=("best " if k == 0 else "") + loop_label(k, loop)))
@@ -612,6 +616,12 @@ def loop_colour(k: int) -> str:
     return BEST_COLOUR if k == 0 else LOOP_COLOURS[(k - 1) % len(LOOP_COLOURS)]
 
 
+def is_faded(k: int, loop: SceneLoop) -> bool:
+    """Whether loop k is drawn faded in both pictures: not the best, and its
+    grasp failed the interference check or it has none."""
+    return k > 0 and not loop.feasible
+
+
 def render_png(scene: Scene, width: float = 15.0, height: float = 6.0, dpi: int = 100) -> bytes:
     """The figure as PNG bytes: three views side by side, legend below.
 
@@ -623,9 +633,9 @@ def render_png(scene: Scene, width: float = 15.0, height: float = 6.0, dpi: int 
     fig = Figure(figsize=(width, height), dpi=dpi, facecolor="white")
     views = figure_views(scene)
     axes = [fig.add_subplot(1, len(views), i + 1) for i in range(len(views))]
-    extents = [_draw_view(ax, scene, label, towards, hand, up)
-               for ax, (label, towards, hand, up) in zip(axes, views)]
     rotations = [camera(towards, up) for _, towards, _, up in views]
+    extents = [_draw_view(ax, scene, label, rot, hand)
+               for ax, rot, (label, _, hand, _) in zip(axes, rotations, views)]
     fig.subplots_adjust(left=0.01, right=0.99, top=0.86, bottom=0.2, wspace=0.04)
     width_m = _share_scale(axes, extents)  # one scale for all panels, shown by the bar in the first
     _draw_scale_bar(axes[0], scale_bar_length(width_m))
@@ -704,7 +714,7 @@ def _loop_trace(k: int, loop: SceneLoop):
     import plotly.graph_objects as go
 
     closed = np.vstack([loop.points, loop.points[:1]])
-    faded = k > 0 and not loop.feasible  # plotly's 3-D lines have no dashes: thinner and see-through
+    faded = is_faded(k, loop)  # plotly's 3-D lines have no dashes: thinner and see-through
     return go.Scatter3d(x=_r(closed[:, 0]), y=_r(closed[:, 1]), z=_r(closed[:, 2]), mode="lines",
                         name=loop_label(k, loop), line=dict(color=loop_colour(k), width=12 if k == 0 else 3 if faded else 5),
                         opacity=INFEASIBLE_ALPHA if faded else 1.0, hoverinfo="name")
