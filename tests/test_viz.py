@@ -304,3 +304,73 @@ def test_the_panels_share_one_scale_and_the_bar_is_a_round_length():
         assert per_px_x == pytest.approx(per_px_y) and np.ptp(ax.get_xlim()) == pytest.approx(width)
     assert width == pytest.approx(0.3 * 1.06)
     assert [viz.scale_bar_length(w) for w in (0.3, 0.5, 1.2, 0.012)] == [0.05, 0.1, 0.2, 0.002]
+
+
+# ---------------------------------------------------------------- figure helpers: palm, depth, faces
+
+
+def test_palm_rims_are_circles_of_the_palm_radius_a_thickness_apart():
+    axis = np.array([0.0, 0.6, 0.8])
+    loop = viz.SceneLoop(points=np.zeros((4, 3)), length=0.0, palm=(np.array([0.1, 0.0, 0.2]), axis, 0.04, 0.015))
+    face, back = viz.palm_rims(loop, samples=36)
+    assert face.shape == back.shape == (36, 3)
+    assert np.allclose(np.linalg.norm(face - [0.1, 0.0, 0.2], axis=1), 0.04)
+    assert np.allclose((face - [0.1, 0.0, 0.2]) @ axis, 0.0)       # the rim lies in the palm's face
+    assert np.allclose(back - face, 0.015 * axis)                  # the back rim, one thickness behind
+    assert viz.palm_rims(viz.SceneLoop(points=np.zeros((4, 3)), length=0.0)) is None
+
+
+def test_covered_finds_the_triangle_over_a_point_whichever_way_it_winds():
+    tri = np.array([[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]])
+    assert viz._covered(tri, np.array([0.2, 0.2]))
+    assert viz._covered(tri[:, ::-1], np.array([0.2, 0.2]))         # clockwise
+    assert not viz._covered(tri, np.array([0.6, 0.6]))              # beyond the hypotenuse
+    assert not viz._covered(np.zeros((0, 3, 2)), np.array([0.0, 0.0]))
+
+
+def test_long_faces_are_split_to_the_edge_limit_with_the_area_kept():
+    import trimesh
+
+    wall = trimesh.creation.box([0.01, 0.1, 0.1])                  # twelve faces, edges up to 0.14 m
+    vertices, faces = viz.split_long_faces(wall.vertices, wall.faces, 0.02)
+    split = trimesh.Trimesh(vertices, faces, process=False)
+    assert split.edges_unique_length.max() <= 0.02 + 1e-12
+    assert split.area == pytest.approx(wall.area, rel=1e-12)
+    assert len(faces) > 10 * len(wall.faces)
+
+
+def test_a_saddle_behind_the_object_is_drawn_as_a_grey_ghost_on_top():
+    """A sphere's far side hides a saddle behind it (the ghost colour is
+    drawn), and the same saddle in front of it is black, with no ghost."""
+    import trimesh
+
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.05)
+    ring = np.stack([0.08 * np.cos(t := np.linspace(0, 2 * np.pi, 64, endpoint=False)), 0.08 * np.sin(t),
+                     np.zeros(64)], axis=1)
+
+    def ghost_markers(depth):
+        loop = viz.SceneLoop(points=ring, length=0.5, critical=np.array([0.0, 0.0, depth]))
+        scene = viz.Scene(title="ball", points=ball.vertices, vertices=ball.vertices, faces=ball.faces,
+                          offset=None, bases=np.zeros((0, 3)), loops=[loop], r=0.005, h=0.1)
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(4, 4), dpi=100)
+        ax = fig.add_subplot(1, 1, 1)
+        extent = viz._draw_view(ax, scene, "", viz.camera(np.array([0.0, 0.0, 1.0])), hand=False)
+        ax.set_xlim(extent[:, 0].min(), extent[:, 0].max())
+        ax.set_ylim(extent[:, 1].min(), extent[:, 1].max())
+        markers = [c for c in ax.collections if len(c.get_offsets()) == 1 and len(c.get_edgecolor())]
+        return sum(np.allclose(c.get_edgecolor()[0][:3], viz._rgba(viz.GHOST_COLOUR)[:3]) for c in markers)  # "x": unfilled
+
+    assert ghost_markers(-0.07) == 1        # behind the ball, seen from +z
+    assert ghost_markers(+0.07) == 0        # in front of it
+
+
+def test_world_axis_labels_that_would_overlap_are_pushed_apart_across_their_arrows():
+    left = np.array([-1.0, 0.0])
+    labels = {"x": (np.array([0.0, 0.0]), left), "y": (np.array([0.01, 0.0]), left),
+              "z": (np.array([1.0, 1.0]), np.array([0.0, 1.0]))}
+    spread = viz._spread_labels(labels, gap=0.1)
+    assert np.linalg.norm(spread["x"][0] - spread["y"][0]) >= 0.1
+    assert abs(spread["x"][0][0] - spread["y"][0][0]) == pytest.approx(0.01)   # moved across, not along
+    assert np.array_equal(spread["z"][0], labels["z"][0])                       # far ones stay

@@ -2,8 +2,11 @@
 
 :func:`render_png` draws the object, the offset surface S_r (translucent),
 the loops (the best one thick, as a tube of the finger radius r), the hand
-of the best grasp and its frame (arrows Dir1, Dir2, n at the origin o) from
-three views, like the paper's Fig. 5; matplotlib, Agg, no display.
+of the best grasp (fingers translucent, the palm as an outline) and its
+frame (arrows Dir1, Dir2, n at the origin o) from three views, like the
+paper's Fig. 5, on one scale, with gravity and the world axes in each
+panel; painter's algorithm (long faces split so that their depth order
+holds, the critical point drawn at its depth); matplotlib, Agg, no display.
 :func:`render_html` writes one self-contained plotly page (plotly.js
 inline, nothing fetched when it is viewed) in which each item is a legend
 entry that a click shows or hides.
@@ -35,6 +38,8 @@ AXIS_COLOURS = ("#e6194b", "#2ca02c", "#1f3fd6")
 AXIS_NAMES = ("Dir1", "Dir2", "n")
 AXIS_MEANINGS = ("loop centre to palm", "along the loop", "loop normal")  # the grasp frame of §V-B
 TABLE_COLOUR = "#7f7f7f"
+GHOST_COLOUR = "#9e9e9e"  # the critical point where the object hides it
+WORLD_AXIS_COLOUR = "#333333"  # the world's x, y, z: not the frame's red, green, blue
 CLOUD_COLOUR = "#8a6d3b"  # a cloud's points: darker than the mesh's tone to show over S_r
 #: Colours of the other loops, in rank order.
 LOOP_COLOURS = ("#ff7f0e", "#9467bd", "#e6b800", "#8c564b", "#e377c2", "#7f7f7f", "#ff9896", "#c5b0d5",
@@ -44,6 +49,7 @@ INFEASIBLE_ALPHA = 0.4
 
 PNG_MAX_FACES = 6000      # object faces in the figure (vertex-clustered above)
 PNG_MAX_OFFSET_FACES = 5000
+PNG_MAX_EDGE = 0.06       # longest object edge in the figure, a fraction of the size (split_long_faces)
 HTML_MAX_FACES = 60000
 PNG_LOOPS = 5             # best loops drawn in the figure
 
@@ -176,6 +182,19 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, max_faces: int):
     return v, f
 
 
+def split_long_faces(vertices: np.ndarray, faces: np.ndarray, max_edge: float):
+    """Faces (m, 3) split until no edge is longer than `max_edge` metres
+    (trimesh's subdivision): the painter's sort orders faces by their mean
+    depth, which long faces (a mug's walls are single faces the height of
+    the mug) get wrong, drawing a far wall in stripes over a near one.
+    Returns (vertices (v', 3), faces (m', 3))."""
+    import trimesh
+
+    if len(faces) == 0:
+        return vertices, faces
+    return trimesh.remesh.subdivide_to_size(vertices, faces, max_edge)
+
+
 def _cluster(vertices, faces, lo, cell):
     """One vertex-clustering pass with cubic cells of edge `cell` (metres)."""
     keys = np.floor((vertices - lo) / cell).astype(np.int64)
@@ -265,6 +284,20 @@ def hand_mesh(loop: SceneLoop, sides: int = 10, fingers: bool = True, palm: bool
         axis = np.asarray(axis, float)
         parts.append(tube(np.array([centre, centre + thick * axis]), radius, sides=2 * sides))
     return merge_meshes(parts)
+
+
+def palm_rims(loop: SceneLoop, samples: int = 48):
+    """The palm cylinder's two rim circles, each (samples, 3) metres: at the
+    face the fingers stand on and `thick` behind it; None without a palm."""
+    if loop.palm is None:
+        return None
+    centre, axis, radius, thick = loop.palm
+    centre, axis = np.asarray(centre, float), np.asarray(axis, float)
+    u = _perpendicular(axis)
+    v = np.cross(axis, u)
+    a = 2 * np.pi * np.arange(samples) / samples
+    ring = radius * (np.cos(a)[:, None] * u + np.sin(a)[:, None] * v)
+    return centre + ring, centre + thick * axis + ring
 
 
 def arrow_parts(loop: SceneLoop, length: float):
@@ -450,15 +483,15 @@ def _polygons(scene: Scene, towards: np.ndarray, hand: bool) -> tuple:
         colours.append(rgba)
 
     if scene.vertices is not None:
-        add(*decimate(scene.vertices, scene.faces, PNG_MAX_FACES), OBJECT_COLOUR)
+        add(*split_long_faces(*decimate(scene.vertices, scene.faces, PNG_MAX_FACES), PNG_MAX_EDGE * scene.size),
+            OBJECT_COLOUR)
     for k in range(min(len(scene.loops), 1 if hand else PNG_LOOPS)):  # hand views: the best loop only
         loop = scene.loops[k]
         if k == 0:
             # thinner inside the hand's fingers, which follow it
             add(*tube(loop.points, (0.6 if hand else 1.0) * scene.r, closed=True, sides=8), BEST_COLOUR, ambient=0.5)
             if hand:
-                add(*hand_mesh(loop, palm=False), HAND_COLOUR, alpha=0.6, ambient=0.45)
-                add(*hand_mesh(loop, fingers=False), HAND_COLOUR, alpha=0.35, ambient=0.45)
+                add(*hand_mesh(loop, palm=False), HAND_COLOUR, alpha=0.6, ambient=0.45)  # the palm: _draw_palm
         else:
             add(*tube(loop.points, 0.35 * scene.r, closed=True, sides=6), loop_colour(k),
                 alpha=INFEASIBLE_ALPHA if is_faded(k, loop) else 1.0, ambient=0.6)
@@ -477,10 +510,9 @@ def _draw_view(ax, scene: Scene, label: str, rot: np.ndarray, hand: bool) -> np.
     to near (painter's algorithm); a cloud's points over them; the critical
     point and, in hand views, the frame arrows on top. Returns the
     drawing's screen points (n, 2), metres, for :func:`_share_scale`."""
-    from matplotlib import patheffects
     from matplotlib.collections import PolyCollection
 
-    outline = [patheffects.withStroke(linewidth=3, foreground="white")]  # labels readable over tubes and palm
+    outline = _white_outline()
     tris, colours = _polygons(scene, rot[2], hand)
     screen = tris @ rot.T                                  # (m, 3, 3): right, up, depth
     order = np.argsort(screen[:, :, 2].mean(axis=1), kind="stable")
@@ -491,12 +523,23 @@ def _draw_view(ax, scene: Scene, label: str, rot: np.ndarray, hand: bool) -> np.
         pts = scene.points[:: max(1, len(scene.points) // 6000)] @ rot[:2].T
         ax.scatter(*pts.T, s=2.0, c=CLOUD_COLOUR, zorder=3, linewidths=0)
         extent.append(pts)
-    ax.add_collection(PolyCollection(screen[order, :, :2], facecolors=colours[order], edgecolors=edges[order],
-                                     linewidths=0.25, zorder=2))
     best = scene.loops[0] if scene.loops else None
-    if best is not None and best.critical is not None:
+    has_critical = best is not None and best.critical is not None
+    # the critical point at its depth: faces nearer than it (beyond its own loop's tube) are drawn over it
+    near = (screen[order, :, 2].mean(axis=1) > best.critical @ rot[2] + 1.5 * scene.r if has_critical
+            else np.zeros(len(order), bool))
+    for part, z in ((~near, 2), (near, 4.5)):
+        idx = order[part]
+        ax.add_collection(PolyCollection(screen[idx, :, :2], facecolors=colours[idx], edgecolors=edges[idx],
+                                         linewidths=0.25, zorder=z))
+    if has_critical:
         c = best.critical @ rot[:2].T
         ax.scatter(*c, s=40, c="k", marker="x", zorder=4, linewidths=1.5)
+        opaque = order[near & (colours[order, 3] >= 1)]
+        if _covered(screen[opaque, :, :2], c):  # a ghost on top: a hidden saddle can still be found
+            ax.scatter(*c, s=40, c=GHOST_COLOUR, marker="x", zorder=6, linewidths=1.0)
+    if hand and best is not None and best.palm is not None:
+        extent.append(_draw_palm(ax, best, rot))
     if hand and best is not None:
         length = 0.25 * scene.size
         for k, (tail, tip) in enumerate(arrow_parts(best, length)):
@@ -515,6 +558,84 @@ def _draw_view(ax, scene: Scene, label: str, rot: np.ndarray, hand: bool) -> np.
     ax.set_axis_off()
     ax.set_title(label, fontsize=10)
     return np.vstack(extent)
+
+
+def _covered(triangles: np.ndarray, point: np.ndarray) -> bool:
+    """Whether any of the screen triangles (k, 3, 2) contains `point` (2,)."""
+    if len(triangles) == 0:
+        return False
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+
+    def side(p, q):  # z of (q − p) × (point − p)
+        return (q[:, 0] - p[:, 0]) * (point[1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (point[0] - p[:, 0])
+
+    s1, s2, s3 = side(a, b), side(b, c), side(c, a)
+    inside = ((s1 >= 0) & (s2 >= 0) & (s3 >= 0)) | ((s1 <= 0) & (s2 <= 0) & (s3 <= 0))
+    return bool(inside.any())
+
+
+def _draw_palm(ax, loop: SceneLoop, rot: np.ndarray) -> np.ndarray:
+    """The palm as an outline on top (a solid one hides the loop and object
+    behind it): the silhouette of its cylinder through the camera `rot`
+    (3, 3), faintly filled, and its finger-side rim dashed. Returns the
+    silhouette's screen points (k, 2), metres."""
+    from scipy.spatial import ConvexHull
+
+    face, back = (r @ rot[:2].T for r in palm_rims(loop))
+    both = np.vstack([face, back])
+    hull = both[ConvexHull(both).vertices]
+    ax.fill(*hull.T, facecolor=HAND_COLOUR, alpha=0.08, edgecolor=HAND_COLOUR, lw=1.4, zorder=5.5)
+    ax.plot(*np.vstack([face, face[:1]]).T, color=HAND_COLOUR, lw=1.0, ls="--", zorder=5.5)
+    return hull
+
+
+def _draw_world_axes(ax, rot: np.ndarray) -> None:
+    """The world's x, y, z as the camera `rot` (3, 3) sees them, short dark
+    arrows at the panel's lower right (a ring when one points along the
+    view), so each view can be placed in the object's frame."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    size = 0.07 * (y1 - y0)
+    at = np.array([x1 - 0.1 * (x1 - x0), y0 + 0.12 * (y1 - y0)])
+    outline = _white_outline()
+    labels = {}
+    for k, name in enumerate("xyz"):
+        d = rot[:2, k]
+        if np.linalg.norm(d) < 0.45:  # shorter arrows would hide under the others
+            _ring_marker(ax, at, rot[2, k] > 0, WORLD_AXIS_COLOUR, linewidth=1.2, zorder=7)
+            ax.text(at[0] + 0.015 * (x1 - x0), at[1] - 0.015 * (y1 - y0), name, color=WORLD_AXIS_COLOUR,
+                    fontsize=8, ha="left", va="top", zorder=8, path_effects=outline)
+            continue
+        tip = at + size * d
+        ax.annotate("", xy=tip, xytext=at, zorder=7,
+                    arrowprops=dict(arrowstyle="-|>", color=WORLD_AXIS_COLOUR, lw=1.2, mutation_scale=9,
+                                    shrinkA=0, shrinkB=0))
+        labels[name] = (tip + 0.35 * size * d / np.linalg.norm(d), d / np.linalg.norm(d))
+    for name, (where, d) in _spread_labels(labels, 0.45 * size).items():
+        ax.text(*where, name, color=WORLD_AXIS_COLOUR, fontsize=8, ha="center", va="center", zorder=8,
+                path_effects=outline)
+
+
+def _spread_labels(labels: dict, gap: float) -> dict:
+    """Arrow labels {name: (position (2,), unit direction (2,))} with any
+    two nearer than `gap` pushed apart across their arrows (two world axes
+    can look along nearly the same screen direction)."""
+    out = {name: (np.array(p, float), d) for name, (p, d) in labels.items()}
+    names = list(out)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            (pa, da), (pb, db) = out[a], out[b]
+            if np.linalg.norm(pa - pb) < gap:
+                across = np.array([-(da + db)[1], (da + db)[0]])
+                across /= max(np.linalg.norm(across), 1e-12)
+                out[a], out[b] = (pa + 0.5 * gap * across, da), (pb - 0.5 * gap * across, db)
+    return out
+
+
+def _white_outline() -> list:
+    """Path effects that keep a label readable over tubes and the palm."""
+    from matplotlib import patheffects
+
+    return [patheffects.withStroke(linewidth=3, foreground="white")]
 
 
 def _share_scale(axes: list, extents: list, margin: float = 0.03) -> float:
@@ -546,7 +667,7 @@ def _draw_gravity(ax, rot: np.ndarray, gravity: np.ndarray) -> None:
     g = np.asarray(gravity, float) / np.linalg.norm(gravity)
     at = np.array([x1 - 0.06 * (x1 - x0), y1 - 0.1 * (y1 - y0)])
     d = rot[:2] @ g
-    if np.linalg.norm(d) < 0.3:
+    if np.linalg.norm(d) < 0.45:  # a shorter arrow would not read as a direction
         _ring_marker(ax, at, g @ rot[2] > 0, "k", linewidth=1.5, zorder=7)
         ax.text(at[0] - 0.03 * (x1 - x0), at[1], "g", ha="right", va="center", fontsize=10, zorder=8)
         return
@@ -603,9 +724,12 @@ def _legend_handles(scene: Scene) -> list:
         handles.append(Line2D([], [], lw=0, label=f"({len(scene.loops) - PNG_LOOPS} more in the JSON)"))
     if scene.loops and scene.loops[0].critical is not None:
         handles.append(Line2D([], [], color="k", marker="x", lw=0,
-                              label=f"{scene.loops[0].kind} the best loop was traced from"))
+                              label=f"{scene.loops[0].kind} the best loop was traced from (grey: hidden)"))
     if scene.loops and scene.loops[0].frame is not None:
         handles.append(Patch(color=HAND_COLOUR, alpha=0.45, label="hand, wrapped (best grasp)"))
+        if scene.loops[0].palm is not None:
+            handles.append(Patch(facecolor=_rgba(HAND_COLOUR, 0.08), edgecolor=HAND_COLOUR, lw=1.4,
+                                 label="palm (outline; dashed: finger side)"))
         handles += [Line2D([], [], color=c, lw=2.2, label=f"{n}: {what}")
                     for c, n, what in zip(AXIS_COLOURS, AXIS_NAMES, AXIS_MEANINGS)]
     return handles
@@ -639,8 +763,9 @@ def render_png(scene: Scene, width: float = 15.0, height: float = 6.0, dpi: int 
     fig.subplots_adjust(left=0.01, right=0.99, top=0.86, bottom=0.2, wspace=0.04)
     width_m = _share_scale(axes, extents)  # one scale for all panels, shown by the bar in the first
     _draw_scale_bar(axes[0], scale_bar_length(width_m))
-    if scene.gravity is not None:
-        for ax, rot in zip(axes, rotations):
+    for ax, rot in zip(axes, rotations):
+        _draw_world_axes(ax, rot)
+        if scene.gravity is not None:
             _draw_gravity(ax, rot, scene.gravity)
     fig.suptitle(f"{scene.title}\n{summary(scene)}", fontsize=11, y=0.985)
     fig.legend(handles=_legend_handles(scene), loc="lower center", ncol=4, fontsize=8.5, frameon=False,
@@ -665,7 +790,8 @@ def _quantize(png: bytes) -> bytes:
     from scipy.spatial import cKDTree
 
     image = Image.open(io.BytesIO(png)).convert("RGB")
-    keys = [BEST_COLOUR, HAND_COLOUR, CLOUD_COLOUR, *AXIS_COLOURS, *LOOP_COLOURS, "#000000", "#ffffff"]
+    keys = [BEST_COLOUR, HAND_COLOUR, CLOUD_COLOUR, WORLD_AXIS_COLOUR, GHOST_COLOUR, *AXIS_COLOURS, *LOOP_COLOURS,
+            "#000000", "#ffffff"]
     free = 256 - len(keys)
     adaptive = image.quantize(free, method=median_cut, dither=Image.Dither.NONE)
     palette = np.vstack([np.reshape(adaptive.getpalette()[: 3 * free], (-1, 3)),
