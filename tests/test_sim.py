@@ -251,3 +251,30 @@ def test_a_hand_approaching_turned_lifts_the_mug_by_its_handle():
     for angle in (0.0, 200.0):
         result = sim.run_trial(on_stand, HAND, cand, angle=angle, shift=(-0.01, 0.005))
         assert result.success, result.detail
+
+
+def test_a_grasp_with_a_finger_that_cannot_flex_gives_way_to_one_whose_fingers_all_wrap():
+    """The big pliers of Table I (0.25 m, 0.3 kg, on the benchmark's
+    fixture): from the best loop's widest cone F1 lies beside the palm over
+    the pivot disc and cannot flex without entering it, so the cage rests on
+    F2 and F3 alone (``checks["fingers_open"]``); the grasp kept is the next
+    origin's, where all three wrap, and it holds the pliers in ten lift
+    trials (the idle-finger grasp let them sag 34–35 mm in two of ten)."""
+    import cageloop
+    from cageloop import shapes
+    from cageloop.grasp import configure
+    from cageloop.plan import grasp_checks
+
+    obj = sim.prepare_object(shapes.pliers(), 0.25, mass=0.3, name="big-pliers", stand=(0.02, 0.25))
+    plan = cageloop.plan(obj.mesh.copy(), gripper=HAND, seed=0)
+    best = plan.loops[0]
+    assert best.grasp.feasible and best.grasp.checks["fingers_open"] == []
+    _, distance, cone_samples = grasp_checks(plan.object, plan.space, HAND.finger_radius)
+    widest = configure(best.points, plan.offset, HAND, cone_samples, distance, -np.asarray(plan.options.gravity),
+                       plan.space.spacing, candidates=1)
+    assert widest.feasible and widest.checks["fingers_open"] == ["F1"]
+    assert widest.origin_index != best.grasp.origin_index
+    result = sim.simulate(None, method="cageloop", trials=10, seed=0, obj=obj,
+                          candidates=sim.candidates_from_plan(plan, "cageloop", np.eye(4)))
+    assert result.success_rate == 1.0, result.message
+    assert max(t.displacement_norm for t in result.trials) < sim.MAX_SLIP

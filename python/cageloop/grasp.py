@@ -397,17 +397,30 @@ def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree,
     where only the closing failed (the open hand and palm clear the object)
     with Dir1 turned about n by each of `turns` (degrees), and the first
     feasible configuration is kept (else the widest-cone one of §V-B, with
-    its reasons)."""
+    its reasons). A feasible configuration in which a finger cannot flex
+    from its open angle without entering the object (``checks
+    ["fingers_open"]``: it lies beside the palm on a part that juts out of
+    the loop plane, and the cage rests on the other fingers) gives way to
+    the next origin whose fingers all wrap; it is kept when none does.
+    Measured on the big pliers of benchmarks/grasp_success.py: the widest
+    cone (193°) left F1 open over the pivot disc, and F2 and F3 pinched the
+    neck so near the disc that in two trials of ten F3 pressed on its round
+    flank and the pliers sagged 34–35 mm into the cage; the next origin
+    (190°) wraps all three and holds in 10 of 10 (0.8–4.7 mm)."""
     n = oriented_plane_normal(loop, up)
     axes = cone_axes(loop, f, n, on_surface_tol=0.5 * voxel)
     theta = cone_openings(loop, axes, samples, hand.finger_length)
-    tried = []
+    tried, idle = [], None
     for index in origin_candidates(loop, theta, candidates):
         grasp = configure_at(loop, index, theta[index], hand, distance, up, voxel, clearance_tolerance,
                              penetration_tolerance)
-        if grasp.feasible:
+        if grasp.feasible and not grasp.checks["fingers_open"]:
             return grasp
+        if grasp.feasible and idle is None:
+            idle = grasp  # feasible, but a finger cannot flex at all: kept if no origin does better
         tried.append(grasp)
+    if idle is not None:
+        return idle
     closing_only = [g.origin_index for g in tried if g.checks.get("approach_clear")]
     for turn in turns:
         for index in closing_only:
@@ -470,7 +483,16 @@ def configure_standing_off(loop, index, theta, hand, distance, up, voxel, cleara
                   turn=float(turn))
     check_interference(grasp, model, distance, voxel if clearance_tolerance is None else clearance_tolerance, tol)
     check_enclosure(grasp, model, loop)
+    grasp.checks["fingers_open"] = fingers_open(hand, pre, wrapped)
     return grasp
+
+
+def fingers_open(hand: Gripper, pre: HandPose, wrapped: HandPose) -> list:
+    """Names of the fingers whose wrapped proximal link has not flexed from
+    the pre-grasp: every angle towards the loop entered the object
+    (:func:`close_until_contact` gave up), so the finger takes no part in
+    the cage."""
+    return [f.name for f, a, b in zip(hand.finger_layout, pre.fingers, wrapped.fingers) if b[0] <= a[0]]
 
 
 def finger_penetration(model: HandModel, finger, angles, pose: np.ndarray, distance, spacing=0.005) -> float:
