@@ -753,10 +753,12 @@ def draw_slack(kept: np.ndarray, seeds: int, path: str) -> None:
     sigmas, slacks = 1000 * np.array(SLACK_SIGMAS), 1000 * np.array(SLACKS)
     fig, ax = plt.subplots(figsize=(5.2, 3.6))
     grid_sigma, grid_slack = np.meshgrid(sigmas, slacks)
-    points = ax.scatter(grid_sigma.ravel(), grid_slack.ravel(), c=kept.ravel() / seeds, cmap="RdYlGn", vmin=0,
+    # cividis: ordered and readable with colour-blind vision (red-green maps are not)
+    points = ax.scatter(grid_sigma.ravel(), grid_slack.ravel(), c=kept.ravel() / seeds, cmap="cividis", vmin=0,
                         vmax=1, s=900, marker="s", edgecolors="0.4")
     for (i, j), k in np.ndenumerate(kept):
-        ax.text(sigmas[j], slacks[i], f"{k}/{seeds}", ha="center", va="center", fontsize=8)
+        ax.text(sigmas[j], slacks[i], f"{k}/{seeds}", ha="center", va="center", fontsize=8,
+                color="black" if k / seeds > 0.5 else "white")  # cividis runs dark blue to light yellow
     x = np.array([0.0, sigmas.max() + 1.0])
     ax.plot(x, SLACK_PER_NOISE * x, "k--", lw=1)
     ax.text(0.2, slacks.max() + 1.0, f"dashed: slack = {SLACK_PER_NOISE:g} σ (the warning's rule)", fontsize=7,
