@@ -628,3 +628,14 @@ def test_a_hand_that_cannot_close_from_the_loops_centre_approaches_turned():
     untuned = configure(best.points, plan.offset, plan.gripper, cones, distance, np.array([0.0, 1.0, 0.0]),
                         plan.space.spacing, turns=())
     assert not untuned.feasible and untuned.turn == 0.0
+
+
+def test_scan_summary_counts_the_views_it_used(tmp_path, capsys):
+    """The summary line gives the points of each view, in the singular for
+    one view."""
+    for views, words in ((1, "from 1 view ("), (2, "from 2 views (")):
+        out = tmp_path / f"sphere-{views}.ply"
+        assert main(["scan", "sphere", "--views", str(views), "--out", str(out)]) == 0
+        line = capsys.readouterr().err.strip()
+        counts = line.split(words)[1].split(")")[0].split(", ")
+        assert len(counts) == views and sum(map(int, counts)) == len(read_cloud(out).points), line

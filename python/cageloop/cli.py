@@ -235,7 +235,8 @@ def run_scan(args) -> int:
         counts = ", ".join(str(int((result.view == i).sum())) for i in range(len(result.cameras)))
         table = ", the table's returns kept" if args.keep_table else "" if result.support is None else (
             f", table plane at {result.support[3]:.4f} m along ({', '.join(f'{v:.3f}' for v in result.support[:3])})")
-        print(f"cageloop: {len(result.points)} points from {len(result.cameras)} views ({counts}){table}, "
+        views = f"{len(result.cameras)} view" + ("s" if len(result.cameras) != 1 else "")
+        print(f"cageloop: {len(result.points)} points from {views} ({counts}){table}, "
               f"written to {args.out}", file=sys.stderr)
     return 0
 
