@@ -466,6 +466,42 @@ def test_shared_models_two_view_scans_keep_clearance_from_the_true_mesh(name):
         assert clearance(mesh, loop.points).min() >= need
 
 
+def test_kittens_scan_reports_no_loop_through_a_passage_its_fit_barely_opened():
+    """Kitten's two-view scan at 0.20 m, seed 2, y up, as in
+    benchmarks/noise.py: the fit opens a passage under parts that hid it
+    from both cameras, and the 0.269 m loop through it came 4.5 mm from
+    the true mesh (r − voxel = 7.9 mm). It does not survive 1 mm of
+    growth (plan.SCAN_MIN_SLACK), so it is not reported; every loop that
+    is keeps r − voxel."""
+    mesh = load_mesh(model_path("kitten.obj"), size=0.20).mesh
+    scan = scan_mesh(mesh, views=2, seed=2, up=OBJ_UP, front=OBJ_FRONT)
+    plan = cageloop.plan(scan.to_cloud(), seed=2, gravity=(0.0, -1.0, 0.0))
+    assert plan.loops, plan.message
+    need = plan.gripper.finger_radius - plan.space.spacing
+    for loop in plan.loops:
+        assert clearance(mesh, loop.points).min() >= need, (loop.length, plan.counts["marginal"])
+
+
+def test_loops_that_close_when_the_object_grows_are_dropped_as_marginal():
+    """plan.drop_marginal on a torus whose hole leaves 1.5 mm beside the
+    finger: its loops through the hole survive 1 mm of growth (the fit's
+    hole reads a little wide, a voxel of tightening tolerance) and none
+    survives 4 mm, which closes the hole; meshes are not filtered."""
+    from cageloop.plan import drop_marginal
+
+    r = 0.0125
+    mesh = torus(0.05, 0.05 - (r + 0.0015))
+    plan = cageloop.plan(mesh)
+    t = np.linspace(0.0, 2 * np.pi, 200, endpoint=False)
+    core = np.c_[0.05 * np.cos(t), 0.05 * np.sin(t), np.zeros_like(t)]
+    assert plan.loops and all(round(abs(linking_number(l.points, core))) == 1 for l in plan.loops)
+    assert plan.counts["marginal"] == 0
+    kept, dropped = drop_marginal(plan.loops, plan.object, r, 0.001, plan.options)
+    assert kept == plan.loops and dropped == 0
+    kept, dropped = drop_marginal(plan.loops, plan.object, r, 0.004, plan.options)
+    assert kept == [] and dropped == len(plan.loops)
+
+
 def test_loops_left_in_a_pinch_narrower_than_a_voxel_are_not_reported():
     """The Tweezers' two-view scan, seed 1, y up, as in benchmarks/noise.py:
     one tightened loop between the arms kept vertices 2.7 mm inside S_r

@@ -81,6 +81,17 @@ UNSEEN_REACH = 1.5
 #: first (1, 2, 3, 4 and 6 mm for r = 12.5 mm). A loop's margin is the
 #: largest it survives with every smaller one; the largest caps it.
 MARGIN_STEPS = (0.08, 0.16, 0.24, 0.32, 0.48)
+#: A scan's loop must survive the object grown by this fraction of r beyond
+#: r + the scan's extra clearance (the first of MARGIN_STEPS: 1 mm for
+#: r = 12.5 mm), else it is not reported (``counts["marginal"]``): a passage
+#: that closes at once is one the fit barely opened, and where no camera
+#: looked the fit's guess can open one the object does not have. Measured
+#: on Kitten's two-view scan at 0.20 m, seed 2 (benchmarks/noise.py): a
+#: 0.269 m loop through such a passage, under parts that hid it from both
+#: cameras, came 4.5 mm from the true mesh (r − voxel = 7.9 mm; the nearest
+#: scan point 13 mm away) and did not survive 1 mm of growth, while every
+#: other loop of the scans of six models, seeds 0–8, survives it.
+SCAN_MIN_SLACK = MARGIN_STEPS[0]
 
 
 @dataclass
@@ -385,7 +396,8 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
     extra = 0.0 if surface_mode else extra_scan_clearance(obj, options.scan_clearance)
     if is_very_noisy(obj, hand.finger_radius):
         options.weights = parse_weights(weights, NOISY_CLOUD_WEIGHTS)
-    loops, f, space, bases, search = _search(obj, hand, options, r_loops + extra, surface_mode, prog)
+    slack = SCAN_MIN_SLACK * hand.finger_radius if extra > 0 else 0.0
+    loops, f, space, bases, search = _search(obj, hand, options, r_loops + extra, surface_mode, prog, slack)
     fallback, dropped = [], 0.0
     if not loops and extra > 0 and options.scan_clearance is None:
         dropped, extra = extra, 0.0
@@ -401,11 +413,13 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
 
 
 def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, surface_mode: bool,
-            prog: Progress) -> tuple:
+            prog: Progress, min_slack: float = 0.0) -> tuple:
     """Fit S_r at ``r_loops`` metres, build G_r, trace, rank and configure
-    the loops (and measure their margins when asked): stages 2–9 of one
-    plan. Returns (loops best first, OffsetField, GraspingSpace,
-    BasePoints, the loop search's result)."""
+    the loops, drop those that do not survive the object grown by
+    `min_slack` metres (:func:`drop_marginal`; 0: none dropped), and
+    measure their margins when asked: stages 2–9 of one plan. Returns
+    (loops best first, OffsetField, GraspingSpace, BasePoints, the loop
+    search's result)."""
     with prog.stage("offset surface"):
         f = fit_surface_offset(obj, r_loops, options.rbf_centres, options.seed)
     with prog.stage("grasping space"):
@@ -421,12 +435,30 @@ def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, s
         loops = rank_and_configure(search.loops[: 2 * options.max_loops], obj, f, space, hand, options, prog.update,
                                    bases_used=search.stats.get("bases_used", len(bases.points)), cog=cog)
     loops = loops[: options.max_loops]
+    search.stats["marginal"] = 0
+    if min_slack > 0 and loops:
+        with prog.stage("slack"):
+            loops, search.stats["marginal"] = drop_marginal(loops, obj, r_loops, min_slack, options)
     if options.margins:
         with prog.stage("margins", total=len(MARGIN_STEPS)):
             measure_margins(loops, obj, r_loops, options, prog.update, unit=hand.finger_radius)
         if options.min_margin is not None:
             loops = prefer_margin(loops, options.min_margin)
     return loops, f, space, bases, search
+
+
+def drop_marginal(loops: list, obj: Surface, r: float, slack: float, options: PlanOptions) -> tuple:
+    """The loops (ranked, traced at the offset `r`, metres) that survive the
+    object grown by `slack` metres (f fitted again to the same samples at
+    r + slack; :func:`cageloop.loops.survives`), in their order, and how
+    many did not. All are kept when the grown S_r leaves the grid."""
+    f = fit_surface_offset(obj, r + slack, options.rbf_centres, options.seed)
+    try:
+        space = build_grasping_space(f, obj.bounds, options.resolution)
+    except CageloopInputError:
+        return loops, 0
+    kept = survives(space, loops, slack, LoopParams(), min_loop_length(r))
+    return [l for l, k in zip(loops, kept) if k], int(np.count_nonzero(~kept))
 
 
 def scan_clearance_fallback_warning(extra: float) -> str:
