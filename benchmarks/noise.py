@@ -116,6 +116,7 @@ import argparse
 import contextlib
 import functools
 import importlib
+import json
 import sys
 import time
 from pathlib import Path
@@ -182,6 +183,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--check-from-resampled", action="store_true",
                    help="plan with LoopParams.check_from_resampled (tightening's convergence check of each "
                         "level taken from the loop as resampled for it; off by default, see docs/noise.md)")
+    p.add_argument("--rows", metavar="FILE",
+                   help="also write every run's numbers (one row per model, input and seed, before the medians) "
+                        "to this JSON file, to combine seed sets or count seeds")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2],
                    help="seeds of the samples, noise and plans; every run is repeated for each and the "
                         "table gives medians (default 0 1 2)")
@@ -798,6 +802,14 @@ def main(argv=None) -> int:
         return run(args)
 
 
+def write_rows(rows, path: str) -> None:
+    """The runs' rows as a JSON list, numbers and labels only (no loops or
+    clouds): lengths and distances in metres, Δ over the size."""
+    plain = [{k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in row.items()
+              if k not in ("best", "cloud")} for row in rows]
+    Path(path).write_text(json.dumps(plain, indent=1, allow_nan=True) + "\n")
+
+
 def run(args: argparse.Namespace) -> int:
     """What main does with its parsed options."""
     if args.slack:
@@ -818,8 +830,11 @@ def run(args: argparse.Namespace) -> int:
     rows = []
     for name in args.models:
         for seed in args.seeds:
-            rows += run_model(name, args.levels, args.smoothing, seed, symmetry=not args.no_symmetry,
-                              min_margin=args.min_margin)
+            for row in run_model(name, args.levels, args.smoothing, seed, symmetry=not args.no_symmetry,
+                                 min_margin=args.min_margin):
+                rows.append({**row, "seed": seed})
+    if args.rows:
+        write_rows(rows, args.rows)
     table = aggregate(rows)
     print_table(table, args.markdown)
     if args.figure:

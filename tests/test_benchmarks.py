@@ -130,3 +130,17 @@ def test_tables_name_the_library_versions_they_were_measured_with(noise_bench):
     text = noise_bench.library_versions(("numpy", "no-such-distribution-here"))
     assert text == f"numpy {numpy.__version__}, no-such-distribution-here not installed"
     assert [part.split()[0] for part in noise_bench.library_versions().split(", ")] == list(noise_bench.MEASURED_WITH)
+
+
+def test_rows_are_written_per_seed_without_loops_or_clouds(noise_bench, tmp_path):
+    """--rows: one JSON row per run with its seed; the arrays (best loop,
+    cloud) are left out and numpy floats become plain numbers."""
+    import json
+
+    rows = [{"model": "torus", "input": "mesh", "seed": 3, "d_best": np.float64(0.0125), "loops": 10,
+             "best": np.zeros((5, 3)), "cloud": np.zeros((7, 3)), "length": float("nan")}]
+    path = tmp_path / "rows.json"
+    noise_bench.write_rows(rows, str(path))
+    back = json.loads(path.read_text())
+    assert len(back) == 1 and set(back[0]) == {"model", "input", "seed", "d_best", "loops", "length"}
+    assert back[0]["d_best"] == 0.0125 and back[0]["seed"] == 3 and math.isnan(back[0]["length"])
