@@ -174,6 +174,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--verdicts", action="store_true",
                    help="instead of the noise table, print where each plan's best loop is in the other plans of "
                         "its seed (rank, or dropped by the stability probe) and the probe's shortening")
+    p.add_argument("--perturb", type=float, nargs="+", metavar="RMS",
+                   help="instead of the noise table, plan each clean mesh displaced along its normals by a "
+                        "smooth random field of these RMS amplitudes (metres, e.g. 0.00025 0.0005 0.001) and "
+                        "count the seeds whose best loop stays within 0.05 of the clean mesh's")
     p.add_argument("--min-margin", type=float, metavar="M",
                    help="plan every run with cageloop plan --min-margin M (metres): loops with less margin are "
                         "ranked after the others")
@@ -595,6 +599,55 @@ def print_seed_spread(models, seeds, markdown: bool, symmetry: bool = True) -> N
     print_rows(header, rows, markdown)
 
 
+#: --perturb: correlation length (m) and count of the Gaussian bumps whose
+#: sum displaces a mesh along its vertex normals.
+BUMP_SIGMA = 0.010
+BUMP_COUNT = 400
+
+
+def perturbed(mesh: trimesh.Trimesh, rms: float, seed: int) -> tuple:
+    """A copy of `mesh` with each vertex moved along its normal by a smooth
+    random field: BUMP_COUNT Gaussian bumps (σ = BUMP_SIGMA) centred on
+    surface samples with normal random weights, scaled to an RMS of `rms`
+    metres over the vertices. Returns (mesh, largest displacement in m)."""
+    rng = np.random.default_rng(1000 + seed)
+    centres, _ = trimesh.sample.sample_surface(mesh, BUMP_COUNT, seed=seed)
+    weights = rng.normal(size=len(centres))
+    field = np.zeros(len(mesh.vertices))
+    for c, w in zip(centres, weights):  # one bump at a time: (vertices × bumps) would not fit for big meshes
+        field += w * np.exp(-((mesh.vertices - c) ** 2).sum(axis=1) / (2 * BUMP_SIGMA ** 2))
+    field *= rms / np.sqrt((field ** 2).mean())
+    out = mesh.copy()
+    out.vertices = mesh.vertices + field[:, None] * mesh.vertex_normals
+    return out, float(np.abs(field).max())
+
+
+def print_perturbed(models, amplitudes, seeds, markdown: bool, symmetry: bool = True) -> None:
+    """The --perturb table: per model and RMS displacement (m), in how many
+    seeds the best loop of the perturbed mesh (planned as a mesh with the
+    seed of the clean plan) lies within VERDICT_MATCH of the clean mesh's,
+    and the median Δ best: how stable the clean plan's choice is under
+    changes of the surface far smaller than the noise."""
+    header = ["model"] + [f"RMS {1000 * a:g} mm" for a in amplitudes]
+    rows = []
+    for name in models:
+        mesh, _, up, _ = model(name)
+        size, gravity = float(mesh.extents.max()), tuple(-u for u in up)
+        planes = symmetry_planes(name) if symmetry else ()
+        apart = {a: [] for a in amplitudes}
+        for seed in seeds:
+            ref = cageloop.plan(mesh, seed=seed, gravity=gravity).loops[0].points
+            for a in amplitudes:
+                plan = cageloop.plan(perturbed(mesh, a, seed)[0], seed=seed, gravity=gravity)
+                apart[a].append(loop_apart(name, plan.loops[0].points, ref, planes, size) if plan.loops else np.inf)
+            print(f"{name} (seed {seed}): " + ", ".join(f"{1000 * a:g} mm: {apart[a][-1]:.4f}" for a in amplitudes),
+                  file=sys.stderr, flush=True)
+        cells = [f"{sum(d <= VERDICT_MATCH for d in apart[a])}/{len(seeds)} ({np.median(apart[a]):.3f})"
+                 for a in amplitudes]
+        rows.append([name] + cells)
+    print_rows(header, rows, markdown)
+
+
 #: Loops nearer than this fraction of the size are the same loop (the issue's bound).
 VERDICT_MATCH = 0.05
 
@@ -823,6 +876,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.margins:
         print_margins(args.models, args.markdown, symmetry=not args.no_symmetry)
+        return 0
+    if args.perturb:
+        print_perturbed(args.models, args.perturb, args.seeds, args.markdown, symmetry=not args.no_symmetry)
         return 0
     if args.verdicts:
         print_verdicts(args.models, args.levels, args.seeds, args.markdown, symmetry=not args.no_symmetry)

@@ -144,3 +144,24 @@ def test_rows_are_written_per_seed_without_loops_or_clouds(noise_bench, tmp_path
     back = json.loads(path.read_text())
     assert len(back) == 1 and set(back[0]) == {"model", "input", "seed", "d_best", "loops", "length"}
     assert back[0]["d_best"] == 0.0125 and back[0]["seed"] == 3 and math.isnan(back[0]["length"])
+
+
+def test_perturbed_meshes_move_along_their_normals_by_the_rms_asked(noise_bench):
+    """--perturb's field: the RMS displacement over the vertices is the one
+    asked, each vertex moves along its normal, the same seed gives the same
+    mesh, and the field is smooth (neighbours 2 mm apart on a 50 mm sphere
+    move alike: a tenth of the RMS apart on average, where a field drawn
+    vertex by vertex would put them more than the RMS apart)."""
+    from cageloop.shapes import sphere
+
+    mesh = sphere(0.05)
+    out, largest = noise_bench.perturbed(mesh, 0.0005, seed=3)
+    move = out.vertices - mesh.vertices
+    along = np.einsum("ij,ij->i", move, mesh.vertex_normals)
+    assert np.sqrt((along ** 2).mean()) == pytest.approx(0.0005, rel=1e-9)
+    assert np.allclose(move, along[:, None] * mesh.vertex_normals)
+    assert largest == pytest.approx(np.abs(along).max()) and largest > 0.0005
+    assert np.array_equal(noise_bench.perturbed(mesh, 0.0005, seed=3)[0].vertices, out.vertices)
+    a, b = mesh.edges_unique.T
+    assert np.linalg.norm(mesh.vertices[a] - mesh.vertices[b], axis=1).max() < 0.0025
+    assert np.abs(along[a] - along[b]).mean() < 0.2 * 0.0005
