@@ -89,8 +89,9 @@ MARGIN_STEPS = (0.08, 0.16, 0.24, 0.32, 0.48)
 #: on Kitten's two-view scan at 0.20 m, seed 2 (benchmarks/noise.py): a
 #: 0.269 m loop through such a passage, under parts that hid it from both
 #: cameras, came 4.5 mm from the true mesh (r − voxel = 7.9 mm; the nearest
-#: scan point 13 mm away) and did not survive 1 mm of growth, while every
-#: other loop of the scans of six models, seeds 0–8, survives it.
+#: scan point 13 mm away) and did not survive 1 mm of growth. Of the other
+#: loops of the scans of six models, seeds 0–8, three do not either, each
+#: its plan's loop nearest the true mesh; no best loop changes.
 SCAN_MIN_SLACK = MARGIN_STEPS[0]
 
 
