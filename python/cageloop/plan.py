@@ -448,17 +448,28 @@ def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, s
     return loops, f, space, bases, search
 
 
-def drop_marginal(loops: list, obj: Surface, r: float, slack: float, options: PlanOptions) -> tuple:
-    """The loops (ranked, traced at the offset `r`, metres) that survive the
-    object grown by `slack` metres (f fitted again to the same samples at
-    r + slack; :func:`cageloop.loops.survives`), in their order, and how
-    many did not. All are kept when the grown S_r leaves the grid."""
-    f = fit_surface_offset(obj, r + slack, options.rbf_centres, options.seed)
+def survive_growth(loops: list, obj: Surface, r: float, grown: float, options: PlanOptions) -> np.ndarray | None:
+    """Whether each loop (traced at the offset `r`, metres) is still there
+    when the object grows by `grown` metres: f fitted again to the same
+    samples at r + grown, its grasping space built, and
+    :func:`cageloop.loops.survives` asked. (len(loops),) bool, or None
+    when the grown S_r leaves the grid (nothing to compare)."""
+    f = fit_surface_offset(obj, r + grown, options.rbf_centres, options.seed)
     try:
         space = build_grasping_space(f, obj.bounds, options.resolution)
     except CageloopInputError:
+        return None
+    return survives(space, loops, grown, LoopParams(), min_loop_length(r))
+
+
+def drop_marginal(loops: list, obj: Surface, r: float, slack: float, options: PlanOptions) -> tuple:
+    """The loops (ranked, traced at the offset `r`, metres) that survive the
+    object grown by `slack` metres (:func:`survive_growth`), in their
+    order, and how many did not. All are kept when the grown S_r leaves
+    the grid."""
+    kept = survive_growth(loops, obj, r, slack, options)
+    if kept is None:
         return loops, 0
-    kept = survives(space, loops, slack, LoopParams(), min_loop_length(r))
     return [l for l, k in zip(loops, kept) if k], int(np.count_nonzero(~kept))
 
 
@@ -538,17 +549,13 @@ def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, p
     for loop in loops:
         loop.margin = 0.0
     alive = list(range(len(loops)))
-    params, min_length = LoopParams(), min_loop_length(r)
     for done, step in enumerate(MARGIN_STEPS, start=1):
         if not alive:
             break
         grown = step * (r if unit is None else unit)
-        f = fit_surface_offset(obj, r + grown, options.rbf_centres, options.seed)
-        try:
-            space = build_grasping_space(f, obj.bounds, options.resolution)
-        except CageloopInputError:  # S_r of the grown object off the grid: no larger margin to report
+        kept = survive_growth([loops[i] for i in alive], obj, r, grown, options)
+        if kept is None:  # S_r of the grown object off the grid: no larger margin to report
             break
-        kept = survives(space, [loops[i] for i in alive], grown, params, min_length)
         for i in np.asarray(alive)[kept]:
             loops[i].margin = grown
         alive = [i for i, k in zip(alive, kept) if k]
