@@ -181,6 +181,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--min-margin", type=float, metavar="M",
                    help="plan every run with cageloop plan --min-margin M (metres): loops with less margin are "
                         "ranked after the others")
+    p.add_argument("--clearance", type=float, metavar="M",
+                   help="plan every run, the clean mesh's too, with cageloop plan --clearance M (metres): the "
+                        "loops keep r + M from the fit (docs/noise.md, \"A clearance for every input\")")
     p.add_argument("--free-space", action="store_true",
                    help="fit every scan with cageloop.load.FREE_SPACE (bounds of f where the cameras saw empty "
                         "space; by default only scans that record their table, and these have none: docs/noise.md)")
@@ -309,14 +312,16 @@ def hand_depth_in(mesh: trimesh.Trimesh, plan) -> float:
                                exact_within=np.inf)
 
 
-def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True, min_margin=None) -> list:
-    """All runs of one model; `min_margin` (metres or None) is passed to
-    every plan, the clean mesh's too."""
+def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True, min_margin=None,
+              clearance=None) -> list:
+    """All runs of one model; `min_margin` and `clearance` (metres or
+    None) are passed to every plan, the clean mesh's too."""
     mesh, size, up, front = model(name)
     rows = []
     t = time.perf_counter()
     gravity = tuple(-u for u in up)
-    plan_with = functools.partial(cageloop.plan, seed=seed, gravity=gravity, min_margin=min_margin)
+    plan_with = functools.partial(cageloop.plan, seed=seed, gravity=gravity, min_margin=min_margin,
+                                  clearance=clearance)
     clean = plan_with(mesh)
     planes = symmetry_planes(name) if symmetry else ()
     rows.append(measure(name, "mesh", mesh, clean, clean.loops, mesh.vertices, time.perf_counter() - t, planes))
@@ -887,7 +892,7 @@ def run(args: argparse.Namespace) -> int:
     for name in args.models:
         for seed in args.seeds:
             for row in run_model(name, args.levels, args.smoothing, seed, symmetry=not args.no_symmetry,
-                                 min_margin=args.min_margin):
+                                 min_margin=args.min_margin, clearance=args.clearance):
                 rows.append({**row, "seed": seed})
     if args.rows:
         write_rows(rows, args.rows)

@@ -165,3 +165,35 @@ def test_perturbed_meshes_move_along_their_normals_by_the_rms_asked(noise_bench)
     a, b = mesh.edges_unique.T
     assert np.linalg.norm(mesh.vertices[a] - mesh.vertices[b], axis=1).max() < 0.0025
     assert np.abs(along[a] - along[b]).mean() < 0.2 * 0.0005
+
+
+def test_with_a_clearance_fertilitys_noisy_cloud_keeps_the_clean_meshs_best_loop(noise_bench):
+    """Fertility at 0.20 m, seed 2, the benchmark's cloud at noise 0.01 of
+    the size: at r alone the clean mesh's best loop threads a passage with
+    2–3 mm of slack, which the cloud's fit narrows, and the cloud's best
+    loop was another, 0.19 of the size away (docs/noise.md). With 4 mm of
+    clearance for both plans no loop needs that passage, and the cloud's
+    best loop is within 0.05 of the size of the mesh's (the bound of
+    benchmarks/noise.py). The cloud keeps 4 mm less a quarter of its
+    estimated noise (plan.CLEARANCE_PER_NOISE), and each loop of both plans
+    is at least r plus the clearance used, less one voxel, from the true
+    mesh."""
+    import cageloop
+    from cageloop.cloud import Cloud
+    from conftest import model_path
+
+    model_path("fertility.obj")
+    mesh, _, up, _ = noise_bench.model("fertility")
+    gravity = tuple(-u for u in up)
+    clean = cageloop.plan(mesh, seed=2, gravity=gravity, clearance=0.004)
+    noisy = cageloop.plan(Cloud(noise_bench.noisy_cloud(mesh, 0.01, 2)), seed=2, gravity=gravity, clearance=0.004)
+    size = float(mesh.extents.max())
+    planes = noise_bench.symmetry_planes("fertility")
+    apart = noise_bench.loop_apart("fertility", noisy.loops[0].points, clean.loops[0].points, planes, size)
+    assert apart <= 0.05
+    noise = noisy.object.cloud_info["noise"]
+    assert clean.offset.r == pytest.approx(clean.gripper.finger_radius + 0.004)
+    assert noisy.offset.r == pytest.approx(noisy.gripper.finger_radius + 0.004 - 0.25 * noise)
+    for plan in (clean, noisy):
+        need = plan.offset.r - plan.space.spacing
+        assert min(trimesh.proximity.closest_point(mesh, l.points)[1].min() for l in plan.loops) >= need

@@ -121,6 +121,10 @@ def bad_inputs(tmp):
         ["plan", "torus", "--table-height", "auto"],  # a mesh: no table to find
         ["plan", "torus", "--scan-clearance", "-0.001"],
         ["plan", "torus", "--scan-clearance", "inf"],
+        ["plan", "torus", "--clearance", "-0.001"],
+        ["plan", "torus", "--clearance", "nan"],
+        ["plan", "torus", "--clearance", "1"],  # no loop of at most 4h keeps 1 m
+        ["plan", "torus", "--clearance", "0.002", "--scan-clearance", "0.002"],
         ["plan", "torus", "--out", str(tmp / "no" / "such" / "dir.json")],
         ["plan", str(huge)],
         ["plan", "torus", "--size", "1e9"],

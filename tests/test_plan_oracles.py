@@ -215,3 +215,43 @@ def test_a_hole_far_wider_than_the_finger_gives_the_largest_margin():
     assert math.isnan(cached_plan("torus", gripper="bh8-282").loops[0].margin)
     with pytest.raises(CageloopInputError, match="embedding"):
         cageloop.plan("torus", grasping_space="surface", margins=True)
+
+
+def test_a_clearance_keeps_every_loop_that_much_farther_from_the_mesh():
+    """The benchmark torus (core 50 mm, tube a = 20 mm) with clearance
+    c = 4 mm: the loops are the tube's meridians at the offset r + c, each
+    2π(a + r + c) long (closed form, to the grid's tightening) and at least
+    r + c − one voxel from the exact torus; the plan records c."""
+    c = 0.004
+    plan = cageloop.plan("torus", clearance=c)
+    core = core_circle()
+    assert plan.loops and all(round(abs(linking_number(l.points, core))) == 1 for l in plan.loops)
+    exact = 2 * math.pi * (0.02 + R_BH8 + c)
+    assert np.median([l.length for l in plan.loops]) == pytest.approx(exact, rel=0.02)
+    mesh = torus(0.05, 0.02)
+    nearest = min(float(trimesh.proximity.closest_point(mesh, l.points)[1].min()) for l in plan.loops)
+    assert nearest >= R_BH8 + c - plan.space.spacing
+    d = plan.to_dict()
+    assert d["options"]["clearance"] == c and d["offset"]["r"] == pytest.approx(R_BH8 + c)
+    assert plan.to_dict()["options"]["scan_clearance"] is None
+
+
+def test_a_clearance_wider_than_a_holes_slack_closes_the_hole():
+    """A torus whose hole leaves 2.5 mm beside the finger on each side: at
+    r its best loop threads the hole (links the core circle); with 4 mm of
+    clearance no loop does, and the message names the clearance when no
+    loop is left."""
+    mesh = torus(0.05, 0.05 - (R_BH8 + 0.0025))
+    core = core_circle()
+    assert round(abs(linking_number(cageloop.plan(mesh).loops[0].points, core))) == 1
+    closed = cageloop.plan(mesh, clearance=0.004)
+    assert not any(round(abs(linking_number(l.points, core))) == 1 for l in closed.loops)
+    if not closed.loops:
+        assert "--clearance" in closed.message
+
+
+def test_clearance_and_scan_clearance_are_not_given_together():
+    with pytest.raises(CageloopInputError, match="not both"):
+        cageloop.plan("torus", clearance=0.002, scan_clearance=0.002)
+    with pytest.raises(CageloopInputError, match="embedding"):
+        cageloop.plan("torus", grasping_space="surface", clearance=0.002)

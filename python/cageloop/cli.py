@@ -75,6 +75,10 @@ def add_plan_command(sub) -> None:
                    help="for a scan (a cloud that records its view points): keep the loops M metres farther "
                         "from the fit than r, since the fit guesses what no camera saw (default: 1%% of the "
                         "object's size; 0: none)")
+    p.add_argument("--clearance", type=float, metavar="M",
+                   help="for any input: keep the loops M metres farther from the fit than r, so that no loop "
+                        "needs a passage that noise or a rough reconstruction can close (e.g. 0.004; replaces a "
+                        "scan's default; not with --scan-clearance)")
     p.add_argument("--out", metavar="FILE", help="write the JSON here instead of standard output")
     p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
     p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
@@ -194,7 +198,8 @@ def run_plan(args) -> int:
                   finger_length=args.finger_length, size=args.size, resolution=args.resolution,
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
                   gravity=args.gravity, weights=args.weights, margins=args.margins, min_margin=args.min_margin,
-                  table_height=args.table_height, scan_clearance=args.scan_clearance, progress=not args.quiet)
+                  table_height=args.table_height, scan_clearance=args.scan_clearance,
+                  clearance=args.clearance, progress=not args.quiet)
     text = result.to_json()
     if args.out is not None:
         write_atomically(args.out, text)

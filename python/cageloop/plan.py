@@ -110,6 +110,7 @@ class PlanOptions:
     min_margin: float | None = None
     table_height: float | None = None
     scan_clearance: float | None = None
+    clearance: float | None = None
 
     def to_dict(self) -> dict:
         d = {k: int(getattr(self, k)) for k in ("resolution", "base_points", "seed", "max_loops", "rbf_centres")}
@@ -120,6 +121,7 @@ class PlanOptions:
         h = self.table_height
         d["table_height"] = None if h is None else h if h == "auto" else float(h)
         d["scan_clearance"] = None if self.scan_clearance is None else float(self.scan_clearance)
+        d["clearance"] = None if self.clearance is None else float(self.clearance)
         return d
 
     def validate(self) -> None:
@@ -138,6 +140,11 @@ class PlanOptions:
         c = self.scan_clearance
         if c is not None and not (is_finite_number(c) and c >= 0):
             raise CageloopInputError(f"scan-clearance must be a finite number of metres, 0 or more, got {c!r}")
+        c = self.clearance
+        if c is not None and not (is_finite_number(c) and c >= 0):
+            raise CageloopInputError(f"clearance must be a finite number of metres, 0 or more, got {c!r}")
+        if c is not None and self.scan_clearance is not None:
+            raise CageloopInputError("give clearance (every input) or scan-clearance (scans), not both")
 
     def table(self):
         """The table's plane (4,) in the input frame (unit normal against
@@ -299,7 +306,7 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
          gravity=(0.0, 0.0, -1.0), weights=None, grasping_space: str = "embedding",
          margins: bool = False, min_margin: float | None = None, table_height: float | None = None,
-         scan_clearance: float | None = None, progress: bool = False) -> Plan:
+         scan_clearance: float | None = None, clearance: float | None = None, progress: bool = False) -> Plan:
     """Plan caging loops for an object and a gripper.
 
     Parameters
@@ -368,6 +375,20 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         ``warnings`` (the kettle's scanned handle, 2 mm narrower than the
         true one: docs/noise.md). A given value is kept whatever it leaves.
         Other inputs: none (a warning says so when it is given).
+    clearance : float, optional
+        Metres: keep the loops of any input (mesh, cloud or scan) this
+        much farther than r from the fit, in place of a scan's default;
+        for a cloud, less :data:`CLEARANCE_PER_NOISE` of its estimated
+        noise, which its fit already takes from the passages
+        (:func:`extra_clearance`). Loops that need a passage narrower than
+        the finger plus this are not traced at all, so the plan no longer
+        turns on passages that noise, a reconstruction or a worn finger
+        can take away (0.004, about a third of r, keeps the best loop of
+        the models of ``benchmarks/noise.py`` within 0.05 of the size of
+        the clean mesh's at noise up to 0.03: docs/noise.md, "A clearance
+        for every input"). Kept whatever it leaves. Give it or
+        ``scan_clearance``, not both. None (default): the paper's r
+        (a scan's default clearance aside).
     progress : bool
         Show progress on stderr.
 
@@ -377,16 +398,20 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
     """
     options = PlanOptions(resolution, base_points, seed, max_loops, rbf_centres, gravity,
                           weights if weights is not None else dict(DEFAULT_WEIGHTS),
-                          bool(margins) or min_margin is not None, min_margin, table_height, scan_clearance)
+                          bool(margins) or min_margin is not None, min_margin, table_height, scan_clearance,
+                          clearance)
     options.validate()
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     hand = hand.with_overrides(finger_radius, finger_length)
     check_min_margin(min_margin, hand.finger_radius)
+    check_clearance(options.clearance, hand)
     if grasping_space not in GRASPING_SPACES:
         raise CageloopInputError(f"grasping space must be one of {', '.join(GRASPING_SPACES)}, got {grasping_space!r}")
     surface_mode = grasping_space == "surface"
     if surface_mode and options.margins:
         raise CageloopInputError("margins are measured in the embedding grasping space only")
+    if surface_mode and options.clearance is not None:
+        raise CageloopInputError("clearance applies in the embedding grasping space only")
     r_loops = hand.finger_radius * (SURFACE_OFFSET_FRACTION if surface_mode else 1.0)
     prog = Progress(progress)
     with prog.stage("load"):
@@ -394,13 +419,13 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
                            support=options.table())
     check_scale(obj, hand)
     check_table(obj)
-    extra = 0.0 if surface_mode else extra_scan_clearance(obj, options.scan_clearance)
+    extra = 0.0 if surface_mode else extra_clearance(obj, options)
     if is_very_noisy(obj, hand.finger_radius):
         options.weights = parse_weights(weights, NOISY_CLOUD_WEIGHTS)
     slack = SCAN_MIN_SLACK * hand.finger_radius if extra > 0 else 0.0
     loops, f, space, bases, search = _search(obj, hand, options, r_loops + extra, surface_mode, prog, slack)
     fallback, dropped = [], 0.0
-    if not loops and extra > 0 and options.scan_clearance is None:
+    if not loops and extra > 0 and options.scan_clearance is None and options.clearance is None:
         dropped, extra = extra, 0.0
         prog.note(f"no loop keeps the scan's extra clearance ({1000 * dropped:.1f} mm): planning again at r alone")
         loops, f, space, bases, search = _search(obj, hand, options, r_loops, surface_mode, prog)
@@ -408,7 +433,8 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
     return Plan(loops, obj, hand, options, f, space, bases, search.stats, timings,
-                _message(loops, search.stats, hand, obj, extra, dropped), grasping_space,
+                _message(loops, search.stats, hand, obj, extra, dropped, options.clearance is not None),
+                grasping_space,
                 scale_warnings(obj, hand, size is not None) + noise_warnings(obj, hand.finger_radius) + option_warnings(obj, options)
                 + fallback, search.unstable)
 
@@ -481,6 +507,30 @@ def scan_clearance_fallback_warning(extra: float) -> str:
             "--scan-clearance M insists on M metres")
 
 
+#: Of a cloud's estimated noise σ̂, the part of a given ``clearance`` that
+#: its fit is taken to have already: the fit of a noisy cloud narrows the
+#: passages it keeps (the Tweezers' loops with 4–6 mm of margin on the
+#: clean mesh have 0–3 mm in the fits of clouds with σ = 6 mm, 3.6 mm
+#: estimated). Measured with 4 mm on the six models of benchmarks/noise.py,
+#: seeds 0–17, noise 0.01 and 0.03 (docs/noise.md, "A clearance for every
+#: input"): 0 lost the Tweezers' best loop at 0.03 in 8 seeds of 9 on
+#: seeds 0–8, 0.5 gave Fertility's passage back at 0.03 (1.3 mm of
+#: clearance left: its best loop out of the bound in 3 of seeds 0–5),
+#: 0.25 (2.7 mm left) kept every median within the bound.
+CLEARANCE_PER_NOISE = 0.25
+
+
+def extra_clearance(obj: Surface, options: PlanOptions) -> float:
+    """Metres the loops keep beyond r from the fit: when ``options.clearance``
+    c is given, c for a mesh and max(0, c − :data:`CLEARANCE_PER_NOISE` σ̂)
+    for a cloud with estimated noise σ̂; else a scan's
+    (:func:`extra_scan_clearance`)."""
+    if options.clearance is not None:
+        noise = (obj.cloud_info or {}).get("noise", 0.0) or 0.0
+        return max(0.0, float(options.clearance) - CLEARANCE_PER_NOISE * float(noise))
+    return extra_scan_clearance(obj, options.scan_clearance)
+
+
 def extra_scan_clearance(obj: Surface, given: float | None = None) -> float:
     """Metres added to r for the loops of a scan (a cloud that records its
     view points): `given`, else :data:`SCAN_CLEARANCE_FRACTION` of the
@@ -500,6 +550,19 @@ def extra_scan_clearance(obj: Surface, given: float | None = None) -> float:
     if given is not None:
         return float(given)
     return SCAN_CLEARANCE_FRACTION * float(np.ptp(obj.bounds, axis=0).max())
+
+
+def check_clearance(clearance, hand: Gripper) -> None:
+    """Refuse a ``clearance`` (metres) so large that no loop could keep
+    it: a loop r + clearance from everything is at least 2π(r + clearance)
+    long, and loops longer than 4h are not kept."""
+    if clearance is None:
+        return
+    cap = 4 * hand.finger_length / (2 * np.pi) - hand.finger_radius
+    if clearance > cap:
+        raise CageloopInputError(f"clearance must be below {cap:.4g} m for this hand: every loop that keeps "
+                                 f"{1000 * clearance:g} mm beyond r = {hand.finger_radius:g} m is longer than "
+                                 f"4h = {4 * hand.finger_length:.3g} m")
 
 
 def check_min_margin(min_margin, r: float) -> None:
@@ -828,10 +891,11 @@ def refuse_through_table(loop, plane: np.ndarray, r: float) -> None:
 
 
 def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: float = 0.0,
-             dropped: float = 0.0) -> str:
+             dropped: float = 0.0, clearance_given: bool = False) -> str:
     """The plan's one-line summary. `extra`: metres the loops keep beyond r
-    (a scan's extra clearance); `dropped`: the default extra clearance that
-    was tried first and left no loop (then `extra` is 0)."""
+    (a scan's extra clearance, or ``clearance`` when `clearance_given`);
+    `dropped`: the default extra clearance that was tried first and left no
+    loop (then `extra` is 0)."""
     if loops:
         kind = "stable" if loops[0].stable else "unstable (no stable loop exists)"
         if loops[0].unseen:
@@ -858,6 +922,8 @@ def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: floa
                 "a side no camera saw stay closed: a view of that side may open them")
     plus = (f" (and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw; "
             "--scan-clearance sets it)") if extra else ""
+    if extra and clearance_given:
+        plus = f" (and the {1000 * extra:.1f} mm more that --clearance asks for)"
     if dropped:
         plus = (f" from the scan's fit, even without the {1000 * dropped:.1f} mm more that scans keep by default "
                 "(the fit guesses what no camera saw)")

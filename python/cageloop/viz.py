@@ -116,8 +116,8 @@ class Scene:
         Finger radius and length, metres.
     level : float or None
         Offset of the drawn surface (f = level), metres: r, more for a
-        scan (:func:`cageloop.plan.extra_scan_clearance`), or less for a
-        surface-loop baseline plan; None means r.
+        scan or with ``clearance`` (:func:`cageloop.plan.extra_clearance`),
+        or less for a surface-loop baseline plan; None means r.
     support : (4,) float or None
         The table top the object stands on (unit normal against gravity,
         offset; :attr:`cageloop.load.Surface.support`), drawn as a square
