@@ -81,25 +81,28 @@ NOISE_METHOD = "noise"
 NOISE_LEVEL = 0.03
 
 
-def scanned_candidates(obj, seed: int) -> list:
+def scanned_candidates(obj, seed: int, clearance=None) -> list:
     """Candidates (rest frame) of cageloop planned from a two-view scan
     (front and back cameras, 30° above the object, Kinect-like depth noise:
     :func:`cageloop.scan.scan_mesh`'s defaults with gravity −z) of the
     object where it waits for the hand: the cameras see the table, under it
     or under its fixture, and the scan records the table's plane; `seed`
-    seeds the scan and the plan."""
+    seeds the scan and the plan; `clearance` (metres or None) is
+    cageloop.plan's."""
     scan = scan_mesh(obj.mesh, views=2, seed=seed, table=0.0 if obj.stand is None else float(obj.stand[1]))
-    plan = cageloop.plan(scan.to_cloud(), gripper="bh8-282", seed=seed)  # simulate()'s default hand
+    plan = cageloop.plan(scan.to_cloud(), gripper="bh8-282", seed=seed,  # simulate()'s default hand
+                         clearance=clearance)
     return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
 
 
-def noisy_candidates(obj, seed: int, level: float = NOISE_LEVEL) -> list:
+def noisy_candidates(obj, seed: int, level: float = NOISE_LEVEL, clearance=None) -> list:
     """Candidates (rest frame) of cageloop planned from the noise
     benchmark's cloud of the resting object (:func:`noise.noisy_cloud`:
     area-uniform samples with isotropic Gaussian noise of σ = `level` × its
     size, no normals; the paper's Fig. 8); `seed` seeds the samples, the
-    noise and the plan."""
-    plan = cageloop.plan(Cloud(noisy_cloud(obj.mesh, level, seed)), gripper="bh8-282", seed=seed)
+    noise and the plan; `clearance` as for :func:`scanned_candidates`."""
+    plan = cageloop.plan(Cloud(noisy_cloud(obj.mesh, level, seed)), gripper="bh8-282", seed=seed,
+                         clearance=clearance)
     return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
 
 
@@ -110,7 +113,9 @@ def scale_of(source, size):
     return size / float(mesh.extents.max())
 
 
-def run(names, trials, seed, methods, noise=NOISE_LEVEL):
+def run(names, trials, seed, methods, noise=NOISE_LEVEL, clearance=None):
+    """Rows of the table and every trial's record; `clearance` (metres or
+    None) is passed to every cageloop plan (not the surface baseline's)."""
     rows, details = [], {}
     for name in names:
         source, size, mass, probes, stand = OBJECTS[name]
@@ -128,12 +133,14 @@ def run(names, trials, seed, methods, noise=NOISE_LEVEL):
         for method in methods:
             if method in (SCAN_METHOD, NOISE_METHOD):
                 t1 = time.perf_counter()
-                cands = scanned_candidates(obj, seed) if method == SCAN_METHOD else noisy_candidates(obj, seed, noise)
+                cands = (scanned_candidates(obj, seed, clearance) if method == SCAN_METHOD
+                         else noisy_candidates(obj, seed, noise, clearance))
                 plan_s = time.perf_counter() - t1
                 res = sim.simulate(None, method="cageloop", trials=trials, seed=seed, obj=obj, candidates=cands)
                 res.timings["plan"] = plan_s
             else:
-                res = sim.simulate(None, method=method, trials=trials, seed=seed, obj=obj)
+                extra = {"clearance": clearance} if clearance is not None and method == "cageloop" else {}
+                res = sim.simulate(None, method=method, trials=trials, seed=seed, obj=obj, **extra)
             row[method] = res.success_rate
             row[f"{method}_plan_s"] = res.timings["plan"]
             row[f"{method}_sim_s"] = res.timings["simulate"]
@@ -152,12 +159,13 @@ def run(names, trials, seed, methods, noise=NOISE_LEVEL):
     return rows, details
 
 
-def table(rows, methods, trials, noise=NOISE_LEVEL) -> str:
+def table(rows, methods, trials, noise=NOISE_LEVEL, clearance=None) -> str:
     head = {"cageloop": "cageloop", "surface": "surface loops", "topdown": "top-down",
             SCAN_METHOD: "cageloop from a 2-view scan", NOISE_METHOD: f"cageloop from a cloud, noise {noise:g}"}
     timed = "cageloop" in methods  # the timing columns are those of cageloop on the mesh
     lines = [f"Grasp success over {trials} trials per object and method (MuJoCo, BH8-282 model)", "",
-             f"Measured with {library_versions()}.", "",
+             f"Measured with {library_versions()}."
+             + ("" if clearance is None else f" Every cageloop plan with --clearance {clearance:g}."), "",
              "| object | size (m) | mass (kg) | " + " | ".join(head[m] for m in methods)
              + (" | cageloop plan (s) | 10 trials simulated (s) |" if timed else " |"),
              "|---|---|---|" + "---|" * len(methods) + ("---|---|" if timed else "")]
@@ -194,6 +202,9 @@ def main(argv=None) -> int:
     ap.add_argument("--noise", type=float, default=NOISE_LEVEL,
                     help=f"σ of the '{NOISE_METHOD}' method's cloud, a fraction of the object's size "
                          f"(default {NOISE_LEVEL})")
+    ap.add_argument("--clearance", type=float, metavar="M",
+                    help="plan every cageloop method (mesh, scan, noisy cloud) with cageloop plan --clearance M "
+                         "(metres; the surface baseline as always)")
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="also write every trial's record here")
@@ -207,8 +218,8 @@ def main(argv=None) -> int:
     if not 0.0 < args.noise < 1.0:
         ap.error(f"--noise must be a fraction of the size between 0 and 1, got {args.noise}")
     with loop_params(args.check_from_resampled), free_space(args.free_space):
-        rows, details = run(args.objects, args.trials, args.seed, args.methods, args.noise)
-    print(table(rows, args.methods, args.trials, args.noise))
+        rows, details = run(args.objects, args.trials, args.seed, args.methods, args.noise, args.clearance)
+    print(table(rows, args.methods, args.trials, args.noise, args.clearance))
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
     if args.json:
         Path(args.json).write_text(json.dumps({"rows": rows, "trials": details}, indent=1, default=str) + "\n")
