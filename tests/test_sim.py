@@ -187,6 +187,21 @@ def test_simulate_a_given_plan(tmp_path, mug):
         sim.simulate("mug", trials=1, plan_doc=doc, obj=mug)
 
 
+def test_a_hand_planned_with_a_clearance_still_lifts_the_mug(mug):
+    """--clearance 0.004: the mug's loops keep r + 4 mm from it, so the
+    wrapped hand sits looser, and it still lifts the mug (benchmarks/
+    grasp_success.py --methods cageloop --clearance 0.004: 10 of 10)."""
+    from cageloop import plan
+
+    looser = plan(mug.mesh.copy(), gripper=HAND, seed=0, clearance=0.004)
+    assert looser.offset.r == pytest.approx(HAND.finger_radius + 0.004)
+    cand, reason = sim.choose(HandModel(HAND), mug, sim.candidates_from_plan(looser, "cageloop", np.eye(4)))
+    assert reason == "" and cand.feasible
+    for angle in (0.0, 200.0):
+        result = sim.run_trial(mug, HAND, cand, angle=angle, shift=(-0.01, 0.005))
+        assert result.success, result.detail
+
+
 def test_grasp_planned_from_a_scan_lifts_the_true_mug(mug):
     """The unknown-object experiment: the hand is planned from a two-view
     scan of the mug resting on the table (what the cameras saw, with sensor
