@@ -257,13 +257,13 @@ def test_the_legend_names_every_drawn_loop_and_fades_infeasible_ones():
 
 
 def test_the_legend_names_the_offset_the_surface_is_drawn_at():
-    """r itself, r and a scan's extra clearance above it, the surface-loop
-    baseline's fraction of r below it."""
+    """r itself, r and an extra clearance above it (a scan's, or
+    --clearance), the surface-loop baseline's fraction of r below it."""
     def label(level):
         return viz.Scene("t", np.zeros((1, 3)), None, None, None, np.zeros((0, 3)), [], 0.0125, 0.13,
                          level).offset_label
     assert label(None) == label(0.0125) == "offset surface S_r (r = 12.5 mm)"
-    assert label(0.0145) == "offset surface at 14.5 mm (r and the scan's extra clearance)"
+    assert label(0.0145) == "offset surface at 14.5 mm (r and the extra clearance the plan keeps)"
     assert label(0.0025) == "offset surface at 2.5 mm (surface-loop baseline)"
 
 

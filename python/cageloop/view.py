@@ -229,7 +229,7 @@ def rebuild_offset(doc: dict, surface):
 
 def field_offset(doc: dict) -> float:
     """The offset (m) the planner fitted f with: ``offset.r`` when the plan
-    records it (r, plus a scan's extra clearance), else r, or the
+    records it (r, plus a scan's or a given extra clearance), else r, or the
     surface-loop baseline's fraction of r when the plan says
     ``grasping_space: surface``."""
     recorded = (doc.get("offset") or {}).get("r")  # checked by check_document

@@ -147,7 +147,7 @@ class Scene:
         if abs(level - self.r) <= 1e-12:
             return f"offset surface S_r (r = {1000 * self.r:.1f} mm)"
         if level > self.r:
-            return f"offset surface at {1000 * level:.1f} mm (r and the scan's extra clearance)"
+            return f"offset surface at {1000 * level:.1f} mm (r and the extra clearance the plan keeps)"
         return f"offset surface at {1000 * level:.1f} mm (surface-loop baseline)"
 
     @property
