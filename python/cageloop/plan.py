@@ -385,8 +385,8 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         turns on passages that noise, a reconstruction or a worn finger
         can take away (0.004, about a third of r, keeps the best loop of
         the models of ``benchmarks/noise.py`` within 0.05 of the size of
-        the clean mesh's at noise up to 0.03: docs/noise.md, "A clearance
-        for every input"). Kept whatever it leaves. Give it or
+        the clean mesh's at noise up to 0.03 in 212 of 216 seed runs, every
+        median within: docs/noise.md, "A clearance for every input"). Kept whatever it leaves. Give it or
         ``scan_clearance``, not both. None (default): the paper's r
         (a scan's default clearance aside).
     progress : bool
