@@ -81,9 +81,10 @@ UNSEEN_REACH = 1.5
 #: first (1, 2, 3, 4 and 6 mm for r = 12.5 mm). A loop's margin is the
 #: largest it survives with every smaller one; the largest caps it.
 MARGIN_STEPS = (0.08, 0.16, 0.24, 0.32, 0.48)
-#: A scan's loop must survive the object grown by this fraction of r beyond
-#: r + the scan's extra clearance (the first of MARGIN_STEPS: 1 mm for
-#: r = 12.5 mm), else it is not reported (``counts["marginal"]``): a passage
+#: A loop traced with an extra clearance (a scan's, or ``clearance``) must
+#: survive the object grown by this fraction of r beyond r + that clearance
+#: (the first of MARGIN_STEPS: 1 mm for r = 12.5 mm), else it is not
+#: reported (``counts["marginal"]``): a passage
 #: that closes at once is one the fit barely opened, and where no camera
 #: looked the fit's guess can open one the object does not have. Measured
 #: on Kitten's two-view scan at 0.20 m, seed 2 (benchmarks/noise.py): a
@@ -137,13 +138,10 @@ class PlanOptions:
         h = self.table_height
         if h is not None and h != "auto" and not is_finite_number(h):
             raise CageloopInputError(f"table-height must be a finite height (the input's units) or 'auto', got {h!r}")
-        c = self.scan_clearance
-        if c is not None and not (is_finite_number(c) and c >= 0):
-            raise CageloopInputError(f"scan-clearance must be a finite number of metres, 0 or more, got {c!r}")
-        c = self.clearance
-        if c is not None and not (is_finite_number(c) and c >= 0):
-            raise CageloopInputError(f"clearance must be a finite number of metres, 0 or more, got {c!r}")
-        if c is not None and self.scan_clearance is not None:
+        for name, c in (("scan-clearance", self.scan_clearance), ("clearance", self.clearance)):
+            if c is not None and not (is_finite_number(c) and c >= 0):
+                raise CageloopInputError(f"{name} must be a finite number of metres, 0 or more, got {c!r}")
+        if self.clearance is not None and self.scan_clearance is not None:
             raise CageloopInputError("give clearance (every input) or scan-clearance (scans), not both")
 
     def table(self):
@@ -385,10 +383,11 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         turns on passages that noise, a reconstruction or a worn finger
         can take away (0.004, about a third of r, keeps the best loop of
         the models of ``benchmarks/noise.py`` within 0.05 of the size of
-        the clean mesh's at noise up to 0.03 in 212 of 216 seed runs, every
-        median within: docs/noise.md, "A clearance for every input"). Kept whatever it leaves. Give it or
-        ``scan_clearance``, not both. None (default): the paper's r
-        (a scan's default clearance aside).
+        the clean mesh's at noise up to 0.03 in 212 of 216 seed runs,
+        every median within: docs/noise.md, "A clearance for every
+        input"). Kept whatever it leaves. Give it or ``scan_clearance``,
+        not both. None (default): the paper's r (a scan's default
+        clearance aside).
     progress : bool
         Show progress on stderr.
 
@@ -920,10 +919,12 @@ def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: floa
         # the passages under their handles open (docs/grasp.md)
         why += (f"; {info['shadow']} points just behind what the cameras saw are taken as solid, so passages on "
                 "a side no camera saw stay closed: a view of that side may open them")
-    plus = (f" (and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw; "
-            "--scan-clearance sets it)") if extra else ""
+    plus = ""
     if extra and clearance_given:
         plus = f" (and the {1000 * extra:.1f} mm more that --clearance asks for)"
+    elif extra:
+        plus = (f" (and {1000 * extra:.1f} mm more from the scan's fit, which guesses what no camera saw; "
+                "--scan-clearance sets it)")
     if dropped:
         plus = (f" from the scan's fit, even without the {1000 * dropped:.1f} mm more that scans keep by default "
                 "(the fit guesses what no camera saw)")
