@@ -38,6 +38,13 @@ each through two different lower components. Here the raw loops are
    such a loop stayed 2.7 mm inside S_r and came within 6.9 mm of the true
    mesh for r = 12.5 mm);
 7. sorted by length.
+
+Step 4 also runs the rope test (:func:`rope_test`): a loop the probe calls
+stable is stable only if, tightened as a rope of radius r in the object's
+free space (no hull constraint) and pushed along both normals of its
+plane, it neither collapses nor shortens. A loop the hull alone holds in
+place (a rope round a mug's body, which slides off its bottom) is not a
+cage.
 """
 
 from __future__ import annotations
@@ -86,6 +93,9 @@ class Loop:
     unseen: bool = False          # wraps only what no sensor saw (reach > UNSEEN_REACH·r), set by the planner
     margin: float = float("nan")  # metres the object may grow and the loop still cage it (cageloop.plan.measure_margins)
     probe: dict | None = None     # what the stability probe measured (probe_stability), before the slide
+    rope: dict | None = None      # the rope test's verdict (cageloop.verify.rope_test): holds, length, reason
+    clearance: float = float("nan")  # metres: distance to the object itself (cageloop.verify.verify_loops)
+    repaired: bool = False        # moved out to keep r from the object itself (cageloop.verify.repair)
 
 
 @dataclass
@@ -183,6 +193,12 @@ def find_loops(space: GraspingSpace, bases: np.ndarray, finger_length: float,
         loop.probe = probe_stability(space, loop, p, min_length)
         loop.stable = loop.probe["stable"]
     timings["stability"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    for loop, rope in zip(merged, rope_test(space, merged, p, min_length)):
+        loop.rope = rope
+        loop.stable = loop.stable and rope["holds"]
+    stats["slid_off"] = sum(not l.rope["holds"] for l in merged)
+    timings["rope"] = time.perf_counter() - clock
     stable = [l for l in merged if l.stable]
     stats["stable"] = len(stable)
     final = stable if stable else merged
@@ -556,3 +572,71 @@ def shifted_lengths(space: GraspingSpace, points: np.ndarray, normal: np.ndarray
                   min_length, max_iterations=60)
     ref = res[0]["length"]
     return tuple(t["length"] / ref if is_loop(t) else 0.0 for t in res[1:])
+
+
+@dataclass(frozen=True)
+class RopeParams:
+    """The rope test's pushes: steps of ``step_voxels`` voxels along each
+    normal of the loop's plane, each followed by ``iterations`` tightening
+    steps, until the rope is blocked (it moved less than ``blocked`` of a
+    step forward) or has left the grid. It *slides off* when a pushed copy
+    collapses or comes back shorter than ``1 − shortening`` of the rope's
+    own length."""
+
+    step_voxels: float = 2.0
+    blocked: float = 0.25
+    shortening: float = 0.03
+    iterations: int = 80
+
+
+def free_space(space: GraspingSpace) -> GraspingSpace:
+    """`space` without its hull: the object's free space {f ≥ r} on the
+    grid (the field keeps its border value beyond the grid)."""
+    return replace(space, hull=np.zeros((0, 4)), mask=space.field >= space.r)
+
+
+def rope_test(space: GraspingSpace, loops: list, p: LoopParams, min_length: float,
+              params: RopeParams = RopeParams()) -> list:
+    """Whether each loop holds as a rope of radius r in the object's free
+    space (module docstring): a list of dicts, one per loop, with ``holds``
+    (bool), ``length`` (m, the rope tightened without the hull; 0 when it
+    collapsed) and ``reason`` ('' when it holds)."""
+    if not loops:
+        return []
+    free = free_space(space)
+    spacing = p.vertex_spacing_voxels * space.spacing
+    step = params.step_voxels * space.spacing
+    most = int(np.ceil(max(space.shape) / params.step_voxels))
+    out, ropes = [], []
+    for t in tighten(free, [l.points for l in loops], spacing, 2, p, min_length):
+        if not is_loop(t):
+            out.append({"holds": False, "length": 0.0,
+                        "reason": "tightened without the hull, the rope shrinks to nothing: it slides off"})
+            continue
+        out.append({"holds": True, "length": float(t["length"]), "reason": ""})
+        normal = plane_normal(t["points"])
+        for sign in (1.0, -1.0):
+            ropes.append({"index": len(out) - 1, "points": np.asarray(t["points"]), "normal": sign * normal,
+                          "length": float(t["length"]), "moving": True})
+    for _ in range(most):
+        active = [s for s in ropes if s["moving"] and out[s["index"]]["holds"]]
+        if not active:
+            break
+        res = tighten(free, [s["points"] + step * s["normal"] for s in active], spacing, 1, p, min_length,
+                      max_iterations=params.iterations)
+        for s, t in zip(active, res):
+            if not is_loop(t) or t["length"] < (1 - params.shortening) * s["length"]:
+                out[s["index"]].update(holds=False, reason=slide_reason(t, s["length"]))
+                continue
+            forward = float((t["points"].mean(axis=0) - s["points"].mean(axis=0)) @ s["normal"])
+            s["moving"] = forward >= params.blocked * step
+            s["points"] = np.asarray(t["points"])
+    return out
+
+
+def slide_reason(tightened: dict, length: float) -> str:
+    """Why a pushed rope failed: it collapsed, or came back shorter than
+    its own `length` (metres)."""
+    what = ("shrinks to nothing" if not is_loop(tightened)
+            else f"comes back {100 * (1 - tightened['length'] / length):.0f}% shorter")
+    return f"pushed along its normal and tightened without the hull, the rope {what}: it slides off"

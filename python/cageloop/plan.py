@@ -37,6 +37,7 @@ from .ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS, loop_terms, parse_gra
 from .sampling import BasePoints
 from .sampling import base_points as choose_base_points
 from .space import GraspingSpace, build_grasping_space, level_surface
+from .verify import ObjectClearance, measure_clearances, verify_loops
 
 SCHEMA = "cageloop.plan/1"
 SURFACE_SAMPLES = 20000
@@ -270,6 +271,11 @@ def _loop_dict(loop, hand: Gripper) -> dict:
         "stable": bool(loop.stable),
         "support": int(loop.support),
         "critical": "maximum" if loop.from_maximum else "saddle",
+        "clearance": None if np.isnan(loop.clearance) else _num(loop.clearance),
+        "repaired": bool(loop.repaired),
+        "rope": None if loop.rope is None else {"holds": bool(loop.rope["holds"]),
+                                                "length": _num(loop.rope["length"]),
+                                                "reason": loop.rope["reason"]},
     }
     out["stability_probe"] = None if loop.probe is None else {
         k: None if loop.probe[k] is None else [_num(v) for v in loop.probe[k]] for k in ("small", "girth", "half")}
@@ -457,6 +463,14 @@ def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, s
         cog = centre_of_gravity(obj)
         search = find_loops(space, bases.points, hand.finger_length, LoopParams(), progress=prog.update,
                             centre=cog)
+    with prog.stage("verify"):
+        clearance = ObjectClearance(obj)
+        if surface_mode:
+            measure_clearances(search.loops, clearance, hand.finger_radius)
+        else:
+            search.loops, verified = verify_loops(search.loops, space, clearance, hand.finger_radius, LoopParams(),
+                                                  min_loop_length(space.r))
+            search.stats.update(verified)
     with prog.stage("grasps", total=min(len(search.loops), 2 * options.max_loops)):
         loops = rank_and_configure(search.loops[: 2 * options.max_loops], obj, f, space, hand, options, prog.update,
                                    bases_used=search.stats.get("bases_used", len(bases.points)), cog=cog)

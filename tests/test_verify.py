@@ -1,0 +1,124 @@
+"""Loops checked against the object itself: exact clearance of densely
+resampled loops (cageloop.verify) and the rope test of stability
+(cageloop.loops.rope_test), on shapes whose answers are known."""
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+import cageloop
+from cageloop.loops import LoopParams, min_loop_length, rope_test
+from cageloop.topology import circle, linking_number
+from cageloop.verify import ObjectClearance, clearance_tolerance, resample_closed
+
+from conftest import cached_plan
+
+R_BH8 = 0.0125
+
+
+def dense_clearance(mesh: trimesh.Trimesh, loop: np.ndarray, spacing: float) -> float:
+    """The loop's smallest distance to `mesh`, by trimesh's own closest-point
+    query (not the planner's BVH), at points `spacing` apart; negative when a
+    point is inside."""
+    pts = resample_closed(loop, spacing)
+    _, dist, _ = trimesh.proximity.closest_point(mesh, pts)
+    return float(np.where(mesh.contains(pts), -dist, dist).min())
+
+
+def test_resampling_keeps_the_vertices_and_bounds_the_gaps():
+    square = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    dense = resample_closed(square, 0.3)
+    assert len(dense) == 16  # four sides of length 1, four pieces each
+    assert all(any(np.allclose(v, d) for d in dense) for v in square)
+    ring = np.vstack([dense, dense[:1]])
+    assert np.linalg.norm(np.diff(ring, axis=0), axis=1).max() <= 0.3 + 1e-12
+
+
+def test_a_segment_through_a_thin_wall_between_clear_vertices_is_caught():
+    # a 2 mm wall; the loop's vertices are all 40 mm from it, but the long
+    # segments between them cross it
+    wall = trimesh.creation.box([0.002, 0.2, 0.2])
+    obj = cageloop.load.load_surface(wall, None, 2000, 0)
+    loop = np.array([[-0.04, 0.0, -0.04], [-0.04, 0.0, 0.04], [0.04, 0.0, 0.04], [0.04, 0.0, -0.04]])
+    check = ObjectClearance(obj)
+    assert check(loop).min() > 0.038  # vertices alone look clear
+    assert check.clearance(loop, R_BH8) < 0.0  # a checked point lies in the wall
+
+
+@pytest.fixture(scope="module")
+def wired_torus():
+    """A torus with a 1 mm wire across its hole, along x: too thin for the
+    RBF's centres, so loops through the hole at the wire are traced
+    through it and must be mended or dropped."""
+    ring = trimesh.creation.torus(0.06, 0.02, major_sections=64, minor_sections=32)
+    wire = trimesh.creation.cylinder(radius=0.001, height=0.09, sections=16)
+    wire.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [0, 1, 0]))
+    mesh = trimesh.boolean.union([ring, wire])
+    assert mesh.is_watertight
+    return mesh
+
+
+def test_every_reported_loop_keeps_r_from_a_wire_the_fit_missed(wired_torus):
+    plan = cageloop.plan(wired_torus, seed=0)
+    assert plan.counts["repaired"] + plan.counts["unverified"] >= 1  # the fit's loops did cross the wire
+    need = R_BH8 - clearance_tolerance(R_BH8)
+    assert plan.loops
+    for loop in plan.loops:
+        assert loop.clearance >= need
+        assert dense_clearance(wired_torus, loop.points, R_BH8 / 8) >= need - 1e-4
+    doc = plan.to_dict(timings=False)
+    assert all(d["clearance"] >= need for d in doc["loops"])
+
+
+def test_the_tolerance_is_at_most_a_millimetre_and_five_percent_of_r():
+    assert clearance_tolerance(0.0125) == pytest.approx(0.000625)
+    assert clearance_tolerance(0.05) == pytest.approx(0.001)
+
+
+def test_a_cloud_loop_is_measured_to_its_samples_less_the_noise():
+    obj = cageloop.load.load_surface("sphere", None, 4000, 0)
+    obj.kind, obj.mesh, obj.cloud_info = "cloud", None, {"noise": 0.001}
+    check = ObjectClearance(obj)
+    centre = obj.points.mean(axis=0)
+    radius = float(np.linalg.norm(obj.points - centre, axis=1).mean())
+    loop = circle(centre, [0, 0, 1], radius + 0.02, 200)
+    assert check.kind == "cloud"
+    assert check.clearance(loop, R_BH8) == pytest.approx(0.02 - 0.002, abs=0.0015)
+
+
+def rope_verdicts(plan):
+    loops = plan.loops + plan.unstable
+    return loops, rope_test(plan.space, loops, LoopParams(), min_loop_length(plan.space.r))
+
+
+def test_no_rope_round_a_sphere_holds():
+    loops, verdicts = rope_verdicts(cached_plan("sphere"))
+    assert loops and not any(v["holds"] for v in verdicts)
+    assert all("slides off" in v["reason"] for v in verdicts)
+    assert not any(l.stable for l in cached_plan("sphere").loops)
+
+
+def test_ropes_through_the_torus_hole_hold_and_round_its_outside_slide_off():
+    plan = cached_plan("torus", gripper="bh8-282")
+    loops, verdicts = rope_verdicts(plan)
+    core = circle([0, 0, 0], [0, 0, 1], 0.05, 400)
+    linked = [round(abs(linking_number(l.points, core))) == 1 for l in loops]
+    assert any(linked) and not all(linked)
+    for is_linked, verdict in zip(linked, verdicts):
+        assert verdict["holds"] == is_linked
+
+
+def test_ropes_through_the_mug_handle_hold_and_round_its_body_slide_off():
+    plan = cached_plan("mug")
+    loops, verdicts = rope_verdicts(plan)
+    t = np.linspace(0, 2 * np.pi, 300, endpoint=False)
+    # the handle's core circle (cageloop.shapes.mug's defaults: radius 0.04, handle (0.03, 0.007))
+    handle = np.stack([0.05 + 0.03 * np.cos(t), 0 * t, 0.03 * np.sin(t)], axis=1)
+    linked = [round(abs(linking_number(l.points, handle))) == 1 for l in loops]
+    assert sum(linked) >= 3 and sum(not k for k in linked) >= 3
+    for is_linked, verdict in zip(linked, verdicts):
+        assert verdict["holds"] == is_linked
+    assert all(l.stable == l.rope["holds"] or not l.probe["stable"] for l in loops)
+    assert all(l.rope["holds"] for l in plan.loops if l.stable)
