@@ -40,6 +40,15 @@ def _height(text: str):
         raise argparse.ArgumentTypeError(f"expected metres or 'auto', got {text!r}") from None
 
 
+def add_up_argument(p) -> None:
+    """``--up``, shared by plan and simulate (:mod:`cageloop.scene`)."""
+    p.add_argument("--up", default="auto", metavar="AXIS",
+                   help="the file's axis that points up: x, y, z, -x, -y, -z; 'auto' (default): the file's "
+                        "z-up (then y-up) orientation when the object can rest so, else its most probable "
+                        "resting pose, on a table; 'none': the file's frame as it is, no table (the paper's "
+                        "free-floating object)")
+
+
 def add_plan_command(sub) -> None:
     """``cageloop plan``."""
     p = sub.add_parser("plan", help="compute caging loops for an object and a gripper")
@@ -79,6 +88,13 @@ def add_plan_command(sub) -> None:
                    help="for any input: keep the loops M metres farther from the fit than r, so that no loop "
                         "needs a passage that noise or a rough reconstruction can close (e.g. 0.004; replaces a "
                         "scan's default; not with --scan-clearance)")
+    add_up_argument(p)
+    p.add_argument("--fixture", type=float, metavar="M",
+                   help="the object is held M metres above the table (its lowest point above the table top), as "
+                        "'cageloop simulate --fixture' presents objects lying flat (default: it rests on the table)")
+    p.add_argument("--obstacle", action="append", default=[], metavar="FILE",
+                   help="a mesh in the input's frame and units that the hand must keep clear of, on its approach "
+                        "and when wrapped, like the table (repeatable)")
     p.add_argument("--out", metavar="FILE", help="write the JSON here instead of standard output")
     p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
     p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
@@ -137,6 +153,10 @@ def add_simulate_command(sub) -> None:
     p.add_argument("--mass", type=float, help="object mass in kg (default: from the density and volume)")
     p.add_argument("--fixture", type=float, metavar="M", help="present the object this many metres above the table, held "
                    "until the lift (for objects lying flat; default: on the table)")
+    add_up_argument(p)
+    p.add_argument("--allow-infeasible", action="store_true",
+                   help="execute a grasp the planner's interference check failed when no feasible one is left "
+                        "(default: the trials fail, with the planner's reason)")
     p.add_argument("--frames", help="render the first trial into this folder (PNG every 0.1 s)")
     p.add_argument("--out", metavar="FILE", help="write the JSON here instead of standard output")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
@@ -164,7 +184,8 @@ def add_simulate_command(sub) -> None:
         result = simulate(args.input, method=args.method, trials=args.trials, seed=args.seed, size=args.size,
                           gripper=args.gripper, plan_doc=doc, density=args.density, mass=args.mass,
                           frames=args.frames, progress=report,
-                          stand=None if args.fixture is None else (0.0, args.fixture))
+                          stand=None if args.fixture is None else (0.0, args.fixture), up=args.up,
+                          allow_infeasible=args.allow_infeasible)
         text = result.to_json()
         if args.out is not None:
             write_atomically(args.out, text)
@@ -199,7 +220,8 @@ def run_plan(args) -> int:
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
                   gravity=args.gravity, weights=args.weights, margins=args.margins, min_margin=args.min_margin,
                   table_height=args.table_height, scan_clearance=args.scan_clearance,
-                  clearance=args.clearance, progress=not args.quiet)
+                  clearance=args.clearance, up=args.up, fixture=args.fixture, obstacles=args.obstacle,
+                  progress=not args.quiet)
     text = result.to_json()
     if args.out is not None:
         write_atomically(args.out, text)

@@ -55,6 +55,7 @@ from scipy.spatial import cKDTree
 from . import _core
 from .gripper import Gripper, HandModel, HandPose
 from .offset import OffsetField
+from .scene import Scene, path_conflict, scene_conflict
 from .topology import plane_normal
 
 
@@ -384,11 +385,17 @@ def close_until_contact(penetrates, lo: float, target: float, step: float = 5.0,
 #: loop feasible from one frame of twenty, which its clouds do not rank first.
 FRAME_TURNS = (-10.0, 10.0, -20.0, 20.0)
 
+#: Degrees Dir1 is turned about n, in this order, for the origins whose hand
+#: met the table, an obstacle or the object on its way in: the hand then
+#: approaches the loop from another side of its plane (from above, where a
+#: vertical loop's widest cone faces the table).
+SCENE_TURNS = (45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)
+
 
 def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree, distance: ObjectDistance,
               up: np.ndarray, voxel: float, clearance_tolerance: float | None = None,
               penetration_tolerance: float | None = None, candidates: int = 4,
-              turns=FRAME_TURNS) -> Grasp:
+              turns=FRAME_TURNS, scene: Scene = Scene(), scene_turns=SCENE_TURNS) -> Grasp:
     """The §V-B configuration of one loop (k, 3) and its interference check.
 
     o is the loop point with the widest free cone; when the hand cannot cage
@@ -410,10 +417,11 @@ def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree,
     n = oriented_plane_normal(loop, up)
     axes = cone_axes(loop, f, n, on_surface_tol=0.5 * voxel)
     theta = cone_openings(loop, axes, samples, hand.finger_length)
+    at = lambda index, turn=0.0: configure_at(loop, index, theta[index], hand, distance, up, voxel,  # noqa: E731
+                                              clearance_tolerance, penetration_tolerance, turn, scene)
     tried, idle = [], None
     for index in origin_candidates(loop, theta, candidates):
-        grasp = configure_at(loop, index, theta[index], hand, distance, up, voxel, clearance_tolerance,
-                             penetration_tolerance)
+        grasp = at(index)
         if grasp.feasible and not grasp.checks["fingers_open"]:
             return grasp
         if grasp.feasible and idle is None:
@@ -424,8 +432,13 @@ def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree,
     closing_only = [g.origin_index for g in tried if g.checks.get("approach_clear")]
     for turn in turns:
         for index in closing_only:
-            grasp = configure_at(loop, index, theta[index], hand, distance, up, voxel, clearance_tolerance,
-                                 penetration_tolerance, turn)
+            grasp = at(index, turn)
+            if grasp.feasible:
+                return grasp
+    blocked = [g.origin_index for g in tried if g.checks.get("only_way_in")]
+    for turn in scene_turns:
+        for index in blocked:
+            grasp = at(index, turn)
             if grasp.feasible:
                 return grasp
     return tried[0]
@@ -445,7 +458,7 @@ def origin_candidates(loop: np.ndarray, theta: np.ndarray, count: int) -> list:
 
 
 def configure_at(loop, index, theta, hand, distance, up, voxel, clearance_tolerance, penetration_tolerance,
-                 turn: float = 0.0):
+                 turn: float = 0.0, scene: Scene = Scene()):
     """Frame, hand postures and checks with o = loop[index]; when only the
     palm meets the object, once more with the hand stood back along Dir1
     by the palm's depth and a sample spacing (at most the finger radius):
@@ -454,18 +467,19 @@ def configure_at(loop, index, theta, hand, distance, up, voxel, clearance_tolera
     Tucano the loop round the body, 1.9 mm), while the fingers still follow
     the loop from a few millimetres further out. `turn`: see :func:`hand_frame`."""
     grasp = configure_standing_off(loop, index, theta, hand, distance, up, voxel, clearance_tolerance,
-                                   penetration_tolerance, 0.0, turn)
+                                   penetration_tolerance, 0.0, turn, scene)
     standoff = grasp.palm_depth + distance.spacing
     only_palm = grasp.reason.startswith("the palm") and ";" not in grasp.reason
     if grasp.feasible or not only_palm or standoff > hand.finger_radius:
         return grasp
     retry = configure_standing_off(loop, index, theta, hand, distance, up, voxel, clearance_tolerance,
-                                   penetration_tolerance, standoff, turn)
+                                   penetration_tolerance, standoff, turn, scene)
     return retry if retry.feasible else grasp
 
 
 def configure_standing_off(loop, index, theta, hand, distance, up, voxel, clearance_tolerance,
-                           penetration_tolerance, standoff: float, turn: float = 0.0) -> Grasp:
+                           penetration_tolerance, standoff: float, turn: float = 0.0,
+                           scene: Scene = Scene()) -> Grasp:
     """Frame, hand postures and checks with o = loop[index], Dir1 turned by
     `turn` degrees about n, and the hand `standoff` metres back from o
     along Dir1."""
@@ -483,8 +497,30 @@ def configure_standing_off(loop, index, theta, hand, distance, up, voxel, cleara
                   turn=float(turn))
     check_interference(grasp, model, distance, voxel if clearance_tolerance is None else clearance_tolerance, tol)
     check_enclosure(grasp, model, loop)
+    check_scene(grasp, model, distance, scene)
     grasp.checks["fingers_open"] = fingers_open(hand, pre, wrapped)
     return grasp
+
+
+def check_scene(grasp: Grasp, model: HandModel, distance: ObjectDistance, scene: Scene) -> None:
+    """Mark `grasp` infeasible when its open hand, on the straight approach
+    from the pre-grasp (:data:`cageloop.scene.APPROACH` out along +Dir1),
+    runs into the object (:func:`cageloop.scene.path_conflict`), or when
+    the open hand on its way or the wrapped hand meets the table or an
+    obstacle (:func:`cageloop.scene.scene_conflict`). Either also means the
+    hand does not reach its loop (``checks["approach_clear"]`` False).
+    Runs after the other checks: ``checks["only_way_in"]`` says whether
+    these alone made the grasp infeasible."""
+    path = path_conflict(model, grasp.pose, grasp.pregrasp, distance.approximate)
+    blocked = scene_conflict(model, grasp.pose, grasp.pregrasp, grasp.wrapped, scene)
+    reasons = [r for r in (path, blocked) if r]
+    # the hand would cage its loop but for the way in or the scene: another
+    # approach direction may do (configure's scene turns)
+    grasp.checks.update(path_clear=not path, scene_clear=not blocked, only_way_in=grasp.feasible and bool(reasons))
+    if reasons:
+        grasp.checks["approach_clear"] = False
+        grasp.feasible = False
+        grasp.reason = "; ".join([x for x in (grasp.reason,) if x] + reasons)
 
 
 def fingers_open(hand: Gripper, pre: HandPose, wrapped: HandPose) -> list:

@@ -332,6 +332,28 @@ class Surface:
     free_space: tuple | None = None
     support: np.ndarray | None = None
 
+    def turned(self, rotation: np.ndarray) -> "Surface":
+        """The same object turned by `rotation` (3, 3) about the origin:
+        samples, normals, mesh, view points, constraints, free-space bounds
+        and support plane alike; bounds recomputed."""
+        rotation = np.asarray(rotation, float)
+        if np.allclose(rotation, np.eye(3)):
+            return self
+        turn = lambda a: None if a is None else np.asarray(a, float) @ rotation.T  # noqa: E731
+        mesh = None
+        if self.mesh is not None:
+            mesh = self.mesh.copy()
+            mesh.apply_transform(np.block([[rotation, np.zeros((3, 1))], [np.zeros((1, 3)), np.ones((1, 1))]]))
+        points = turn(self.points)
+        corners = mesh.vertices if mesh is not None else points
+        bounds = np.array([corners.min(axis=0), corners.max(axis=0)])
+        constraints = None if self.constraints is None else (turn(self.constraints[0]), self.constraints[1])
+        free = None if self.free_space is None else (turn(self.free_space[0]), self.free_space[1])
+        support = None if self.support is None else np.append(rotation @ self.support[:3], self.support[3])
+        return dataclasses.replace(self, points=points, normals=turn(self.normals), bounds=bounds, mesh=mesh,
+                                   viewpoints=turn(self.viewpoints), constraints=constraints, free_space=free,
+                                   support=support)
+
 
 def mesh_surface(loaded: LoadedObject, count: int, seed: int, support=None) -> Surface:
     """Surface of a loaded mesh: `count` area-uniform seeded samples with

@@ -15,11 +15,14 @@ reachable``): the package's ``cageloop.plan`` is this function.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
+import trimesh
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
@@ -28,7 +31,7 @@ from .errors import MAX_SEED, CageloopInputError, is_finite_number, is_whole_num
 from .files import compact_json
 from .grasp import ObjectDistance, configure
 from .gripper import Gripper, load_gripper
-from .load import Surface, load_surface
+from .load import Surface, is_cloud_file, load_surface
 from .loops import LoopParams, find_loops, min_loop_length, survives
 from .offset import OffsetField, fit_surface_offset
 from .outside import solid_centroid
@@ -37,9 +40,11 @@ from .ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS, loop_terms, parse_gra
 from .sampling import BasePoints
 from .sampling import base_points as choose_base_points
 from .space import GraspingSpace, build_grasping_space, level_surface
+from .grasp import SCENE_TURNS
+from .scene import APPROACH, UP_AXES, Scene, check_up, file_type_of, load_obstacles, rest_rotation
 from .verify import ObjectClearance, measure_clearances, verify_loops
 
-SCHEMA = "cageloop.plan/1"
+SCHEMA = "cageloop.plan/2"
 SURFACE_SAMPLES = 20000
 GRASPING_SPACES = ("embedding", "surface")
 #: the surface-loop baseline: loops at this fraction of r from the surface,
@@ -113,6 +118,9 @@ class PlanOptions:
     table_height: float | None = None
     scan_clearance: float | None = None
     clearance: float | None = None
+    up: str = "auto"
+    fixture: float | None = None
+    obstacles: tuple = ()
 
     def to_dict(self) -> dict:
         d = {k: int(getattr(self, k)) for k in ("resolution", "base_points", "seed", "max_loops", "rbf_centres")}
@@ -124,6 +132,9 @@ class PlanOptions:
         d["table_height"] = None if h is None else h if h == "auto" else float(h)
         d["scan_clearance"] = None if self.scan_clearance is None else float(self.scan_clearance)
         d["clearance"] = None if self.clearance is None else float(self.clearance)
+        d["up"] = self.up
+        d["fixture"] = None if self.fixture is None else float(self.fixture)
+        d["obstacles"] = [o if isinstance(o, str) else "<mesh>" for o in self.obstacles]
         return d
 
     def validate(self) -> None:
@@ -144,12 +155,26 @@ class PlanOptions:
                 raise CageloopInputError(f"{name} must be a finite number of metres, 0 or more, got {c!r}")
         if self.clearance is not None and self.scan_clearance is not None:
             raise CageloopInputError("give clearance (every input) or scan-clearance (scans), not both")
+        self.up = check_up(self.up)
+        if self.fixture is not None:
+            if not (is_finite_number(self.fixture) and self.fixture >= 0):
+                raise CageloopInputError(f"fixture must be a finite height in metres, 0 or more, got {self.fixture!r}")
+            if self.table_height is not None:
+                raise CageloopInputError("give the table's height or the fixture's, not both")
+            if self.up == "none":
+                raise CageloopInputError("a fixture holds the object above a table: not with up 'none' (no table)")
+        self.obstacles = tuple(self.obstacles or ())
+        for o in self.obstacles:
+            if not isinstance(o, (str, os.PathLike, trimesh.Trimesh)):
+                raise CageloopInputError(f"an obstacle must be a mesh file or a trimesh.Trimesh, got {type(o).__name__}")
 
-    def table(self):
+    def table(self, kind: str = "cloud"):
         """The table's plane (4,) in the input frame (unit normal against
         gravity, offset ``table_height``), a :class:`cageloop.cloud.FindTable`
-        for ``"auto"``, or None."""
-        if self.table_height is None:
+        for ``"auto"``, or None. For a mesh turned to rest (``up`` not
+        ``"none"``, `kind` ``"mesh"``) None: :func:`place` sets it in the
+        world frame."""
+        if self.table_height is None or (kind == "mesh" and self.up != "none"):
             return None
         up = 0.0 - np.asarray(self.gravity, float)  # 0.0 - : no -0.0
         return FindTable(up) if self.table_height == "auto" else np.append(up, float(self.table_height))
@@ -205,14 +230,18 @@ class Plan:
     grasping_space: str = "embedding"
     warnings: list = field(default_factory=list)
     unstable: list = field(default_factory=list)
+    placement: "Placement | None" = None
 
     def to_dict(self, timings: bool = True) -> dict:
-        """The JSON document as a dict (schema ``cageloop.plan/1``)."""
+        """The JSON document as a dict (schema ``cageloop.plan/2``)."""
         doc = {
             "schema": SCHEMA,
             "input": {"source": self.object.source, "kind": self.object.kind},
             "object": {
                 "scale": _num(self.object.scale),
+                "transform": _round((self.placement or Placement()).transform),
+                "up": self.options.up,
+                "pose": (self.placement or Placement()).how,
                 "bounds": _round(self.object.bounds),
                 "watertight": bool(self.object.watertight),
                 **({"cloud": {k: _num(v) if isinstance(v, float) else v for k, v in self.object.cloud_info.items()}}
@@ -225,6 +254,7 @@ class Plan:
                 "fingers": self.gripper.fingers,
             },
             "options": self.options.to_dict(),
+            "scene": scene_dict(self.placement.scene if self.placement else Scene()),
             "grasping_space": self.grasping_space,
             "offset": {"r": _num(self.offset.r), "centres": int(len(self.offset.centres)),
                        **{k: (_num(v) if isinstance(v, float) else int(v)) for k, v in self.offset.terms.items()},
@@ -253,6 +283,15 @@ class Plan:
     def to_json(self, timings: bool = True) -> str:
         """Exactly the CLI's JSON output (points on one line each)."""
         return compact_json(json.dumps(self.to_dict(timings), indent=1) + "\n")
+
+
+def scene_dict(scene: Scene) -> dict:
+    """The scene of a plan for the JSON: the support plane (4,) or None,
+    the obstacles' names and bounds (world frame, metres), the margin and
+    the approach distance."""
+    return {"support": None if scene.support is None else _round(scene.support),
+            "obstacles": [{"name": o.name, "bounds": _round(o.mesh.bounds)} for o in scene.obstacles],
+            "margin": _num(scene.margin), "approach": _num(APPROACH)}
 
 
 def _num(x: float) -> float:
@@ -310,7 +349,8 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
          base_points: int = 500, seed: int = 0, max_loops: int = 10, rbf_centres: int = 1000,
          gravity=(0.0, 0.0, -1.0), weights=None, grasping_space: str = "embedding",
          margins: bool = False, min_margin: float | None = None, table_height: float | None = None,
-         scan_clearance: float | None = None, clearance: float | None = None, progress: bool = False) -> Plan:
+         scan_clearance: float | None = None, clearance: float | None = None, up: str = "auto",
+         fixture: float | None = None, obstacles=(), progress: bool = False) -> Plan:
     """Plan caging loops for an object and a gripper.
 
     Parameters
@@ -394,6 +434,26 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         input"). Kept whatever it leaves. Give it or ``scan_clearance``,
         not both. None (default): the paper's r (a scan's default
         clearance aside).
+    up : str
+        Which way is up (:mod:`cageloop.scene`): ``"auto"`` (default) turns
+        a mesh to rest on a table as its file's convention says (Z-up, then
+        Y-up) when it can rest so, else in its most probable resting pose,
+        and puts the table under it; ``"x"``, ``"-y"``, …: the file's axis
+        that points up, the table under the object; ``"none"``: the file's
+        frame as it is, no table unless ``table_height`` says (the paper's
+        free-floating object). The loops and poses are in the world frame,
+        the file's (scaled) frame turned so that up is +z
+        (``object.transform`` in the JSON). Clouds keep their frame under
+        ``"auto"`` (their table is the one they record or
+        ``table_height``) and are turned by an axis.
+    fixture : float, optional
+        Metres: the object is held this far above the table (its lowest
+        point above the table top), as ``cageloop simulate --fixture``
+        presents objects lying flat. Not with ``table_height`` or up ``"none"``.
+    obstacles : sequence of paths or trimesh.Trimesh
+        Meshes in the input's frame and units (scaled and turned with the
+        object) that the hand must keep clear of, on its approach and when
+        wrapped, as of the table (:class:`cageloop.scene.Scene`).
     progress : bool
         Show progress on stderr.
 
@@ -404,7 +464,7 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
     options = PlanOptions(resolution, base_points, seed, max_loops, rbf_centres, gravity,
                           weights if weights is not None else dict(DEFAULT_WEIGHTS),
                           bool(margins) or min_margin is not None, min_margin, table_height, scan_clearance,
-                          clearance)
+                          clearance, up, fixture, tuple(obstacles or ()))
     options.validate()
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     hand = hand.with_overrides(finger_radius, finger_length)
@@ -421,19 +481,21 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
     prog = Progress(progress)
     with prog.stage("load"):
         obj = load_surface(source, size, SURFACE_SAMPLES, seed, stray_noise=noisy_above(hand.finger_radius),
-                           support=options.table())
+                           support=options.table(kind=source_kind(source)))
+        obj, placement = place(obj, options)
     check_scale(obj, hand)
     check_table(obj)
     extra = 0.0 if surface_mode else extra_clearance(obj, options)
     if is_very_noisy(obj, hand.finger_radius):
         options.weights = parse_weights(weights, NOISY_CLOUD_WEIGHTS)
     slack = SCAN_MIN_SLACK * hand.finger_radius if extra > 0 else 0.0
-    loops, f, space, bases, search = _search(obj, hand, options, r_loops + extra, surface_mode, prog, slack)
+    scene = placement.scene
+    loops, f, space, bases, search = _search(obj, hand, options, r_loops + extra, surface_mode, prog, slack, scene)
     fallback, dropped = [], 0.0
     if not loops and extra > 0 and options.scan_clearance is None and options.clearance is None:
         dropped, extra = extra, 0.0
         prog.note(f"no loop keeps the scan's extra clearance ({1000 * dropped:.1f} mm): planning again at r alone")
-        loops, f, space, bases, search = _search(obj, hand, options, r_loops, surface_mode, prog)
+        loops, f, space, bases, search = _search(obj, hand, options, r_loops, surface_mode, prog, scene=scene)
         fallback = [scan_clearance_fallback_warning(dropped)] if loops else []
     timings = dict(prog.timings)
     timings.update({f"loops: {k}": v for k, v in search.timings.items()})
@@ -441,11 +503,66 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
                 _message(loops, search.stats, hand, obj, extra, dropped, options.clearance is not None),
                 grasping_space,
                 scale_warnings(obj, hand, size is not None) + noise_warnings(obj, hand.finger_radius) + option_warnings(obj, options)
-                + fallback, search.unstable)
+                + placement.warnings + fallback, search.unstable, placement)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where the plan puts the object (:func:`place`).
+
+    ``rotation`` (3, 3): from the input's (scaled) frame to the world frame;
+    ``how``: which pose, in words; ``scene``: the table and obstacles in the
+    world frame (:class:`cageloop.scene.Scene`); ``warnings``: lines for
+    the plan's warnings (a mesh turned from its file's orientation)."""
+
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    how: str = "the file's frame as it is"
+    scene: Scene = Scene()
+    warnings: list = field(default_factory=list)
+
+    @property
+    def transform(self) -> np.ndarray:
+        """(4, 4) rigid transform from the input's scaled frame to the world frame."""
+        out = np.eye(4)
+        out[:3, :3] = self.rotation
+        return out
+
+
+def source_kind(source) -> str:
+    """``"cloud"`` for a point-cloud file, a Cloud, a trimesh.PointCloud or
+    an array; ``"mesh"`` for anything else (mesh files, meshes, bundled
+    shapes)."""
+    from .cloud import Cloud
+
+    if isinstance(source, (Cloud, trimesh.PointCloud, np.ndarray)):
+        return "cloud"
+    return "cloud" if isinstance(source, (str, os.PathLike)) and is_cloud_file(source) else "mesh"
+
+
+def place(obj: Surface, options: PlanOptions) -> tuple:
+    """(the object in the world frame, its :class:`Placement`) for
+    ``options.up``, ``table_height``, ``fixture`` and ``obstacles``
+    (:func:`plan`'s parameters)."""
+    up_vector = 0.0 - np.asarray(options.gravity, float)
+    rotation, how, warnings = np.eye(3), "the file's frame as it is", []
+    if options.up in UP_AXES or (options.up == "auto" and obj.kind == "mesh"):
+        rotation, how = rest_rotation(obj.mesh, options.up, file_type_of(obj.source))
+        obj = obj.turned(rotation)
+        if not np.allclose(rotation, np.eye(3)):
+            warnings.append(f"the object was turned to rest with {how}; loops and poses are in that world "
+                            "frame (object.transform); give --up to choose another")
+    if options.up != "none" and obj.kind == "mesh":
+        if options.table_height is not None:
+            height = float(options.table_height) * obj.scale
+        else:
+            height = float((obj.mesh.vertices @ up_vector).min()) - float(options.fixture or 0.0)
+        obj = dataclasses.replace(obj, support=np.append(up_vector, height))
+    obstacles = load_obstacles(options.obstacles, obj.scale, rotation)
+    return obj, Placement(rotation, how, Scene(obj.support, obstacles), warnings)
 
 
 def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, surface_mode: bool,
-            prog: Progress, min_slack: float = 0.0) -> tuple:
+            prog: Progress, min_slack: float = 0.0, scene: Scene = Scene()) -> tuple:
     """Fit S_r at ``r_loops`` metres, build G_r, trace, rank and configure
     the loops, drop those that do not survive the object grown by
     `min_slack` metres (:func:`drop_marginal`; 0: none dropped), and
@@ -473,7 +590,8 @@ def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, s
             search.stats.update(verified)
     with prog.stage("grasps", total=min(len(search.loops), 2 * options.max_loops)):
         loops = rank_and_configure(search.loops[: 2 * options.max_loops], obj, f, space, hand, options, prog.update,
-                                   bases_used=search.stats.get("bases_used", len(bases.points)), cog=cog)
+                                   bases_used=search.stats.get("bases_used", len(bases.points)), cog=cog,
+                                   scene=scene)
     loops = loops[: options.max_loops]
     search.stats["marginal"] = 0
     if min_slack > 0 and loops:
@@ -840,25 +958,29 @@ def grasp_checks(obj: Surface, space: GraspingSpace, r: float) -> tuple:
 
 def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: GraspingSpace, hand: Gripper,
                        options: PlanOptions, progress=None, bases_used: int = 500,
-                       cog: np.ndarray | None = None) -> list:
+                       cog: np.ndarray | None = None, scene: Scene | None = None) -> list:
     """Gripper configuration and interference check for each loop (§V-B),
     ranking terms and score (§III-A); feasible loops first, then those whose
     hand at least reaches the loop (:func:`reachable`), then those that
     come near the object's samples before the ``unseen`` ones (farther than
     :data:`UNSEEN_REACH` r from every sample: round a part the fit made up
     where no sensor looked), each group by score. `cog` (3,), metres: the
-    object's centre of gravity when the caller has it (else computed here)."""
+    object's centre of gravity when the caller has it (else computed here).
+    `scene`: the table and obstacles the hand must clear (default: the
+    object's support plane alone, if any)."""
     gravity = np.asarray(options.gravity, float)
     cog = centre_of_gravity(obj) if cog is None else cog
     size = float(np.ptp(obj.bounds, axis=0).max())
     seen, distance, cone_samples = grasp_checks(obj, space, hand.finger_radius)
-    table = obj.support
+    scene = Scene(obj.support) if scene is None else scene
     for k, loop in enumerate(loops):
         loop.reach = float(seen.query(loop.points)[0].min())
         loop.unseen = loop.reach > UNSEEN_REACH * hand.finger_radius
-        loop.grasp = configure(loop.points, f, hand, cone_samples, distance, -gravity, space.spacing)
-        if table is not None:
-            refuse_through_table(loop, table, hand.finger_radius)
+        through = loop_through_scene(loop, scene, hand.finger_radius)
+        loop.grasp = configure(loop.points, f, hand, cone_samples, distance, -gravity, space.spacing, scene=scene,
+                               scene_turns=() if through else SCENE_TURNS)
+        if through:
+            refuse_loop(loop, through)
         loop.score_terms = loop_terms(loop.points, loop.length, loop.stable, hand, cog, size, gravity,
                                       loop.support, bases_used)
         loop.score = score(loop.score_terms, options.weights)
@@ -889,18 +1011,44 @@ def reachable(grasp) -> bool:
 TABLE_TOLERANCE = 0.5
 
 
+def loop_through_scene(loop, scene: Scene, r: float) -> str:
+    """Why no finger can follow `loop`: it passes nearer the table or an
+    obstacle of `scene` than (1 − :data:`TABLE_TOLERANCE`) × the finger
+    radius r (metres), so a finger along it would be in them, as under an
+    object resting on a table; '' when it does not."""
+    if scene.empty:
+        return ""
+    gap, what = scene.nearest(loop.points, 0.0)
+    worst = int(np.argmin(gap))
+    low = float(gap[worst])
+    if low >= (1 - TABLE_TOLERANCE) * r:
+        return ""
+    if what[worst] == "the table":
+        where = f"{1000 * -low:.0f} mm below" if low < 0 else f"{1000 * low:.0f} mm above"
+        return f"the loop passes {where} the table"
+    return f"the loop passes {_depth_words(low)} {what[worst]}"
+
+
+def _depth_words(gap: float) -> str:
+    return f"{1000 * -gap:.0f} mm inside" if gap < 0 else f"{1000 * gap:.0f} mm from"
+
+
+def refuse_loop(loop, why: str) -> None:
+    """Mark `loop`'s grasp infeasible for the reason `why`, before any other."""
+    if loop.grasp is None:
+        return
+    loop.grasp.reason = f"{why}; {loop.grasp.reason}" if loop.grasp.reason else why
+    loop.grasp.feasible = False
+
+
 def refuse_through_table(loop, plane: np.ndarray, r: float) -> None:
     """Mark `loop`'s grasp infeasible when the loop passes nearer the table
     (``plane`` (4,), :attr:`cageloop.load.Surface.support`) than
-    (1 − :data:`TABLE_TOLERANCE`) × the finger radius r (metres): a finger
-    along it would be in the table, as under an object resting on it."""
-    low = float((loop.points @ plane[:3] - plane[3]).min())
-    if low >= (1 - TABLE_TOLERANCE) * r or loop.grasp is None:
-        return
-    where = f"{1000 * -low:.0f} mm below" if low < 0 else f"{1000 * low:.0f} mm above"
-    why = f"the loop passes {where} the table"
-    loop.grasp.reason = f"{why}; {loop.grasp.reason}" if loop.grasp.reason else why
-    loop.grasp.feasible = False
+    (1 − :data:`TABLE_TOLERANCE`) × the finger radius r (metres)
+    (:func:`loop_through_scene` with the table alone)."""
+    why = loop_through_scene(loop, Scene(np.asarray(plane, float)), r)
+    if why:
+        refuse_loop(loop, why)
 
 
 def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: float = 0.0,

@@ -99,12 +99,13 @@ from scipy.spatial import cKDTree  # noqa: E402
 from .files import compact_json
 from .errors import CageloopInputError, check_seed, is_whole_number  # noqa: E402
 from .gripper import Gripper, HandModel, HandPose, load_gripper  # noqa: E402
+from .scene import (APPROACH, PATH_TOLERANCE, Scene, check_up, file_type_of, path_conflict,  # noqa: E402
+                    rest_rotation, scene_conflict)
 from .sim_scene import ObjectBody, quat_to_rotation, rotation_to_quat, scene_xml, TIMESTEP  # noqa: E402
 
 SCHEMA = "cageloop.sim/1"
 METHODS = ("cageloop", "surface", "topdown")
 DENSITY = 600.0          # kg/m³ (wood, filled plastic): the object's default density
-APPROACH = 0.10          # m along +Dir1
 LIFT = 0.10              # m along +z
 HOLD = 2.0               # s
 SQUEEZE = 10.0           # degrees past the wrapped angles
@@ -120,7 +121,6 @@ APPROACH_FORCE = 25.0    # N: the hand pressing harder on a fixture-held object 
 MIN_RISE = 0.05          # m
 MAX_SLIP = 0.03          # m
 TABLE_MARGIN = 0.002     # m: hand samples below table + margin hit the table
-PATH_TOLERANCE = 0.006   # m: open fingers may graze the object this deep on approach (the physics judges)
 
 
 @dataclass
@@ -140,6 +140,7 @@ class Candidate:
     score: float = float("nan")
     points: np.ndarray | None = None
     label: str = ""
+    reason: str = ""
 
     def describe(self) -> dict:
         out = {"index": int(self.index), "label": self.label, "feasible": bool(self.feasible)}
@@ -153,7 +154,7 @@ class Candidate:
         """The same grasp after a rigid motion (4×4) of the object."""
         pts = None if self.points is None else self.points @ transform[:3, :3].T + transform[:3, 3]
         return Candidate(self.index, transform @ self.pose, self.pregrasp, self.wrapped, self.length,
-                         self.feasible, self.score, pts, self.label)
+                         self.feasible, self.score, pts, self.label, self.reason)
 
 
 @dataclass
@@ -278,7 +279,8 @@ def mass_properties(mesh: trimesh.Trimesh, parts, density: float, mass: float | 
 
 
 def prepare_object(source, size: float | None = None, density: float = DENSITY, mass: float | None = None,
-                   probes=(), name: str | None = None, use_cache: bool = True, stand=None) -> SimObject:
+                   probes=(), name: str | None = None, use_cache: bool = True, stand=None,
+                   up: str = "auto") -> SimObject:
     """Load the object, decompose it into convex parts (cached), give it a
     mass and let it settle on the table; returns it in its rest frame.
     ``stand=(radius, height)`` presents it instead on a fixture: its lowest
@@ -288,7 +290,9 @@ def prepare_object(source, size: float | None = None, density: float = DENSITY, 
 
     `probes` are segments in the input frame (scaled) that must stay free
     of parts (see :func:`cageloop.decompose.decompose`); for the bundled
-    mug the handle probe is added by itself."""
+    mug the handle probe is added by itself. `up`: which way is up, as
+    for :func:`cageloop.plan` (:func:`cageloop.scene.rest_rotation`; ``"none"``
+    keeps the file's frame, lowest point down)."""
     from .decompose import decompose, mug_hole_probe
     from .load import load_surface
 
@@ -305,9 +309,14 @@ def prepare_object(source, size: float | None = None, density: float = DENSITY, 
         probes.append(mug_hole_probe(scale=surface.scale))
     dec = decompose(mesh, probes=probes, use_cache=use_cache)
     m, com, inertia = mass_properties(mesh, dec.parts, density, mass)
-    # placement: lowest point on the table, centre of mass above the origin
+    # placement: turned up (the plan's rotation), lowest point on the table,
+    # centre of mass above the origin
+    up = check_up(up)
+    turn = np.eye(3) if up == "none" else rest_rotation(mesh, up, file_type_of(surface.source))[0]
+    low = float((mesh.vertices @ turn.T)[:, 2].min())
+    com_up = turn @ com
     lift = 0.0 if stand is None else float(stand[1])
-    place = rigid(translation=[-com[0], -com[1], -mesh.bounds[0, 2] + lift])
+    place = rigid(translation=[-com_up[0], -com_up[1], -low + lift]) @ rigid(turn)
     body = ObjectBody([(v, f) for v, f in dec.parts], m, com, inertia)
     if stand is None:
         settle, info = settle_object(body, place)
@@ -363,7 +372,7 @@ def candidates_from_plan(plan, method: str, transform: np.ndarray) -> list:
             continue
         out.append(Candidate(i, transform @ g.pose, g.pregrasp, g.wrapped, float(loop.length), bool(g.feasible),
                              float(loop.score), loop.points @ transform[:3, :3].T + transform[:3, 3],
-                             f"{method} loop {i}"))
+                             f"{method} loop {i}", g.reason))
     return order_candidates(out, method)
 
 
@@ -379,6 +388,18 @@ def order_candidates(cands: list, method: str) -> list:
 PLAN_BOUNDS_TOLERANCE = 0.1
 
 
+def plan_transform(doc: dict) -> np.ndarray:
+    """(4, 4) from the input's scaled frame to the plan's world frame
+    (``object.transform``; the identity for plans that record none)."""
+    try:
+        t = np.asarray(doc["object"]["transform"], float).reshape(4, 4)
+    except (KeyError, TypeError, ValueError):
+        return np.eye(4)
+    if not np.isfinite(t).all() or not np.allclose(t[:3, :3] @ t[:3, :3].T, np.eye(3), atol=1e-6):
+        raise CageloopInputError("the plan's object.transform is not a rigid transform")
+    return t
+
+
 def check_plan_object(doc: dict, obj: SimObject) -> None:
     """Refuse a plan JSON whose ``object.bounds`` (2, 3), metres in the
     input frame, are not those of `obj` (within :data:`PLAN_BOUNDS_TOLERANCE`):
@@ -389,7 +410,8 @@ def check_plan_object(doc: dict, obj: SimObject) -> None:
         return  # a hand-written plan without bounds: nothing to compare
     if not np.isfinite(recorded).all():
         return
-    vertices = trimesh.transform_points(obj.mesh.vertices, np.linalg.inv(obj.rest))  # back to the input frame
+    # back to the input frame, then into the plan's world frame
+    vertices = trimesh.transform_points(obj.mesh.vertices, plan_transform(doc) @ np.linalg.inv(obj.rest))
     bounds = np.array([vertices.min(axis=0), vertices.max(axis=0)])
     off = float(np.abs(recorded - bounds).max())
     if off > PLAN_BOUNDS_TOLERANCE * float(np.ptp(bounds, axis=0).max()):
@@ -423,7 +445,8 @@ def candidates_from_json(doc: dict, hand: Gripper, transform: np.ndarray, method
             raise CageloopInputError(f"loop {i} of the plan JSON is malformed: {exc}") from None
         out.append(Candidate(i, transform @ pose, poses[0], poses[1], float(loop.get("length", math.nan)),
                              bool(loop.get("feasible", g.get("feasible", True))), float(loop.get("score", math.nan)),
-                             pts @ transform[:3, :3].T + transform[:3, 3] if len(pts) else None, f"{method} loop {i}"))
+                             pts @ transform[:3, :3].T + transform[:3, 3] if len(pts) else None, f"{method} loop {i}",
+                             str(g.get("reason", ""))))
     if not out:
         raise CageloopInputError("the plan JSON has no loop with a grasp to simulate")
     return order_candidates(out, method)
@@ -451,59 +474,37 @@ def topdown_candidate(obj: SimObject, hand: Gripper, clearance: float = 0.005) -
     return Candidate(0, pose, HandModel(hand).open_pose(), None, label="top-down power grasp at the centre of mass")
 
 
-def hand_clear_of_table(model: HandModel, cand: Candidate, table_z: float = 0.0, stand=None) -> str:
-    """'' when the hand stays above the table (and off the stand: (centre
-    (3,), radius, height)) along the approach and when wrapped, else why not
-    (rest frame, table at z = table_z)."""
-    direction = cand.pose[:3, 0]
-
-    def on_stand(pts, radii):
-        if stand is None:
-            return False
-        c, rad, h = stand
-        horizontal = np.linalg.norm(pts[:, :2] - c[:2], axis=1)
-        return bool(((horizontal < rad + radii - TABLE_MARGIN) & (pts[:, 2] - radii < h - TABLE_MARGIN)).any())
-
-    for s in np.linspace(0.0, APPROACH, 6):
-        frame = cand.pose.copy()
-        frame[:3, 3] += s * direction
-        axes, radii, palm = model.sample_points(cand.pregrasp, frame)
-        low = min(float((axes[:, 2] - radii).min()), float(palm[:, 2].min()))
-        if low < table_z - TABLE_MARGIN:
-            return f"the open hand meets the table ({-(low - table_z) * 1000:.0f} mm below it)"
-        if on_stand(axes, radii) or on_stand(palm, np.zeros(len(palm))):
-            return "the open hand meets the stand"
-    if cand.wrapped is not None:
-        axes, radii, _ = model.sample_points(cand.wrapped, cand.pose)
-        low = float((axes[:, 2] - radii).min())
-        if low < table_z - TABLE_MARGIN:
-            return f"the wrapped fingers reach {-(low - table_z) * 1000:.0f} mm below the table"
-        if on_stand(axes, radii):
-            return "the wrapped fingers meet the stand"
-    return ""
+def table_scene() -> Scene:
+    """The simulated table (z = 0 in the rest frame) as the planner's
+    :class:`cageloop.scene.Scene`, with the simulator's own tolerance: hand
+    samples may reach :data:`TABLE_MARGIN` into it (the physics judges a
+    graze). The planner keeps :data:`cageloop.scene.SCENE_MARGIN` clear of
+    it, so a hand it calls feasible on this table is never refused here."""
+    return Scene(np.array([0.0, 0.0, 1.0, 0.0]), (), -TABLE_MARGIN)
 
 
-def approach_clear(model: HandModel, obj: SimObject, cand: Candidate) -> str:
-    """'' when the open hand's straight approach stays clear of the object
-    (to PATH_TOLERANCE), else why not."""
-    direction = cand.pose[:3, 0]
-    for s in np.linspace(0.0, APPROACH, 11)[1:]:
-        frame = cand.pose.copy()
-        frame[:3, 3] += s * direction
-        axes, radii, palm = model.sample_points(cand.pregrasp, frame, spacing=0.006)
-        gap = obj.tree.query(axes)[0] - radii
-        if gap.min() < -PATH_TOLERANCE:
-            return f"the open hand passes {-gap.min() * 1000:.0f} mm into the object {s * 100:.0f} cm before the grasp pose"
-    return ""
+def execution_conflict(model: HandModel, obj: SimObject, cand: Candidate) -> str:
+    """'' when the hand of `cand` stays clear of the table along its
+    approach and when wrapped, and its straight approach does not run into
+    the object (deeper than :data:`PATH_TOLERANCE`); else why not
+    (:func:`cageloop.scene.scene_conflict`, :func:`cageloop.scene.path_conflict`,
+    the planner's own checks)."""
+    return (scene_conflict(model, cand.pose, cand.pregrasp, cand.wrapped, table_scene(), APPROACH)
+            or path_conflict(model, cand.pose, cand.pregrasp, lambda p: obj.tree.query(p)[0], APPROACH,
+                             PATH_TOLERANCE))
 
 
-def choose(model: HandModel, obj: SimObject, cands: list) -> tuple:
-    """(candidate, reason): the first candidate whose hand clears the table
-    and whose approach is free; when none does, the first with its reason."""
+def choose(model: HandModel, obj: SimObject, cands: list, allow_infeasible: bool = False) -> tuple:
+    """(candidate, reason): the first candidate the planner called feasible
+    (any, with `allow_infeasible`) whose hand clears the table and whose
+    approach is free (:func:`execution_conflict`); when none does, the
+    first with its reason."""
     first_reason = ""
-    stand = None  # a fixture holds the object: only the table is in the way
     for c in cands:
-        reason = hand_clear_of_table(model, c, stand=stand) or approach_clear(model, obj, c)
+        if not c.feasible and not allow_infeasible:
+            first_reason = first_reason or f"no feasible grasp: {c.label or f'loop {c.index}'}: {c.reason or 'infeasible'}"
+            continue
+        reason = execution_conflict(model, obj, c)
         if not reason:
             return c, ""
         first_reason = first_reason or reason
@@ -807,7 +808,8 @@ def run_trial(obj: SimObject, hand: Gripper, cand: Candidate | None, reason: str
     perceived = err @ true
     loop = cand.describe() if cand is not None else {}
     if cand is None or reason:
-        failure = "no grasp" if cand is None else "collision on approach"
+        failure = ("no grasp" if cand is None else "no feasible grasp" if reason.startswith("no feasible grasp")
+                   else "collision on approach")
         return TrialResult(angle, tuple(shift), loop, False, failure, reason or "no grasp",
                            [0.0, 0.0, 0.0], 0.0, 0.0, 0, 0.0, time.perf_counter() - t0)
     trial = Trial(obj, hand, true, cand.moved(perceived), frames=frames)
@@ -826,9 +828,11 @@ def plan_candidates(obj: SimObject, hand: Gripper, method: str, seed: int = 0, p
         return [topdown_candidate(obj, hand)]
     if plan_doc is not None:
         check_plan_object(plan_doc, obj)
-        return candidates_from_json(plan_doc, hand, obj.rest, method)
+        return candidates_from_json(plan_doc, hand, obj.rest @ np.linalg.inv(plan_transform(plan_doc)), method)
     from .plan import plan
 
+    # the rest frame is z-up with the table top at z = 0: the planner gets the same scene
+    plan_options = {"up": "z", **({} if "fixture" in plan_options else {"table_height": 0.0}), **plan_options}
     result = plan(obj.mesh.copy(), gripper=hand, seed=seed,
                   grasping_space="surface" if method == "surface" else "embedding", **plan_options)
     return candidates_from_plan(result, method, np.eye(4))
@@ -857,7 +861,8 @@ def _check_simulate_options(method, trials, seed, plan_doc, plan_options: dict) 
 def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, size: float | None = None,
              gripper: str | Gripper = "bh8-282", plan_doc: dict | None = None, density: float = DENSITY,
              mass: float | None = None, frames: str | None = None, obj: SimObject | None = None,
-             candidates: list | None = None, probes=(), stand=None, progress=None, **plan_options) -> SimResult:
+             candidates: list | None = None, probes=(), stand=None, progress=None, up: str = "auto",
+             allow_infeasible: bool = False, **plan_options) -> SimResult:
     """Grasp-and-lift trials of one method on one object.
 
     Parameters
@@ -893,6 +898,13 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
         above the table, until the lift (:func:`prepare_object`).
     progress : callable, optional
         Called after each trial as ``progress(k, trials, TrialResult)``.
+    up : str
+        Which way is up, as for :func:`cageloop.plan` (default ``"auto"``):
+        the object rests on the table so turned.
+    allow_infeasible : bool
+        Execute a grasp the planner's interference check failed when no
+        feasible one is left (default: the trials fail with the planner's
+        reason). The surface baseline's grasps are executed feasible or not.
     **plan_options
         Passed to :func:`cageloop.plan` when the method plans (not with
         ``plan_doc`` or ``"topdown"``), e.g. ``resolution``.
@@ -906,14 +918,15 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
     timings = {}
     t = time.perf_counter()
     if obj is None:
-        obj = prepare_object(source, size, density, mass, probes=probes, stand=stand)
+        obj = prepare_object(source, size, density, mass, probes=probes, stand=stand, up=up)
     timings["prepare"] = time.perf_counter() - t
     t = time.perf_counter()
     if candidates is None:
         candidates = plan_candidates(obj, hand, method, seed, plan_doc, **plan_options)
     timings["plan"] = time.perf_counter() - t
     model = HandModel(hand)
-    cand, reason = choose(model, obj, candidates) if candidates else (None, "the planner found no grasp")
+    cand, reason = (choose(model, obj, candidates, allow_infeasible or method == "surface") if candidates
+                    else (None, "the planner found no grasp"))
     if cand is not None and cand.points is not None:
         from .decompose import Decomposition
 

@@ -1,7 +1,7 @@
 """``cageloop view PLAN.json --png FILE --html FILE``: the pictures of a
 saved plan.
 
-The JSON (schema ``cageloop.plan/1``) holds the loops, their grasps (pose
+The JSON (schema ``cageloop.plan/2``) holds the loops, their grasps (pose
 and joint angles), the base points and what is needed to rebuild the rest:
 the input path (``input.source``) and its scale (``object.scale``), the
 gripper (name, r, h) and the options (seed, resolution, RBF centres). The
@@ -15,6 +15,7 @@ and hands come from the JSON, not from a new search.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -24,7 +25,9 @@ import numpy as np
 
 from .errors import CageloopInputError
 
-SCHEMA = "cageloop.plan/1"
+SCHEMA = "cageloop.plan/2"
+#: Older plans (no ``object.transform``: the input's frame) are drawn too.
+SCHEMAS = ("cageloop.plan/1", SCHEMA)
 
 
 def add_view_command(sub) -> None:
@@ -76,7 +79,7 @@ def read_plan(path: str) -> dict:
         raise CageloopInputError(f"cannot read plan '{path}': {exc.strerror}") from None
     if not isinstance(doc, dict):
         raise CageloopInputError(f"invalid plan '{path}': the JSON holds a {type(doc).__name__}, not a plan object")
-    if doc.get("schema") != SCHEMA:
+    if doc.get("schema") not in SCHEMAS:
         raise CageloopInputError(f"invalid plan '{path}': schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
     check_document(doc, path)
     return doc
@@ -193,6 +196,10 @@ def rebuild_object(doc: dict, plan_path: str):
     if scale != 1.0:
         extent = float(np.ptp(surface.bounds, axis=0).max())
         surface = load_surface(source, scale * extent, SURFACE_SAMPLES, seed, stray_noise, support=table)
+    surface = surface.turned(recorded_rotation(doc, plan_path))
+    support = (doc.get("scene") or {}).get("support")
+    if support is not None:
+        surface = dataclasses.replace(surface, support=_array(support, (4,), "scene.support", plan_path))
     recorded = np.asarray(doc["object"]["bounds"], float)
     gap = float(np.abs(surface.bounds - recorded).max())
     if gap > 1e-6 + 1e-4 * float(np.ptp(recorded, axis=0).max()):
@@ -200,6 +207,18 @@ def rebuild_object(doc: dict, plan_path: str):
                                  f"{gap * 1000:.3g} mm): has the input changed since the plan was made?")
     surface.source = doc["input"]["source"]
     return surface
+
+
+def recorded_rotation(doc: dict, path: str) -> np.ndarray:
+    """(3, 3): the turn from the input's frame to the plan's world frame
+    (``object.transform``; none for plans that record none)."""
+    transform = doc["object"].get("transform")
+    if transform is None:
+        return np.eye(3)
+    rotation = _array(transform, (4, 4), "object.transform", path)[:3, :3]
+    if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6):
+        raise CageloopInputError(f"invalid plan '{path}': object.transform is not a rotation")
+    return rotation
 
 
 def recorded_table(doc: dict):
@@ -210,9 +229,9 @@ def recorded_table(doc: dict):
     o = doc["options"]
     if o.get("table_height") is None:
         return None
-    options = PlanOptions(gravity=tuple(o["gravity"]), table_height=o["table_height"])
+    options = PlanOptions(gravity=tuple(o["gravity"]), table_height=o["table_height"], up=o.get("up", "none"))
     options.validate()
-    return options.table()
+    return options.table(kind=doc.get("input", {}).get("kind", "mesh"))
 
 
 def rebuild_offset(doc: dict, surface):
