@@ -158,19 +158,14 @@ def test_bad_weights_and_gravity_are_input_errors():
     assert np.allclose(parse_gravity("0,0,-9.81"), [0, 0, -1])
 
 
-def test_fingers_interleaving_behind_a_thin_handle_close_the_cage():
-    """The kettle's top handle is thinner than the gap between the fingers:
-    the two sides cross behind it, which closes the cage (their fingertips
-    then end far apart, which alone would read as an open gap)."""
+def test_finger_chains_that_cross_are_found_crossing():
+    """Behind a part thinner than the gap between the fingers the two sides'
+    chains cross, which closes the cage though their fingertips end far
+    apart (:func:`cageloop.grasp.check_enclosure`)."""
     from cageloop.grasp import polylines_cross
-    from cageloop.shapes import kettle
 
     assert polylines_cross(np.array([[0.0, 0.0], [1.0, 1.0]]), np.array([[0.0, 1.0], [1.0, 0.0]]))
     assert not polylines_cross(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[0.0, 1.0], [1.0, 1.0]]))
-    import cageloop
-
-    plan = cageloop.plan(kettle())
-    assert any(l.grasp.feasible for l in plan.loops), plan.message
 
 
 def test_depth_in_cylinder_is_how_far_a_sampled_plane_reaches_into_the_palm():

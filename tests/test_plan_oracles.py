@@ -186,24 +186,35 @@ def test_prefer_margin_ranks_thin_loops_after_the_others_and_keeps_the_rest_of_t
     assert [l.name for l in prefer_margin(ranked, 0.0)] == ["a", "b", "c", "d", "e", "f", "g"]
 
 
-def test_a_minimum_margin_puts_first_the_loop_that_survives_a_fatter_object():
-    """Yoga at 0.20 m (as in benchmarks/noise.py), seed 0, y up: the
-    paper's ranking puts first the loop round a limb whose passage closes
-    3 mm fatter (margin 3 mm); asked for 4 mm, the plan puts first its loop
-    with 6 mm, which the 0.03 clouds of the benchmark rank first in two
-    seeds of three."""
-    from conftest import model_path
+def two_tori():
+    """A heavy torus whose hole leaves 3 mm beside the BH8's finger (r =
+    12.5 mm: hole radius 15.5 mm, tube 16 mm) and, 0.12 m away, a light one
+    whose hole leaves 8 mm (hole radius 20.5 mm, tube 8 mm); their core
+    circles."""
+    heavy = trimesh.creation.torus(0.0315, 0.016, major_sections=64, minor_sections=24)
+    light = trimesh.creation.torus(0.0285, 0.008, major_sections=64, minor_sections=24)
+    heavy.apply_translation([-0.06, 0, 0])
+    light.apply_translation([0.06, 0, 0])
+    cores = (circle([-0.06, 0, 0], [0, 0, 1], 0.0315, 300), circle([0.06, 0, 0], [0, 0, 1], 0.0285, 300))
+    return trimesh.util.concatenate([heavy, light]), cores
 
-    path = model_path("yoga.obj")
-    default = cageloop.plan(path, size=0.20, gravity=(0, -1, 0), margins=True)
-    robust = cageloop.plan(path, size=0.20, gravity=(0, -1, 0), min_margin=0.004)
-    assert default.loops[0].margin < 0.004 <= robust.loops[0].margin
+
+def test_a_minimum_margin_puts_first_the_loop_that_survives_a_fatter_object():
+    """The paper's ranking puts first a loop through the heavy torus (its
+    centre nearer the centre of gravity), whose passage closes when the
+    object is 3 mm fatter; asked for 4 mm of margin, the plan puts first
+    the loop through the light torus's wider hole."""
+    mesh, (heavy, light) = two_tori()
+    default = cageloop.plan(mesh, up="none", margins=True)
+    robust = cageloop.plan(mesh, up="none", min_margin=0.004)
+    threads = lambda loop, core: round(abs(linking_number(loop.points, core))) == 1  # noqa: E731
+    assert threads(default.loops[0], heavy) and default.loops[0].margin < 0.004
+    assert threads(robust.loops[0], light) and robust.loops[0].margin >= 0.004
     assert robust.options.margins and robust.to_dict()["options"]["min_margin"] == 0.004
-    # the same loops, reordered: the robust best is one of the default's loops
+    # the same loops, reordered: the robust best is the default's first with the margin
     assert sorted(l.length for l in robust.loops) == pytest.approx(sorted(l.length for l in default.loops))
     first_robust = next(l for l in default.loops if l.margin >= 0.004)
     assert robust.loops[0].length == pytest.approx(first_robust.length)
-
 
 def test_a_hole_far_wider_than_the_finger_gives_the_largest_margin():
     # the benchmark torus: hole radius 30 mm, 17.5 mm of slack for r = 12.5 mm

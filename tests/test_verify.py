@@ -11,7 +11,7 @@ import trimesh
 import cageloop
 from cageloop.loops import LoopParams, min_loop_length, rope_test
 from cageloop.topology import circle, linking_number
-from cageloop.verify import ObjectClearance, clearance_tolerance, resample_closed
+from cageloop.verify import ObjectClearance, clearance_tolerance, required_clearance, resample_closed
 
 from conftest import cached_plan
 
@@ -77,7 +77,7 @@ def test_the_tolerance_is_at_most_a_millimetre_and_five_percent_of_r():
     assert clearance_tolerance(0.05) == pytest.approx(0.001)
 
 
-def test_a_cloud_loop_is_measured_to_its_samples_less_the_noise():
+def test_a_cloud_loop_is_measured_to_its_samples_with_room_for_the_noise():
     obj = cageloop.load.load_surface("sphere", None, 4000, 0)
     obj.kind, obj.mesh, obj.cloud_info = "cloud", None, {"noise": 0.001}
     check = ObjectClearance(obj)
@@ -85,7 +85,8 @@ def test_a_cloud_loop_is_measured_to_its_samples_less_the_noise():
     radius = float(np.linalg.norm(obj.points - centre, axis=1).mean())
     loop = circle(centre, [0, 0, 1], radius + 0.02, 200)
     assert check.kind == "cloud"
-    assert check.clearance(loop, R_BH8) == pytest.approx(0.02 - 0.002, abs=0.0015)
+    assert check.clearance(loop, R_BH8) == pytest.approx(0.02, abs=0.0015)
+    assert required_clearance(check, R_BH8) == pytest.approx(R_BH8 - clearance_tolerance(R_BH8) - 0.002)
 
 
 def rope_verdicts(plan):
@@ -122,3 +123,19 @@ def test_ropes_through_the_mug_handle_hold_and_round_its_body_slide_off():
         assert verdict["holds"] == is_linked
     assert all(l.stable == l.rope["holds"] or not l.probe["stable"] for l in loops)
     assert all(l.rope["holds"] for l in plan.loops if l.stable)
+
+
+def test_a_rope_round_the_kettle_spout_slides_off_and_round_its_top_handle_holds():
+    from cageloop.shapes import kettle
+
+    plan = cageloop.plan(kettle(), up="none")
+    loops, verdicts = rope_verdicts(plan)
+    # the handle arch stands on the lid (centre x = y = 0), the spout leans out at x < -0.085
+    for loop, verdict in zip(loops, verdicts):
+        centre = loop.points.mean(axis=0)
+        if centre[0] < -0.09:
+            assert not verdict["holds"]
+        elif loop.length < 0.2 and centre[2] > 0.15:
+            assert verdict["holds"]
+    assert any(l.points.mean(axis=0)[0] < -0.09 for l in loops)
+    assert not any(l.points.mean(axis=0)[0] < -0.09 for l in plan.loops)  # not reported while stable ones exist

@@ -55,7 +55,7 @@ from scipy.spatial import cKDTree
 from . import _core
 from .gripper import Gripper, HandModel, HandPose
 from .offset import OffsetField
-from .scene import Scene, path_conflict, scene_conflict
+from .scene import APPROACH, Scene, path_conflict, pregrasp_pose, scene_conflict
 from .topology import plane_normal
 
 
@@ -119,6 +119,8 @@ class Grasp:
             "min_clearance": round(float(self.min_clearance), 7),
             "max_penetration": round(float(self.max_penetration), 7),
             "standoff": round(float(self.standoff), 7), "turn": round(float(self.turn), 4),
+            "pregrasp_pose": r(pregrasp_pose(self.pose)),
+            "approach": {"direction": r(-self.pose[:3, 0]), "distance": APPROACH},
         }
 
 

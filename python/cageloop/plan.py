@@ -156,6 +156,9 @@ class PlanOptions:
         if self.clearance is not None and self.scan_clearance is not None:
             raise CageloopInputError("give clearance (every input) or scan-clearance (scans), not both")
         self.up = check_up(self.up)
+        if self.up == "auto" and self.gravity != (0.0, 0.0, -1.0):
+            # a gravity given for the file's own frame: keep that frame, free-floating, as it says
+            self.up = "none"
         if self.fixture is not None:
             if not (is_finite_number(self.fixture) and self.fixture >= 0):
                 raise CageloopInputError(f"fixture must be a finite height in metres, 0 or more, got {self.fixture!r}")
@@ -441,7 +444,9 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         and puts the table under it; ``"x"``, ``"-y"``, …: the file's axis
         that points up, the table under the object; ``"none"``: the file's
         frame as it is, no table unless ``table_height`` says (the paper's
-        free-floating object). The loops and poses are in the world frame,
+        free-floating object; also what ``"auto"`` means with a ``gravity``
+        other than −z, which is given in the file's frame). The loops and
+        poses are in the world frame,
         the file's (scaled) frame turned so that up is +z
         (``object.transform`` in the JSON). Clouds keep their frame under
         ``"auto"`` (their table is the one they record or
@@ -1051,6 +1056,17 @@ def refuse_through_table(loop, plane: np.ndarray, r: float) -> None:
         refuse_loop(loop, why)
 
 
+def infeasible_reasons(loops: list, most: int = 3) -> str:
+    """Why the first `most` loops have no feasible grasp, one clause each
+    (the first reason of each grasp), for the plan's message."""
+    parts = []
+    for k, loop in enumerate(loops[:most]):
+        reason = loop.grasp.reason.split("; ")[0] if loop.grasp is not None and loop.grasp.reason else "no grasp"
+        parts.append(f"loop {k}: {reason}")
+    more = f" (and {len(loops) - most} more)" if len(loops) > most else ""
+    return "no feasible grasp: " + "; ".join(parts) + more
+
+
 def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: float = 0.0,
              dropped: float = 0.0, clearance_given: bool = False) -> str:
     """The plan's one-line summary. `extra`: metres the loops keep beyond r
@@ -1066,8 +1082,9 @@ def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: floa
         if not np.isnan(loops[0].margin):
             most = loops[0].margin >= MARGIN_STEPS[-1] * hand.finger_radius - 1e-12
             margin = f", margin {1000 * loops[0].margin:.1f} mm{' or more' if most else ''}"
+        why = "" if feasible else "; " + infeasible_reasons(loops)
         return (f"{len(loops)} caging loop(s), {feasible} with a feasible grasp; the best is "
-                f"{loops[0].length:.4f} m long, {kind}{margin}")
+                f"{loops[0].length:.4f} m long, {kind}{margin}{why}")
     if counts.get("bases_used", 0) == 0:
         return "no base point lies in the grasping space: the object may be too small for the grid"
     info = obj.cloud_info or {}

@@ -13,9 +13,11 @@ no two checked points are more than r/8 apart (a segment between checked
 points cannot cross a wall without one of them lying within r/16 of it)
 and its distance to the object is measured: to the exact triangle mesh
 (the Rust BVH of :func:`cageloop.grasp.exact_distance`, negative inside a
-watertight mesh) for mesh input; to the nearest sample, less twice the
-cloud's estimated noise, for a cloud. A loop closer than r less
-:func:`clearance_tolerance` is repaired: the grid field near it is lowered
+watertight mesh) for mesh input; to the nearest sample for a cloud, whose
+samples scatter about the surface, so that the nearest of them lies up to
+about twice the noise nearer than the surface (the tolerance grows by
+that much). A loop closer than r less :func:`clearance_tolerance` is
+repaired: the grid field near it is lowered
 to the measured distance where that is smaller, and the loop is tightened
 again in that corrected field; if it still does not keep the clearance it
 is dropped. Every kept loop records its ``clearance``.
@@ -38,8 +40,9 @@ from .space import GraspingSpace
 #: Checked points along a loop are at most this fraction of r apart.
 CHECK_SPACING_FRACTION = 1 / 8
 
-#: A cloud's loop clearance is measured to its samples less this many times
-#: the cloud's estimated noise (the samples scatter about the surface).
+#: A cloud's loops may come this many times its estimated noise nearer its
+#: samples than a mesh's loops may come to the mesh: the nearest of many
+#: samples scattered about the surface lies nearer than the surface.
 CLOUD_NOISE_ALLOWANCE = 2.0
 
 
@@ -66,9 +69,10 @@ class ObjectClearance:
     """Distance (metres) from points to the object as the input gives it.
 
     Mesh input: the exact triangle mesh (signed, negative inside, when it is
-    watertight). Cloud input: the nearest sample, less
-    :data:`CLOUD_NOISE_ALLOWANCE` × the cloud's noise (``noise``, metres).
-    ``kind`` is ``"mesh"`` or ``"cloud"``."""
+    watertight). Cloud input: the nearest sample; ``allowance`` (metres,
+    :data:`CLOUD_NOISE_ALLOWANCE` × the cloud's noise) is how much nearer
+    than r less the tolerance a loop may then come. ``kind`` is ``"mesh"``
+    or ``"cloud"``."""
 
     def __init__(self, obj):
         self.mesh = obj.mesh if obj.mesh is not None and len(obj.mesh.faces) else None
@@ -87,7 +91,7 @@ class ObjectClearance:
         """Distance (n,) from points (n, 3) to the object, metres."""
         points = np.asarray(points, float).reshape(-1, 3)
         if self.kind == "cloud":
-            return self.tree.query(points, workers=-1)[0] - self.allowance
+            return self.tree.query(points, workers=-1)[0]
         dist = self.exact.closest(points)[1]
         if self.watertight:
             dist = np.where(self.mesh.contains(points), -dist, dist)
@@ -111,15 +115,22 @@ class VerifyParams:
     levels: int = 2
 
 
+def required_clearance(clearance: ObjectClearance, r: float) -> float:
+    """Metres a verified loop keeps from the object as `clearance` measures
+    it, for fingers of radius r: r less :func:`clearance_tolerance`, less
+    a cloud's noise allowance."""
+    return r - clearance_tolerance(r) - clearance.allowance
+
+
 def verify_loops(loops: list, space: GraspingSpace, clearance: ObjectClearance, r: float,
                  p: LoopParams, min_length: float, params: VerifyParams = VerifyParams()) -> tuple:
     """Measure every loop's clearance (:meth:`ObjectClearance.clearance`)
     to the object for fingers of radius r (metres); repair those closer
-    than r − :func:`clearance_tolerance` (:func:`repair`), drop those the
+    than :func:`required_clearance` (:func:`repair`), drop those the
     repair does not mend. Each kept loop gets ``clearance`` (m) and
     ``repaired`` (bool). Returns (kept loops in their order,
     {"repaired": n, "unverified": n})."""
-    need = r - clearance_tolerance(r)
+    need = required_clearance(clearance, r)
     kept, counts = [], {"repaired": 0, "unverified": 0}
     failing = []
     for loop in loops:
@@ -168,19 +179,19 @@ def corrected_space(space: GraspingSpace, loops: list, clearance: ObjectClearanc
     rows = np.flatnonzero(near)
     # the fit is an offset of r at S_r: the measured distance replaces it
     # only where it is smaller, so the corrected field is never looser
-    field[rows] = np.minimum(field[rows], clearance(cells[rows]))
+    field[rows] = np.minimum(field[rows], clearance(cells[rows]) + clearance.allowance)
     return replace(space, field=field.reshape(space.shape), mask=space.mask)
 
 
 def repair(loops: list, space: GraspingSpace, clearance: ObjectClearance, r: float, p: LoopParams,
            min_length: float, params: VerifyParams) -> dict:
     """The loops re-tightened in :func:`corrected_space` that now keep
-    r − :func:`clearance_tolerance` from the object and still enclose
+    :func:`required_clearance` from the object and still enclose
     something: {id(loop): (points (k, 3), length m, clearance m)}."""
     fixed = corrected_space(space, loops, clearance, r, params)
     results = tighten(fixed, [l.points for l in loops], p.vertex_spacing_voxels * space.spacing, params.levels,
                       p, min_length)
-    need = r - clearance_tolerance(r)
+    need = required_clearance(clearance, r)
     out = {}
     for loop, t in zip(loops, results):
         if not (is_loop(t) and t["converged"]):
