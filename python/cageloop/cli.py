@@ -1,6 +1,7 @@
 """Command line: ``cageloop plan INPUT [options]``, ``cageloop view
 PLAN.json`` (:mod:`cageloop.view`), ``cageloop scan MESH --out CLOUD``
-(:mod:`cageloop.scan`) and ``cageloop simulate INPUT`` (:mod:`cageloop.sim`).
+(:mod:`cageloop.scan`), ``cageloop simulate INPUT`` (:mod:`cageloop.sim`) and
+``cageloop batch INPUTS... --out DIR`` (:mod:`cageloop.batch`).
 
 Exit status: 0 on success (also when no loop fits the hand: then ``loops``
 is empty and ``message`` says why), 2 with one line on stderr for bad input
@@ -178,6 +179,10 @@ def add_simulate_command(sub) -> None:
 
 
 COMMANDS.append(add_simulate_command)
+
+from .batch import add_batch_command  # noqa: E402 (beside its entry: a command is one hunk here)
+
+COMMANDS.append(add_batch_command)
 
 
 def build_parser() -> argparse.ArgumentParser:
