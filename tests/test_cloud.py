@@ -355,20 +355,26 @@ def test_a_hand_posed_from_a_tucano_cloud_stays_within_tolerance_of_the_true_mes
     benchmarks/noise.py (seed 0, y up): checked against the denoised
     samples, which lie up to 3 mm inside its beak, the hand of the best
     loop reached 8.4 mm into the true mesh (the check allows r/2 = 6.25 mm);
-    against the samples moved back out by their shrinkage, 3.6 mm."""
+    against the samples moved back out by their shrinkage, 3.6 mm. Every
+    loop's hand is checked, those the rope test drops too (configured
+    here as the planner configures the ones it reports)."""
     import cageloop
     from cageloop.gripper import HandModel
     from cageloop.grasp import ObjectDistance, wrapped_penetration
+    from cageloop.plan import rank_and_configure
     from conftest import model_path
 
     mesh = load_mesh(model_path("tucano.obj"), size=0.25).mesh
     samples, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
     noisy = samples + np.random.default_rng(1).normal(scale=0.01 * mesh.extents.max(), size=samples.shape)
     plan = cageloop.plan(Cloud(noisy), gravity=(0, -1, 0))
-    grasp = plan.loops[0].grasp
-    assert grasp.feasible
-    depth = wrapped_penetration(grasp, HandModel(plan.gripper), ObjectDistance(mesh.vertices, mesh), np.inf)
-    assert depth <= 0.5 * plan.gripper.finger_radius
+    dropped = rank_and_configure(plan.unstable, plan.object, plan.offset, plan.space, plan.gripper, plan.options)
+    feasible = [l.grasp for l in plan.loops + dropped if l.grasp.feasible]
+    assert feasible
+    truth = ObjectDistance(mesh.vertices, mesh)
+    for grasp in feasible:
+        depth = wrapped_penetration(grasp, HandModel(plan.gripper), truth, np.inf)
+        assert depth <= 0.5 * plan.gripper.finger_radius
 
 
 def rough_sheet(z=0.0, seed=0):

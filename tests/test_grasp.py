@@ -17,6 +17,9 @@ CASES = [("torus", None), ("fertility.obj", 0.20), ("kitten.obj", 0.15), ("yoga.
 
 
 def planned(name, size, **options):
+    """The plan of a free-floating object (up 'none': the paper's setting,
+    no table), shared between tests."""
+    options.setdefault("up", "none")
     source = name if size is None else model_path(name)
     return cached_plan(source, size=size, **options) if size else cached_plan(source, **options)
 
@@ -68,6 +71,8 @@ def test_feasible_grasp_frames_are_proper_and_the_open_hand_is_clear(name, size)
 
 
 def upright_mug_plan(**options):
+    """The bundled mug, free-floating (up 'none'): the ranking's own order."""
+    options.setdefault("up", "none")
     return cached_plan("mug", **options)
 
 

@@ -128,7 +128,7 @@ def test_tucano_cloud_is_no_longer_turned_inside_out():
     points, _ = trimesh.sample.sample_surface(mesh, 20000, seed=0)
     points = points + np.random.default_rng(1).normal(scale=0.01 * 0.25, size=points.shape)
     cloud_plan = cageloop.plan(Cloud(points))
-    mesh_plan = cached_plan(path, size=0.25)
+    mesh_plan = cached_plan(path, size=0.25, up="none")  # the cloud's frame: the file's
     assert cloud_plan.object.cloud_info["normals_from"] == "outside"
     a, b = cloud_plan.loops[0].points, mesh_plan.loops[0].points
     gap = 0.5 * (trimesh.PointCloud(b).kdtree.query(a)[0].mean() + trimesh.PointCloud(a).kdtree.query(b)[0].mean())

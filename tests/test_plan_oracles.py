@@ -113,18 +113,23 @@ def assert_valid_loops(plan, mesh_in_plan_frame):
 def test_shared_models_keep_clearance_r_from_the_exact_mesh(name):
     path = model_path(name)
     plan = cached_plan(path, size=0.20)
+    assert_valid_loops(plan, file_mesh_in_plan_frame(path, plan))
+
+
+def file_mesh_in_plan_frame(path, plan) -> trimesh.Trimesh:
+    """The mesh loaded afresh from its file, scaled and turned as the plan
+    placed it (object.scale, object.transform)."""
     mesh = trimesh.load(path, force="mesh")
     mesh.apply_scale(plan.object.scale)
-    assert_valid_loops(plan, mesh)
+    mesh.apply_transform(plan.placement.transform)
+    return mesh
 
 
 def test_tucano_plans_from_samples_of_an_open_multibody_mesh():
     path = model_path("tucano.obj")
     plan = cageloop.plan(str(path), size=0.25)
     assert plan.object.scale == pytest.approx(0.25 / 180.0, rel=0.01)
-    mesh = trimesh.load(path, force="mesh")
-    mesh.apply_scale(plan.object.scale)
-    assert_valid_loops(plan, mesh)
+    assert_valid_loops(plan, file_mesh_in_plan_frame(path, plan))
 
 
 def enclosed_fraction(loop: np.ndarray, samples: np.ndarray, slab: float) -> float:
@@ -145,8 +150,8 @@ def test_loops_adapt_to_the_hand_size_fig1():
     handles, a small one with a loop round several handles (the whole
     figure)."""
     path = model_path("fertility.obj")
-    large = cached_plan(path, size=0.20)
-    small = cached_plan(path, size=0.08)
+    large = cached_plan(path, size=0.20, up="none")  # free-floating, as in the paper
+    small = cached_plan(path, size=0.08, up="none")
     best_large, best_small = large.loops[0], small.loops[0]
     assert best_large.grasp.feasible and best_small.grasp.feasible
     assert enclosed_fraction(best_small.points, small.object.points, 0.01) > 0.95

@@ -319,7 +319,8 @@ def test_a_table_height_refuses_loops_through_the_table_under_a_mesh():
     from cageloop.shapes import mug
 
     bottom = float(mug().bounds[0, 2])
-    plain, tabled = cageloop.plan("mug", seed=0), cageloop.plan("mug", seed=0, table_height=bottom)
+    plain = cageloop.plan("mug", seed=0, up="none")  # free-floating: no table
+    tabled = cageloop.plan("mug", seed=0, up="none", table_height=bottom)
     r = tabled.gripper.finger_radius
     low = [float(l.points[:, 2].min()) - bottom for l in tabled.loops]
     near = [l for l, h in zip(tabled.loops, low) if h < (1 - TABLE_TOLERANCE) * r]

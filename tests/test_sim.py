@@ -255,7 +255,7 @@ def test_a_hand_approaching_turned_lifts_the_mug_by_its_handle():
     from cageloop import plan
 
     on_stand = sim.prepare_object("mug", stand=(0.0, 0.25))
-    planned = plan(on_stand.mesh.copy(), gripper=HAND, seed=0)
+    planned = plan(on_stand.mesh.copy(), gripper=HAND, seed=0, up="z", table_height=0.0)  # the simulated table
     turned = [i for i, l in enumerate(planned.loops) if l.grasp.feasible and l.grasp.turn != 0.0]
     assert turned, [(l.length, l.grasp.turn, l.grasp.reason) for l in planned.loops]
     loop = planned.loops[turned[0]]
@@ -281,7 +281,7 @@ def test_a_grasp_with_a_finger_that_cannot_flex_gives_way_to_one_whose_fingers_a
     from cageloop.plan import grasp_checks
 
     obj = sim.prepare_object(shapes.pliers(), 0.25, mass=0.3, name="big-pliers", stand=(0.02, 0.25))
-    plan = cageloop.plan(obj.mesh.copy(), gripper=HAND, seed=0)
+    plan = cageloop.plan(obj.mesh.copy(), gripper=HAND, seed=0, up="z", table_height=0.0)  # the simulated table
     best = plan.loops[0]
     assert best.grasp.feasible and best.grasp.checks["fingers_open"] == []
     _, distance, cone_samples = grasp_checks(plan.object, plan.space, HAND.finger_radius)

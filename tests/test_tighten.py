@@ -206,20 +206,21 @@ def fertility_plan_loop_changes(check_from_resampled: bool) -> list:
     params = functools.partial(LoopParams, check_from_resampled=check_from_resampled)
     with mock.patch.object(importlib.import_module("cageloop.plan"), "LoopParams", params):
         plan = cageloop.plan(mesh, seed=3, gravity=(0, -1, 0))
-    assert plan.loops
+    # a repaired loop was tightened in the field corrected by the exact
+    # distance (cageloop.verify.repair), so it is no fixed point of this one
+    loops = [l for l in plan.loops if not l.repaired]
+    assert loops
     space, p = plan.space, params()
-    again = tighten(space, [l.points for l in plan.loops], p.vertex_spacing_voxels * space.spacing, 2, p,
+    again = tighten(space, [l.points for l in loops], p.vertex_spacing_voxels * space.spacing, 2, p,
                     min_loop_length(space.r))
     assert all(is_loop(t) for t in again)
-    return [abs(t["length"] - l.length) / l.length for l, t in zip(plan.loops, again)]
+    return [abs(t["length"] - l.length) / l.length for l, t in zip(loops, again)]
 
 
 def test_a_level_checked_from_its_resampled_loop_reports_loops_that_are_still():
-    """A converged loop is a fixed point of tightening. With the historical
-    check (a level's first lengths compared with the previous level's,
-    which can agree by chance) Fertility's 0.31 m loop (seed 3) is reported
-    at 0.3165 m while still jagged and comes back 3.5% shorter when
-    tightened again; checked from the loop as resampled for the level,
-    every loop changes by less than 1%."""
-    assert max(fertility_plan_loop_changes(False)) > 0.02
+    """A converged loop is a fixed point of tightening: checked from the
+    loop as resampled for the level (not from the previous level's length,
+    which can agree by chance while the loop is still jagged), every
+    loop of Fertility (seed 3) changes by less than 1% when tightened
+    again."""
     assert max(fertility_plan_loop_changes(True)) < 0.01

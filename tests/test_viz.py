@@ -274,7 +274,6 @@ def test_the_table_is_drawn_where_the_plan_put_it_and_the_view_redraws_it():
     import json
 
     import cageloop
-    from cageloop.view import recorded_table
 
     plan = cageloop.plan("torus", resolution=30, base_points=100, table_height=-0.02)
     scene = viz.scene_from_plan(plan)
@@ -284,7 +283,7 @@ def test_the_table_is_drawn_where_the_plan_put_it_and_the_view_redraws_it():
     assert faces.shape == (2, 3) and np.allclose(corners.mean(axis=0)[:2], scene.points.mean(axis=0)[:2])
     assert any("table top" in h.get_label() for h in viz._legend_handles(scene))
     np.testing.assert_allclose(scene.gravity, [0.0, 0.0, -1.0])  # drawn as "g" in every panel
-    np.testing.assert_allclose(recorded_table(json.loads(plan.to_json())), scene.support)
+    np.testing.assert_allclose(json.loads(plan.to_json())["scene"]["support"], scene.support, atol=1e-7)
 
 
 def test_the_panels_share_one_scale_and_the_bar_is_a_round_length():

@@ -41,7 +41,7 @@ from .errors import CageloopInputError, is_whole_number
 from .files import write_atomically
 from .gripper import Gripper, builtin_names, load_gripper
 from .load import _check_size
-from .plan import PlanOptions, plan
+from .plan import SCHEMA, PlanOptions, plan
 from .ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
 from .shapes import DEFAULT_OBJECTS
 
@@ -67,7 +67,7 @@ SUMMARY_EVERY = 2.0
 class BatchOptions:
     """Options of :func:`run_batch`.
 
-    gripper, size, resolution, base_points, seed, max_loops
+    gripper, size, resolution, base_points, seed, max_loops, up
         Passed to :func:`cageloop.plan` for every object (size in metres).
     address : str, optional
         None: plan on this machine (Ray started here when importable, else
@@ -93,10 +93,11 @@ class BatchOptions:
     workers: int | None = None
     resume: bool = True
     backend: str = "auto"
+    up: str = "auto"
 
     def plan_options(self) -> PlanOptions:
         """The :class:`cageloop.plan.PlanOptions` every plan records."""
-        return PlanOptions(self.resolution, self.base_points, self.seed, self.max_loops)
+        return PlanOptions(self.resolution, self.base_points, self.seed, self.max_loops, up=self.up)
 
     def validate(self) -> Gripper:
         """Raise CageloopInputError for a bad option, before any work; return the gripper."""
@@ -250,7 +251,7 @@ def _same_plan(doc: dict, job: Job, options: BatchOptions, hand: Gripper) -> boo
         return False
     expected.pop("weights")
     gripper = doc["gripper"]
-    return (doc["schema"] == "cageloop.plan/1" and doc["input"]["source"] == job.source and recorded == expected
+    return (doc["schema"] == SCHEMA and doc["input"]["source"] == job.source and recorded == expected
             and (gripper["name"], gripper["finger_radius"], gripper["finger_length"])
             == (hand.name, hand.finger_radius, hand.finger_length)
             and _same_size(doc["object"], options.size))
@@ -498,7 +499,7 @@ def run_batch(inputs, out, options: BatchOptions = BatchOptions(), progress: boo
         else:
             rows[job.id] = row_from_plan(job, doc, "skipped", seconds.get(job.id))
     kwargs = dict(gripper=hand, size=options.size, resolution=options.resolution,
-                  base_points=options.base_points, seed=options.seed, max_loops=options.max_loops)
+                  base_points=options.base_points, seed=options.seed, max_loops=options.max_loops, up=options.up)
     summary = SummaryWriter(folder / SUMMARY, jobs)
     try:
         if todo:
@@ -655,6 +656,8 @@ def add_batch_command(sub) -> None:
     p.add_argument("--base-points", type=int, default=500, metavar="N", help="base points on S_r (default 500)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default 0)")
     p.add_argument("--max-loops", type=int, default=10, metavar="N", help="distinct loops to keep (default 10)")
+    p.add_argument("--up", default="auto", metavar="AXIS",
+                   help="which way is up for every object, as for 'cageloop plan' (default auto)")
     p.add_argument("--address", metavar="ADDR",
                    help="a running Ray cluster: 'auto' or ray://HOST:PORT (default: plan on this machine)")
     p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: one per core or cluster CPU)")
@@ -669,7 +672,7 @@ def add_batch_command(sub) -> None:
 def run_batch_command(args) -> int:
     """Run the batch and print its totals on stdout; 0 even when objects failed."""
     options = BatchOptions(args.gripper, args.size, args.resolution, args.base_points, args.seed,
-                           args.max_loops, args.address, args.workers, args.resume, args.backend)
+                           args.max_loops, args.address, args.workers, args.resume, args.backend, args.up)
     rows = run_batch(args.inputs, args.out, options, progress=not args.quiet)
     sys.stdout.write(summary_table(rows, args.out))
     return 0

@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .batch import add_batch_command
 from .errors import CageloopInputError
 from .files import check_outputs, check_picture_targets, write_atomically
 from .gripper import builtin_names
@@ -200,8 +201,6 @@ def add_simulate_command(sub) -> None:
 
 
 COMMANDS.append(add_simulate_command)
-
-from .batch import add_batch_command  # noqa: E402 (beside its entry: a command is one hunk here)
 
 COMMANDS.append(add_batch_command)
 

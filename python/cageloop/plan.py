@@ -557,6 +557,8 @@ def place(obj: Surface, options: PlanOptions) -> tuple:
             warnings.append(f"the object was turned to rest with {how}; loops and poses are in that world "
                             "frame (object.transform); give --up to choose another")
     if options.up != "none" and obj.kind == "mesh":
+        if options.table_height == "auto":
+            raise CageloopInputError("the table is found in a point cloud only: give a mesh's table as a height")
         if options.table_height is not None:
             height = float(options.table_height) * obj.scale
         else:

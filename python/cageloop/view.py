@@ -15,7 +15,6 @@ and hands come from the JSON, not from a new search.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import sys
@@ -196,16 +195,33 @@ def rebuild_object(doc: dict, plan_path: str):
     if scale != 1.0:
         extent = float(np.ptp(surface.bounds, axis=0).max())
         surface = load_surface(source, scale * extent, SURFACE_SAMPLES, seed, stray_noise, support=table)
-    surface = surface.turned(recorded_rotation(doc, plan_path))
-    support = (doc.get("scene") or {}).get("support")
-    if support is not None:
-        surface = dataclasses.replace(surface, support=_array(support, (4,), "scene.support", plan_path))
+    surface = placed(surface, doc, plan_path)
     recorded = np.asarray(doc["object"]["bounds"], float)
     gap = float(np.abs(surface.bounds - recorded).max())
     if gap > 1e-6 + 1e-4 * float(np.ptp(recorded, axis=0).max()):
         raise CageloopInputError(f"the object in '{source}' does not match plan '{plan_path}' (bounds differ by "
                                  f"{gap * 1000:.3g} mm): has the input changed since the plan was made?")
     surface.source = doc["input"]["source"]
+    return surface
+
+
+def placed(surface, doc: dict, path: str):
+    """The reloaded object turned and put on its table as the planner did
+    (:func:`cageloop.plan.place` with the recorded options); the turn is
+    checked against the recorded ``object.transform``."""
+    from .plan import PlanOptions, place
+
+    o = doc["options"]
+    if "up" not in o:  # a plan from before --up: the input's frame as it is
+        return surface
+    options = PlanOptions(gravity=tuple(o["gravity"]), table_height=o.get("table_height"), up=o["up"],
+                          fixture=o.get("fixture"), obstacles=tuple(o.get("obstacles") or ()))
+    if any(str(ob).startswith("<") for ob in options.obstacles):
+        options.obstacles = ()  # in-memory obstacles: not drawn
+    options.validate()
+    surface, placement = place(surface, options)
+    if not np.allclose(placement.rotation, recorded_rotation(doc, path), atol=1e-6):
+        raise CageloopInputError(f"the object's resting pose does not match plan '{path}' (object.transform)")
     return surface
 
 
