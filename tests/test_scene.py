@@ -162,3 +162,21 @@ def test_scene_options_bad_input_is_one_line_exit_2(args, words):
     assert run.returncode == 2, run.stderr
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("cageloop: error:") and words in lines[0], lines
+
+
+def test_poses_in_the_file_frame_are_the_world_poses_turned_back(y_up_plan):
+    world = json.loads(y_up_plan.to_json())
+    file = json.loads(y_up_plan.to_json(frame="file"))
+    assert (world["frame"], file["frame"]) == ("world", "file")
+    transform = np.asarray(world["object"]["transform"])
+    for w, f in zip(world["loops"], file["loops"]):
+        np.testing.assert_allclose(np.asarray(f["points"]) @ transform[:3, :3].T, w["points"], atol=2e-7)
+        np.testing.assert_allclose(transform @ np.asarray(f["grasp"]["pose"]), w["grasp"]["pose"], atol=2e-7)
+    # the file frame of a Y-up file: the table's normal is the file's +y
+    np.testing.assert_allclose(file["scene"]["support"][:3], [0, 1, 0], atol=1e-7)
+    # the simulator takes either and executes the same hands
+    obj = sim.prepare_object(y_up(mug()))
+    a = sim.plan_candidates(obj, HAND, "cageloop", plan_doc=world)
+    b = sim.plan_candidates(obj, HAND, "cageloop", plan_doc=file)
+    for x, y in zip(a, b):
+        np.testing.assert_allclose(x.pose, y.pose, atol=1e-6)

@@ -239,6 +239,7 @@ class Plan:
         """The JSON document as a dict (schema ``cageloop.plan/2``)."""
         doc = {
             "schema": SCHEMA,
+            "frame": "world",
             "input": {"source": self.object.source, "kind": self.object.kind},
             "object": {
                 "scale": _num(self.object.scale),
@@ -283,9 +284,59 @@ class Plan:
         """Wall time of the whole plan (stage timings without their sub-steps)."""
         return sum(v for k, v in self.timings.items() if ":" not in k)
 
-    def to_json(self, timings: bool = True) -> str:
-        """Exactly the CLI's JSON output (points on one line each)."""
-        return compact_json(json.dumps(self.to_dict(timings), indent=1) + "\n")
+    def to_json(self, timings: bool = True, frame: str = "world") -> str:
+        """Exactly the CLI's JSON output (points on one line each); `frame`
+        ``"file"`` gives the loops and poses in the input's scaled frame
+        (:func:`document_in_frame`)."""
+        return compact_json(json.dumps(document_in_frame(self.to_dict(timings), frame), indent=1) + "\n")
+
+
+FRAMES = ("world", "file")
+
+
+def document_in_frame(doc: dict, frame: str) -> dict:
+    """The plan document `doc` with its loops, base points, grasp poses and
+    support plane in `frame`: ``"world"`` (the frame ``object.transform``
+    maps the input's scaled frame to) or ``"file"`` (the input's scaled
+    frame); ``frame`` records which. ``object.bounds`` and the obstacles'
+    bounds stay the world's (axis-aligned there)."""
+    if frame not in FRAMES:
+        raise CageloopInputError(f"frame must be one of {', '.join(FRAMES)}, got {frame!r}")
+    now = doc.get("frame", "world")
+    if now == frame:
+        return dict(doc, frame=frame)
+    transform = np.asarray(doc["object"]["transform"], float)
+    move = transform if frame == "world" else np.linalg.inv(transform)
+    return dict(moved_document(doc, move), frame=frame)
+
+
+def moved_document(doc: dict, move: np.ndarray) -> dict:
+    """A copy of the plan document with every position and direction moved
+    by the rigid transform `move` (4, 4)."""
+    rotation, shift = move[:3, :3], move[:3, 3]
+    point = lambda p: _round(np.asarray(p, float) @ rotation.T + shift)  # noqa: E731
+    vector = lambda v: _round(np.asarray(v, float) @ rotation.T)  # noqa: E731
+    pose = lambda m: _round(move @ np.asarray(m, float))  # noqa: E731
+    out = json.loads(json.dumps(doc))
+    if out["base_points"]["points"]:
+        out["base_points"]["points"] = point(out["base_points"]["points"])
+    support = out.get("scene", {}).get("support")
+    if support is not None:
+        normal = rotation @ np.asarray(support[:3], float)
+        out["scene"]["support"] = _round(np.append(normal, support[3] + normal @ shift))
+    for loop in out["loops"]:
+        loop["points"] = point(loop["points"])
+        for key in ("critical_point", "base_point"):
+            if key in loop:
+                loop[key] = point(loop[key])
+        g = loop.get("grasp")
+        if g:
+            g["origin"] = point(g["origin"])
+            for key in ("dir1", "dir2", "normal"):
+                g[key] = vector(g[key])
+            g["pose"], g["pregrasp_pose"] = pose(g["pose"]), pose(g["pregrasp_pose"])
+            g["approach"]["direction"] = vector(g["approach"]["direction"])
+    return out
 
 
 def scene_dict(scene: Scene) -> dict:

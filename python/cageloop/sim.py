@@ -828,7 +828,9 @@ def plan_candidates(obj: SimObject, hand: Gripper, method: str, seed: int = 0, p
         return [topdown_candidate(obj, hand)]
     if plan_doc is not None:
         check_plan_object(plan_doc, obj)
-        return candidates_from_json(plan_doc, hand, obj.rest @ np.linalg.inv(plan_transform(plan_doc)), method)
+        in_file = plan_doc.get("frame", "world") == "file"
+        to_rest = obj.rest if in_file else obj.rest @ np.linalg.inv(plan_transform(plan_doc))
+        return candidates_from_json(plan_doc, hand, to_rest, method)
     from .plan import plan
 
     # the rest frame is z-up with the table top at z = 0: the planner gets the same scene

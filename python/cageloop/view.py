@@ -81,6 +81,11 @@ def read_plan(path: str) -> dict:
     if doc.get("schema") not in SCHEMAS:
         raise CageloopInputError(f"invalid plan '{path}': schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
     check_document(doc, path)
+    if doc.get("frame", "world") != "world":
+        from .plan import document_in_frame
+
+        recorded_rotation(doc, path)  # checked before it is used
+        doc = document_in_frame(doc, "world")
     return doc
 
 
