@@ -90,9 +90,10 @@ def check_batch(run, inputs):
     assert "not a valid PLY file" in rows[broken]["message"] and rows[broken]["loops"] == ""
     failure = json.loads((out / "failed" / f"{broken}.json").read_text())
     assert failure["source"] == str((inputs[0] / "broken.ply")) and "not a valid PLY" in failure["error"]
-    torus = rows["torus"]
-    assert int(torus["loops"]) >= 1 and int(torus["feasible_loops"]) >= 1 and float(torus["seconds"]) > 0
-    assert float(torus["best_length_m"]) == json.loads(run["plans"]["torus.json"])["loops"][0]["length"]
+    torus, torus_plan = rows["torus"], json.loads(run["plans"]["torus.json"])
+    assert int(torus["loops"]) == len(torus_plan["loops"]) >= 1 and float(torus["seconds"]) > 0
+    assert int(torus["feasible_loops"]) == sum(l["feasible"] for l in torus_plan["loops"])
+    assert float(torus["best_length_m"]) == torus_plan["loops"][0]["length"]
     header, values = run["stdout"].splitlines()[:2]
     assert header.split()[:4] == ["objects", "planned", "skipped", "failed"]
     assert values.split()[:4] == ["4", "3", "0", "1"]
