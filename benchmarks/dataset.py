@@ -1,0 +1,984 @@
+"""A benchmark of ``cageloop.plan`` on a generated data set nothing was tuned on.
+
+Usage::
+
+    python benchmarks/dataset.py [--quick] [--objects N] [--families torus mug ...]
+                                 [--sizes 0.08 0.15 0.25] [--resolution 50]
+                                 [--rows out/dataset.jsonl] [--resume]
+                                 [--markdown docs/results/dataset.md] [--figure out/dataset.png]
+                                 [--list]
+
+The objects (:func:`generate`, seeded and deterministic) are watertight
+meshes of a few thousand faces at most, each with its genus and, for genus
+≥ 1, its holes: the smallest opening diameter of each hole (the largest disc
+that fits in the opening, mesh units) and a core curve, a closed polyline
+inside the material round the hole, so that a loop through the hole has
+linking number ±1 with it (a torus's core circle; a ring in the mid-plane
+of a plate round each drilled hole; a handle's centre line closed inside the
+wall it stands on). Families:
+
+- ``torus``: tori of tube/core ratio 0.15–0.75,
+- ``pretzel``: chains of 2–6 tori merged by boolean union (genus 2–6),
+- ``plate``: plates of 2–6 drilled holes of varied diameters (genus 2–6),
+- ``mug``: open cups with a wall and 0, 1 or 2 handles,
+- ``thin``: thin-walled parts, walls 2–4 mm when the object is 0.15 m long
+  (rings, pipes, an open shoe-like shell, a bowl, an open box),
+- ``knot``: tubes along (p, q) torus knots (genus 1; the core is the knot's
+  centre line, which a loop round the tube anywhere links, so a knot has no
+  opening a finger must pass: its hole diameter is None),
+- ``flat``: washers and wrench-like flat parts with 1–3 holes,
+- ``box``: boxes with arc or staple handles (genus 1–2),
+- ``blob``: genus 0: spheres perturbed by smooth noise, ellipsoids, capsules,
+  rounded cubes (superquadrics),
+- ``nut``: hex prisms with a bore,
+- ``ext``: the sample meshes pymeshlab ships in its wheel (airplane, bone,
+  bunny, cow), read from the installed package and skipped with a note when
+  it is absent; their holes are not known (no cores).
+
+Each object is turned by a seeded random rotation and scaled so its longest
+bounding-box extent is each of ``--sizes`` (default 0.08, 0.15, 0.25 m), then
+planned with the defaults (``cageloop.plan(mesh, size=S, seed=0)``,
+``--resolution`` 50, gripper bh8-282). Every plan's row goes to ``--rows``
+(JSON lines) as it finishes; ``--resume`` skips the plans already there.
+
+Measured independently of the planner's verdicts, per plan:
+
+- each reported loop, resampled with spacing ≤ r/8 (the closing segment
+  included), is measured against the exact triangle mesh
+  (:func:`cageloop.grasp.exact_distance`, signed: negative inside the
+  watertight mesh); a loop whose smallest clearance is below r − tol, tol =
+  min(1 mm, 0.05 r), is a false positive. Counted over all loops and over
+  those whose grasp the plan reports feasible;
+- the Gauss linking number of each loop with each hole's core
+  (:func:`cageloop.topology.linking_number`): a loop is linked when one of
+  them rounds to a nonzero integer;
+- a plan failure: an exception other than CageloopInputError, or
+  CageloopInputError for these valid objects;
+- for genus ≥ 1 objects with a hole that admits the fingers (opening
+  diameter > 2r + ``ADMIT_MARGIN``, at the plan's size): plans with no
+  reported loop linked with an admitting hole's core, and plans with no
+  such loop that is also stable and feasible;
+- the loop's ``rope`` field (the rope test the planner is gaining) when the
+  planner gives it, else None; loops whose ``rope`` is False are counted as
+  spurious.
+
+The table (stdout; progress on stderr) gives one row per family and the
+total. ``--markdown FILE`` writes it with the commit, date, versions,
+machine and command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import shlex
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy
+import trimesh
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+import cageloop
+from cageloop.grasp import exact_distance
+from cageloop.topology import circle, linking_number
+
+REPO = Path(__file__).resolve().parents[1]
+SIZES = [0.08, 0.15, 0.25]
+GRIPPER = "bh8-282"
+#: finger radius of bh8-282, metres (checked against the plan's gripper)
+R_FINGER = 0.0125
+#: a hole admits the fingers when its opening diameter is above 2r + this (m)
+ADMIT_MARGIN = 0.002
+#: thin walls are this thick (mm) when the object's longest extent is 0.15 m
+THIN_SIZE = 0.15
+FAMILIES = ["torus", "pretzel", "plate", "mug", "thin", "knot", "flat", "box", "blob", "nut", "ext"]
+QUICK_PER_FAMILY = 2  # --quick: the first two objects of each family, at 0.15 m
+
+
+def tolerance(r: float) -> float:
+    """The clearance tolerance: min(1 mm, 0.05 r)."""
+    return min(0.001, 0.05 * r)
+
+
+# ---------------------------------------------------------------------------
+# objects
+
+
+@dataclass
+class Hole:
+    """One hole of an object: its smallest opening diameter (mesh units;
+    None where no opening has to be passed, as round a knot's tube) and a
+    closed core polyline (k, 3) inside the material round it."""
+
+    diameter: float | None
+    core: np.ndarray
+
+
+@dataclass
+class Item:
+    """A benchmark object: a watertight mesh (mesh units, longest extent
+    about 1, centred), its genus (None when unknown) and its holes."""
+
+    name: str
+    family: str
+    mesh: trimesh.Trimesh
+    genus: int | None
+    holes: list = field(default_factory=list)
+    note: str = ""
+
+
+def to_trimesh(solid) -> trimesh.Trimesh:
+    """A manifold3d Manifold as a trimesh."""
+    out = solid.to_mesh64() if hasattr(solid, "to_mesh64") else solid.to_mesh()
+    mesh = trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts), process=True)
+    return mesh
+
+
+def to_manifold(mesh: trimesh.Trimesh):
+    """A trimesh as a manifold3d Manifold."""
+    import manifold3d
+
+    return manifold3d.Manifold(manifold3d.Mesh64(
+        vert_properties=np.ascontiguousarray(mesh.vertices, dtype=np.float64),
+        tri_verts=np.ascontiguousarray(mesh.faces, dtype=np.uint64)))
+
+
+def ring_torus(core: float, tube: float, major: int = 40, minor: int = 16):
+    """Manifold torus round the z-axis."""
+    return to_manifold(trimesh.creation.torus(core, tube, major_sections=major, minor_sections=minor))
+
+
+def rotation_to(axis) -> np.ndarray:
+    """3×3 rotation taking +z to the unit vector `axis`."""
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    z = np.array([0.0, 0.0, 1.0])
+    v = np.cross(z, axis)
+    s, c = np.linalg.norm(v), float(z @ axis)
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]]) / s
+    return np.eye(3) + s * k + (1 - c) * k @ k
+
+
+def placed(solid, rotation: np.ndarray, translation) -> object:
+    """A Manifold turned by `rotation` (3×3) then moved by `translation`."""
+    matrix = np.c_[rotation, np.asarray(translation, float)]
+    return solid.transform(matrix)
+
+
+def polygon_circle(centre, radius: float, count: int = 48, phase: float = 0.0) -> np.ndarray:
+    """A 2-D circle (or regular polygon) as (count, 2), counter-clockwise."""
+    t = phase + np.linspace(0, 2 * np.pi, count, endpoint=False)
+    return np.c_[centre[0] + radius * np.cos(t), centre[1] + radius * np.sin(t)]
+
+
+def flat_part(outline, holes, thickness: float):
+    """Extrusion (centred on z = 0) of a CrossSection minus polygonal holes."""
+    import manifold3d as m3
+
+    section = outline
+    for hole in holes:
+        section = section - m3.CrossSection([hole])
+    return m3.Manifold.extrude(section, thickness).translate((0.0, 0.0, -thickness / 2))
+
+
+def ring_core(centre2d, radius: float, z: float = 0.0, count: int = 200) -> np.ndarray:
+    """A core circle in the plane z = `z` round a hole centred at `centre2d`."""
+    return circle([centre2d[0], centre2d[1], z], [0, 0, 1], radius, count)
+
+
+def tube_mesh(curve: np.ndarray, radius: float, sides: int = 12) -> trimesh.Trimesh:
+    """A watertight tube of `radius` round the closed polyline `curve` (n, 3),
+    with frames transported along it and the closing twist spread evenly."""
+    n = len(curve)
+    tangent = np.roll(curve, -1, axis=0) - np.roll(curve, 1, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    normals = np.empty_like(curve)
+    helper = np.eye(3)[np.argmin(np.abs(tangent[0]))]
+    normals[0] = np.cross(tangent[0], helper)
+    normals[0] /= np.linalg.norm(normals[0])
+    for i in range(1, n):
+        v = normals[i - 1] - (normals[i - 1] @ tangent[i]) * tangent[i]
+        normals[i] = v / np.linalg.norm(v)
+    # the transported frame comes back turned by `twist` about the tangent
+    last = normals[-1] - (normals[-1] @ tangent[0]) * tangent[0]
+    last /= np.linalg.norm(last)
+    twist = math.atan2(np.cross(last, normals[0]) @ tangent[0], last @ normals[0])
+    binormals = np.cross(tangent, normals)
+    turn = twist * np.arange(n) / n
+    nn = np.cos(turn)[:, None] * normals + np.sin(turn)[:, None] * binormals
+    bb = np.cross(tangent, nn)
+    theta = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+    vertices = (curve[:, None, :] + radius * (np.cos(theta)[None, :, None] * nn[:, None, :]
+                                              + np.sin(theta)[None, :, None] * bb[:, None, :])).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n), np.arange(sides), indexing="ij")
+    a, b = i * sides + j, ((i + 1) % n) * sides + j
+    c, d = ((i + 1) % n) * sides + (j + 1) % sides, i * sides + (j + 1) % sides
+    faces = np.r_[np.c_[a.ravel(), b.ravel(), c.ravel()], np.c_[a.ravel(), c.ravel(), d.ravel()]]
+    mesh = trimesh.Trimesh(vertices, faces, process=True)
+    if mesh.volume < 0:
+        mesh.invert()
+    return mesh
+
+
+def torus_knot(p: int, q: int, core: float, radius: float, count: int) -> np.ndarray:
+    """(count, 3) points of the (p, q) torus knot on the torus (core, radius):
+    p turns round the z-axis, q round the tube."""
+    t = np.linspace(0, 2 * np.pi, count, endpoint=False)
+    rho = core + radius * np.cos(q * t)
+    return np.c_[rho * np.cos(p * t), rho * np.sin(p * t), radius * np.sin(q * t)]
+
+
+def superquadric(extents, exponent: float, subdivisions: int = 3) -> trimesh.Trimesh:
+    """|x/a|^n + |y/b|^n + |z/c|^n = 1 by mapping an icosphere radially
+    (a rounded box for n ≥ 3, an ellipsoid for n = 2)."""
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    v = sphere.vertices
+    scale = (np.abs(v) ** exponent).sum(axis=1) ** (-1.0 / exponent)
+    return trimesh.Trimesh(v * scale[:, None] * np.asarray(extents) / 2, sphere.faces)
+
+
+def noisy_sphere(rng, subdivisions: int = 3) -> trimesh.Trimesh:
+    """A sphere whose radius varies with a few smooth random waves (star-shaped,
+    so it stays a genus-0 watertight surface)."""
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    v = sphere.vertices
+    radius = np.ones(len(v))
+    waves = int(rng.integers(2, 6))
+    amplitude = rng.uniform(0.05, 0.30) / waves
+    for _ in range(waves):
+        direction = rng.normal(size=3)
+        frequency = rng.uniform(1.0, 3.5) * direction / np.linalg.norm(direction)
+        radius += rng.uniform(0.5, 1.0) * amplitude * np.cos(v @ frequency + rng.uniform(0, 2 * np.pi))
+    stretch = rng.uniform(0.7, 1.0, size=3)
+    return trimesh.Trimesh(v * radius[:, None] * stretch, sphere.faces)
+
+
+def make_torus(rng, i: int) -> Item:
+    ratio = np.linspace(0.15, 0.75, 14)[i % 14] * rng.uniform(0.97, 1.03)
+    core, tube = 1.0, min(ratio, 0.78)
+    mesh = trimesh.creation.torus(core, tube, major_sections=48, minor_sections=24)
+    return Item(f"torus-{i:02d}-a{tube:.2f}", "torus", mesh, 1,
+                [Hole(2 * (core - tube), circle([0, 0, 0], [0, 0, 1], core, 300))])
+
+
+def make_pretzel(rng, i: int) -> Item:
+    genus = 2 + i % 5
+    tube = rng.uniform(0.22, 0.42)
+    pitch = 2.0 + 0.5 * tube
+    for _ in range(200):  # a chain turning in the plane; tori two apart must not meet
+        turns = rng.uniform(-np.radians(55), np.radians(55), size=genus)
+        heading = np.cumsum(turns)
+        steps = pitch * np.c_[np.cos(heading), np.sin(heading)]
+        centres = np.r_[[[0.0, 0.0]], np.cumsum(steps, axis=0)][:genus]
+        d = np.linalg.norm(centres[:, None] - centres[None], axis=2)
+        far = np.abs(np.subtract.outer(np.arange(genus), np.arange(genus))) >= 2
+        if not far.any() or d[far].min() > 2 * (1.0 + tube) + 0.15:
+            break
+    else:
+        raise RuntimeError("no pretzel layout")
+    solid = None
+    holes = []
+    for c in centres:
+        ring = ring_torus(1.0, tube, 32, 12).translate((c[0], c[1], 0.0))
+        solid = ring if solid is None else solid + ring
+        holes.append(Hole(2 * (1.0 - tube), ring_core(c, 1.0, 0.0, 300)))
+    mesh = to_trimesh(solid)
+    return Item(f"pretzel-{i:02d}-g{genus}", "pretzel", mesh, genus, holes)
+
+
+def make_plate(rng, i: int) -> Item:
+    import manifold3d as m3
+
+    genus = 2 + i % 5
+    width = rng.uniform(0.35, 0.7)
+    thickness = rng.uniform(0.03, 0.12)
+    length = 1.0
+    corner = rng.uniform(0.02, 0.15) * width
+    outline = m3.CrossSection.square((length - 2 * corner, width - 2 * corner), center=True).offset(
+        corner, m3.JoinType.Round, quality=32)
+    pitch = length / genus
+    xs = -length / 2 + pitch * (np.arange(genus) + 0.5)
+    radii = np.minimum(rng.uniform(0.15, 0.42, size=genus) * pitch, rng.uniform(0.2, 0.36, size=genus) * width)
+    holes, polygons = [], []
+    for k, (x, rad) in enumerate(zip(xs, radii)):
+        walls = [width / 2 - rad, (x + length / 2) - rad, (length / 2 - x) - rad]
+        if k > 0:
+            walls.append(x - xs[k - 1] - rad - radii[k - 1])
+        if k < genus - 1:
+            walls.append(xs[k + 1] - x - rad - radii[k + 1])
+        polygons.append(polygon_circle((x, 0.0), rad, 40))
+        holes.append(Hole(2 * rad * math.cos(math.pi / 40), ring_core((x, 0.0), rad + min(walls) / 2, 0.0)))
+    mesh = to_trimesh(flat_part(outline, polygons, thickness))
+    return Item(f"plate-{i:02d}-g{genus}", "plate", mesh, genus, holes)
+
+
+def cup_solid(outer: float, height: float, wall: float, bottom: float, segments: int = 48):
+    """An open cup round the z-axis, bottom at z = 0: outer radius, height, wall."""
+    import manifold3d as m3
+
+    profile = np.array([[0, 0], [outer, 0], [outer, height], [outer - wall, height],
+                        [outer - wall, bottom], [0, bottom]], float)
+    return m3.Manifold.revolve(m3.CrossSection([profile]), segments)
+
+
+def make_mug(rng, i: int) -> Item:
+    handles = [1, 1, 2, 0, 1, 1, 2][i % 7]
+    outer = rng.uniform(0.22, 0.4)
+    height = rng.uniform(0.5, 1.0)
+    wall = rng.uniform(0.025, 0.06)
+    solid = cup_solid(outer, height, wall, 1.3 * wall)
+    mid = outer - wall / 2
+    holes = []
+    tube = rng.uniform(0.025, 0.055)
+    bend = rng.uniform(0.13, 0.45) * height
+    bend = min(bend, height / 2 - tube - 0.02)
+    zc = height / 2 + rng.uniform(-0.05, 0.05) * height
+    for k in range(handles):
+        angle = np.pi * k
+        rot = np.array([[math.cos(angle), -math.sin(angle), 0], [math.sin(angle), math.cos(angle), 0], [0, 0, 1.0]])
+        # the handle: a torus in the xz-plane centred on the wall's mid-surface, outer half kept
+        ring = ring_torus(bend, tube, 40, 14).rotate((90.0, 0.0, 0.0)).translate((mid, 0.0, zc))
+        ring = ring.trim_by_plane((1.0, 0.0, 0.0), mid)
+        solid = solid + placed(ring, rot, (0, 0, 0))
+        t = np.linspace(-np.pi / 2, np.pi / 2, 120)
+        arc = np.c_[mid + bend * np.cos(t), np.zeros_like(t), zc + bend * np.sin(t)]
+        down = np.linspace(zc + bend, zc - bend, 40)[1:-1]  # closed inside the wall
+        back = np.c_[np.full(len(down), mid), np.zeros(len(down)), down]
+        core = np.r_[arc, back] @ rot.T
+        holes.append(Hole((bend - tube) - wall / 2, core))
+    mesh = to_trimesh(solid)
+    mesh.apply_translation((0, 0, -height / 2))
+    for h in holes:
+        h.core = h.core - np.array([0, 0, height / 2])
+    kind = {0: "cup", 1: "mug", 2: "pot"}[handles]
+    return Item(f"mug-{i:02d}-{kind}", "mug", mesh, handles, holes)
+
+
+def make_thin(rng, i: int) -> Item:
+    import manifold3d as m3
+
+    kind = ["ring", "pipe", "shoe", "bowl", "openbox", "ring", "pipe", "shoe", "bowl", "openbox", "ring", "shoe"][i % 12]
+    wall = rng.uniform(2.0, 4.0) / 1000 / THIN_SIZE  # mesh units: longest extent 1
+    if kind in ("ring", "pipe"):
+        if kind == "ring":
+            outer, height = 0.5, rng.uniform(0.1, 0.6)
+        else:
+            outer, height = rng.uniform(0.1, 0.25), 1.0
+        section = m3.CrossSection([polygon_circle((0, 0), outer, 64)]) - m3.CrossSection(
+            [polygon_circle((0, 0), outer - wall, 64)])
+        solid = m3.Manifold.extrude(section, height).translate((0, 0, -height / 2))
+        holes = [Hole(2 * (outer - wall) * math.cos(math.pi / 64), ring_core((0, 0), outer - wall / 2, 0.0))]
+        genus = 1
+    elif kind == "shoe":
+        axes = np.array([0.5, rng.uniform(0.15, 0.25), rng.uniform(0.12, 0.2)])
+        outer = m3.Manifold.sphere(1.0, 40).scale(tuple(axes))
+        inner = m3.Manifold.sphere(1.0, 40).scale(tuple(axes - wall))
+        opening = m3.Manifold.cube((rng.uniform(0.35, 0.6), 1.0, 1.0)).translate(
+            (-0.45, -0.5, axes[2] * rng.uniform(0.2, 0.5)))
+        solid = outer - inner - opening
+        holes, genus = [], 0
+    elif kind == "bowl":
+        radius = 0.5
+        cut = rng.uniform(-0.1, 0.3) * radius
+        solid = (m3.Manifold.sphere(radius, 48) - m3.Manifold.sphere(radius - wall, 48)).trim_by_plane((0, 0, -1.0), -cut)
+        holes, genus = [], 0
+    else:
+        ext = np.array([1.0, rng.uniform(0.4, 0.9), rng.uniform(0.25, 0.7)])
+        solid = m3.Manifold.cube(tuple(ext), center=True) - m3.Manifold.cube(
+            tuple(ext - [2 * wall, 2 * wall, 0]), center=True).translate((0, 0, wall))
+        holes, genus = [], 0
+    mesh = to_trimesh(solid)
+    mm = wall * THIN_SIZE * 1000
+    return Item(f"thin-{i:02d}-{kind}-{mm:.1f}mm", "thin", mesh, genus, holes,
+                note=f"wall {mm:.1f} mm at {THIN_SIZE} m")
+
+
+KNOTS = [(2, 3), (3, 2), (2, 5), (5, 2), (3, 4), (3, 5), (2, 7), (4, 3), (4, 5), (5, 3)]
+
+
+def make_knot(rng, i: int) -> Item:
+    p, q = KNOTS[i % len(KNOTS)]
+    radius = rng.uniform(0.35, 0.6)
+    count = 30 * max(p, q) + 60
+    centre = torus_knot(p, q, 1.0, radius, count)
+    dense = torus_knot(p, q, 1.0, radius, 20 * count)
+    tree = cKDTree(dense)
+    for fraction in (0.36, 0.3, 0.25, 0.2, 0.16, 0.12):
+        # tube radius: a share of the smallest distance between strands
+        d, idx = tree.query(dense, k=60)
+        arc = np.abs(idx - np.arange(len(dense))[:, None])
+        arc = np.minimum(arc, len(dense) - arc)
+        gap = d[arc > len(dense) // (4 * max(p, q))]
+        tube = fraction * (gap.min() if gap.size else 1.0)
+        tube = min(tube, 0.3)
+        mesh = tube_mesh(centre, tube, 10)
+        near = tree.query(mesh.vertices)[0]
+        if near.min() > 0.95 * tube * math.cos(math.pi / 10):
+            break
+    return Item(f"knot-{i:02d}-{p}-{q}", "knot", mesh, 1, [Hole(None, centre)],
+                note="core = centre line; no opening has to be passed")
+
+
+def make_flat(rng, i: int) -> Item:
+    import manifold3d as m3
+
+    kind = ["washer", "wrench2", "wrench1", "washer", "wrench3", "wrench2", "washer", "wrench1", "wrench3", "washer"][i % 10]
+    thickness = rng.uniform(0.03, 0.12)
+    if kind == "washer":
+        inner = rng.uniform(0.12, 0.36)
+        section = m3.CrossSection([polygon_circle((0, 0), 0.5, 64)])
+        solid = flat_part(section, [polygon_circle((0, 0), inner, 48)], thickness)
+        holes = [Hole(2 * inner * math.cos(math.pi / 48), ring_core((0, 0), (inner + 0.5) / 2))]
+        return Item(f"flat-{i:02d}-washer", "flat", to_trimesh(solid), 1, holes)
+    head = rng.uniform(0.1, 0.17)
+    bar = rng.uniform(0.35, 0.7) * 2 * head
+    thickness = rng.uniform(0.03, 0.06)
+    ends = [-0.5 + head, 0.5 - head]
+    section = m3.CrossSection.square((ends[1] - ends[0], bar), center=True)
+    for x in ends:
+        section = section + m3.CrossSection([polygon_circle((x, 0), head, 48)])
+    ringed = ends if kind in ("wrench2", "wrench3") else ends[:1]
+    polygons, holes = [], []
+    for x in ringed:
+        hexagon = rng.uniform(0.45, 0.65) * head
+        polygons.append(polygon_circle((x, 0), hexagon, 6, rng.uniform(0, np.pi / 3)))
+        holes.append(Hole(2 * hexagon * math.cos(math.pi / 6), ring_core((x, 0), (hexagon + head) / 2)))
+    if kind == "wrench3":
+        slot_w = rng.uniform(0.35, 0.6) * bar
+        slot_l = rng.uniform(0.2, 0.4)
+        slot = m3.CrossSection.square((slot_l, slot_w), center=True) + m3.CrossSection(
+            [polygon_circle((-slot_l / 2, 0), slot_w / 2, 24)]) + m3.CrossSection([polygon_circle((slot_l / 2, 0), slot_w / 2, 24)])
+        polygons.extend(slot.to_polygons())
+        rim = (bar - slot_w) / 4  # half the side wall beside the slot
+        t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+        # a stadium curve offset outward by `rim` from the slot's edge
+        a, b = slot_l / 2, slot_w / 2 + rim
+        pts = []
+        for s in t:
+            c, sn = math.cos(s), math.sin(s)
+            pts.append([(a if c >= 0 else -a) + b * c, b * sn, 0.0])
+        holes.append(Hole(slot_w, np.array(pts)))
+    solid = flat_part(section, polygons, thickness)
+    return Item(f"flat-{i:02d}-{kind}", "flat", to_trimesh(solid), len(holes), holes)
+
+
+def make_box(rng, i: int) -> Item:
+    import manifold3d as m3
+
+    kind = ["arc", "staple", "arc2", "arc", "staple", "arcx", "arc2", "staple", "arc", "arcx"][i % 10]
+    ext = np.array([1.0, rng.uniform(0.4, 0.8), rng.uniform(0.3, 0.6)])
+    solid = m3.Manifold.cube(tuple(ext), center=True)
+    top = ext[2] / 2
+    holes = []
+    if kind in ("arc", "arcx"):
+        tube = rng.uniform(0.03, 0.07)
+        bend = rng.uniform(0.15, 0.35)
+        bend = min(bend, ext[2] - tube - 0.05, (ext[1] if kind == "arcx" else ext[0]) / 2 - tube - 0.05)
+        ring = ring_torus(bend, tube, 40, 14).rotate((90.0, 0.0, 0.0))  # in the xz-plane
+        if kind == "arcx":
+            ring = ring.rotate((0.0, 0.0, 90.0))
+        solid = solid + ring.translate((0, 0, top))
+        normal = (0, 1, 0) if kind == "arc" else (1, 0, 0)
+        holes.append(Hole(bend - tube, circle([0, 0, top], normal, bend, 300)))
+    elif kind == "arc2":  # handles on both ends, their holes vertical
+        tube = rng.uniform(0.03, 0.06)
+        bend = min(rng.uniform(0.12, 0.3), ext[1] / 2 - tube - 0.03)
+        for x in (-0.5, 0.5):
+            solid = solid + ring_torus(bend, tube, 40, 14).translate((x, 0, 0))
+            holes.append(Hole(bend - tube, circle([x, 0, 0], [0, 0, 1], bend, 300)))
+        ext = ext  # the handles stick out beyond x = ±0.5
+    else:  # staple: two posts and a bar of square section
+        t = rng.uniform(0.04, 0.08)
+        span = rng.uniform(0.3, 0.7)
+        rise = rng.uniform(0.12, 0.3)
+        for x in (-span / 2, span / 2):
+            solid = solid + m3.Manifold.cube((t, t, rise + t), center=True).translate((x, 0, top + (rise + t) / 2 - t / 2))
+        solid = solid + m3.Manifold.cube((span + t, t, t), center=True).translate((0, 0, top + rise))
+        path = np.array([[-span / 2, 0, top - t / 2], [-span / 2, 0, top + rise], [span / 2, 0, top + rise],
+                         [span / 2, 0, top - t / 2]])
+        dense = np.concatenate([np.linspace(path[k], path[(k + 1) % 4], 50, endpoint=False) for k in range(4)])
+        holes.append(Hole(min(span - t, rise - t / 2), dense))
+    mesh = to_trimesh(solid)
+    return Item(f"box-{i:02d}-{kind}", "box", mesh, len(holes), holes)
+
+
+def make_blob(rng, i: int) -> Item:
+    kind = ["noisy", "ellipsoid", "capsule", "rounded", "noisy", "ellipsoid", "capsule", "rounded",
+            "noisy", "rounded", "noisy", "ellipsoid", "capsule", "rounded", "noisy", "noisy"][i % 16]
+    if kind == "noisy":
+        mesh = noisy_sphere(rng)
+    elif kind == "ellipsoid":
+        mesh = superquadric(rng.uniform(0.3, 1.0, size=3), 2.0)
+    elif kind == "capsule":
+        mesh = trimesh.creation.capsule(height=rng.uniform(0.2, 1.5), radius=rng.uniform(0.15, 0.5), count=[24, 24])
+    else:
+        mesh = superquadric(rng.uniform(0.4, 1.0, size=3), rng.uniform(3.0, 8.0), 4)
+    return Item(f"blob-{i:02d}-{kind}", "blob", mesh, 0)
+
+
+def make_nut(rng, i: int) -> Item:
+    import manifold3d as m3
+
+    corner = 0.5
+    height = rng.uniform(0.2, 0.9)
+    flats = corner * math.cos(math.pi / 6)
+    bore = rng.uniform(0.35, 0.75) * flats
+    section = m3.CrossSection([polygon_circle((0, 0), corner, 6)])
+    solid = flat_part(section, [polygon_circle((0, 0), bore, 48)], height)
+    holes = [Hole(2 * bore * math.cos(math.pi / 48), ring_core((0, 0), (bore + flats) / 2))]
+    return Item(f"nut-{i:02d}-h{height:.2f}", "nut", to_trimesh(solid), 1, holes)
+
+
+def external_items() -> tuple[list, str]:
+    """(items, note): the sample meshes of pymeshlab's wheel, when installed."""
+    try:
+        import importlib.util
+
+        spec = importlib.util.find_spec("pymeshlab")
+    except (ImportError, ValueError):
+        spec = None
+    if spec is None or not spec.submodule_search_locations:
+        return [], "pymeshlab is not installed: its sample meshes (family ext) are skipped"
+    folder = Path(list(spec.submodule_search_locations)[0]) / "tests" / "sample_meshes"
+    items = []
+    for name in ("airplane.obj", "bone.ply", "bunny.obj", "cow.obj"):
+        path = folder / name
+        if not path.is_file():
+            continue
+        mesh = trimesh.load(path, force="mesh", process=True)
+        mesh.apply_translation(-mesh.bounds.mean(axis=0))
+        mesh.apply_scale(1.0 / mesh.extents.max())
+        chi = mesh.euler_number
+        genus = (2 - chi) // 2 if mesh.is_watertight and (2 - chi) % 2 == 0 and chi <= 2 else None
+        items.append(Item(f"ext-{Path(name).stem}", "ext", mesh, genus, note=f"pymeshlab {path.name}"))
+    return items, f"family ext: pymeshlab's sample meshes from {folder}"
+
+
+COUNTS = {"torus": 14, "pretzel": 15, "plate": 10, "mug": 14, "thin": 12, "knot": 10,
+          "flat": 10, "box": 10, "blob": 16, "nut": 8}
+MAKERS = {"torus": make_torus, "pretzel": make_pretzel, "plate": make_plate, "mug": make_mug,
+          "thin": make_thin, "knot": make_knot, "flat": make_flat, "box": make_box, "blob": make_blob,
+          "nut": make_nut}
+
+
+def generate(seed: int = 0, families=None) -> list:
+    """The data set: Items of the chosen families (default all), each
+    centred, scaled to a longest extent of 1, deterministic for `seed`
+    (each family draws from its own generator, so one family's change moves
+    no other)."""
+    families = FAMILIES if families is None else families
+    items = []
+    for index, family in enumerate(FAMILIES):
+        if family not in families:
+            continue
+        if family == "ext":
+            items.extend(external_items()[0])
+            continue
+        rng = np.random.default_rng([seed, index])
+        for i in range(COUNTS[family]):
+            item = MAKERS[family](rng, i)
+            shift = -item.mesh.bounds.mean(axis=0)
+            scale = 1.0 / item.mesh.extents.max()
+            item.mesh.apply_translation(shift)
+            item.mesh.apply_scale(scale)
+            for hole in item.holes:
+                hole.core = (hole.core + shift) * scale
+                hole.diameter = None if hole.diameter is None else hole.diameter * scale
+            items.append(item)
+    return items
+
+
+def genus_of(mesh: trimesh.Trimesh) -> float:
+    """Genus of one closed surface from its Euler characteristic."""
+    return (2 - mesh.euler_number) / 2
+
+
+# ---------------------------------------------------------------------------
+# checks
+
+
+def resample(points: np.ndarray, spacing: float) -> np.ndarray:
+    """A closed polyline (first point not repeated) resampled so that no two
+    successive points, the closing pair included, are more than `spacing` apart."""
+    nxt = np.roll(points, -1, axis=0)
+    lengths = np.linalg.norm(nxt - points, axis=1)
+    out = []
+    for a, b, length in zip(points, nxt, lengths):
+        k = max(1, int(math.ceil(length / spacing)))
+        t = np.arange(k)[:, None] / k
+        out.append(a + t * (b - a))
+    return np.concatenate(out)
+
+
+def loop_clearance(points: np.ndarray, mesh: trimesh.Trimesh, r: float, query=None) -> float:
+    """Smallest signed distance (m) from the loop, resampled at ≤ r/8, to the
+    exact triangle mesh: negative where the loop is inside a watertight mesh."""
+    dense = resample(np.asarray(points, float), r / 8)
+    query = exact_distance(mesh) if query is None else query
+    _, dist, _ = query.closest(dense)
+    dist = np.asarray(dist, float)
+    if mesh.is_watertight:
+        inside = mesh.contains(dense)
+        dist = np.where(inside, -dist, dist)
+    return float(dist.min())
+
+
+def linking(points: np.ndarray, cores: list, r: float) -> list:
+    """Linking numbers (rounded) of the loop with each core curve."""
+    dense = resample(np.asarray(points, float), r / 4)
+    return [int(round(linking_number(dense, core))) for core in cores]
+
+
+# ---------------------------------------------------------------------------
+# runs
+
+
+def random_rotation(seed: int, index_name: str) -> np.ndarray:
+    """The object's seeded random rotation (3×3), from its name."""
+    key = [seed] + [ord(c) for c in index_name]
+    return Rotation.random(random_state=np.random.default_rng(key)).as_matrix()
+
+
+def jsonable(value):
+    """A loop's rope field as JSON (bool, number, str, dict, or its repr)."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, (np.bool_, np.integer, np.floating)):
+        return value.item()
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if hasattr(value, "__dict__"):
+        return {k: jsonable(v) for k, v in vars(value).items() if not k.startswith("_")}
+    return repr(value)
+
+
+def run_plan(item: Item, size: float, resolution: int, seed: int = 0, plan_seed: int = 0) -> dict:
+    """Plan one object at one size and measure it: one row (dict)."""
+    rot = random_rotation(seed, item.name)
+    mesh = item.mesh.copy()
+    mesh.apply_transform(np.r_[np.c_[rot, np.zeros(3)], [[0, 0, 0, 1]]])
+    k = size / mesh.extents.max()
+    mesh.apply_scale(k)
+    cores = [(hole.core @ rot.T) * k for hole in item.holes]
+    r = R_FINGER
+    tol = tolerance(r)
+    holes = [None if h.diameter is None else float(h.diameter * k) for h in item.holes]
+    admits = [bool(d is None or d > 2 * r + ADMIT_MARGIN) for d in holes]
+    row = dict(object=item.name, family=item.family, genus=item.genus, size=size, resolution=resolution,
+               seed=plan_seed, faces=len(mesh.faces), holes_m=holes, admits=admits,
+               admitting=any(a for a, d in zip(admits, holes) if d is not None),
+               r=r, tol=tol, error=None, error_type=None)
+    start = time.perf_counter()
+    try:
+        plan = cageloop.plan(mesh, gripper=GRIPPER, size=size, resolution=resolution, seed=plan_seed)
+    except Exception as exc:  # every exception is a failure on these valid objects
+        row.update(seconds=time.perf_counter() - start, error=str(exc)[:300], error_type=type(exc).__name__,
+                   loops=[], n_loops=0)
+        return summarise(row)
+    row["seconds"] = time.perf_counter() - start
+    r = plan.gripper.finger_radius
+    assert abs(r - R_FINGER) < 1e-12, r
+    truth = mesh.copy()
+    truth.apply_scale(plan.object.scale)  # ~1: the mesh already has the size
+    cores = [c * plan.object.scale for c in cores]
+    query = exact_distance(truth)
+    loops = []
+    for rank, loop in enumerate(plan.loops):
+        grasp = loop.grasp
+        clear = loop_clearance(loop.points, truth, r, query)
+        loops.append(dict(rank=rank, length=float(loop.length), stable=bool(loop.stable),
+                          feasible=bool(grasp is not None and grasp.feasible),
+                          reason=None if grasp is None else grasp.reason,
+                          clearance=clear, fp=clear < r - tol,
+                          links=linking(loop.points, cores, r) if cores else None,
+                          rope=jsonable(getattr(loop, "rope", None))))
+    row.update(loops=loops, n_loops=len(loops), message=plan.message, warnings=[str(w) for w in plan.warnings],
+               planner_seconds=float(plan.total_seconds), scale=float(plan.object.scale),
+               voxel=float(plan.space.spacing))
+    return summarise(row)
+
+
+def summarise(row: dict) -> dict:
+    """Per-plan summaries of the row's loops."""
+    loops = row["loops"]
+    threshold = row["r"] - row["tol"]
+    clear = [l["clearance"] for l in loops]
+    feas = [l["clearance"] for l in loops if l["feasible"]]
+    through = [i for i, (a, d) in enumerate(zip(row["admits"], row["holes_m"])) if d is not None and a]
+
+    def linked(loop, which):
+        return loop["links"] is not None and any(loop["links"][i] != 0 for i in which)
+
+    every = range(len(row["holes_m"]))
+    row.update(
+        failure=row["error"] is not None,
+        fp_all=sum(l["fp"] for l in loops), fp_feasible=sum(l["fp"] and l["feasible"] for l in loops),
+        worst_margin_mm=None if not clear else 1000 * (min(clear) - threshold),
+        worst_margin_feasible_mm=None if not feas else 1000 * (min(feas) - threshold),
+        linked_any=any(linked(l, every) for l in loops),
+        linked_admitting=any(linked(l, through) for l in loops),
+        linked_admitting_good=any(linked(l, through) and l["stable"] and l["feasible"] for l in loops),
+        rope_spurious=None if all(l["rope"] is None for l in loops) else sum(l["rope"] is False for l in loops),
+    )
+    return row
+
+
+def key(row: dict) -> tuple:
+    return (row["object"], float(row["size"]), int(row["resolution"]), int(row["seed"]))
+
+
+def read_rows(path: Path) -> list:
+    if not path.is_file():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        line = line.strip()
+        if line:
+            rows.append(json.loads(line))
+    return rows
+
+
+# ---------------------------------------------------------------------------
+# table
+
+
+def fmt_margin(values) -> str:
+    values = [v for v in values if v is not None]
+    return "–" if not values else f"{min(values):+.2f}"
+
+
+def table(rows: list, items_by_family: dict) -> str:
+    """The markdown table: one row per family and the total."""
+    header = ["family", "objects", "plans", "plan failures", "loops", "loops/plan",
+              "FP loops all / feasible", "worst clearance − (r − tol) mm all / feasible",
+              "genus ≥ 1 plans with a linked loop", "admitting plans without a linked loop",
+              "… without a stable feasible linked loop", "rope-spurious loops", "median s"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    groups = [(f, [r for r in rows if r["family"] == f]) for f in FAMILIES]
+    groups = [(f, g) for f, g in groups if g] + [("**total**", rows)]
+    for family, group in groups:
+        objects = len({r["object"] for r in group})
+        ok = [r for r in group if not r["failure"]]
+        loops = sum(r["n_loops"] for r in ok)
+        topo = [r for r in ok if r["genus"] and any(True for _ in r["holes_m"])]
+        admit = [r for r in ok if r["admitting"]]
+        ropes = [r["rope_spurious"] for r in ok if r["rope_spurious"] is not None]
+        secs = [r["seconds"] for r in ok]
+        cells = [family, objects, len(group), sum(r["failure"] for r in group), loops,
+                 f"{loops / len(ok):.1f}" if ok else "–",
+                 f"{sum(r['fp_all'] for r in ok)} / {sum(r['fp_feasible'] for r in ok)}",
+                 f"{fmt_margin(r['worst_margin_mm'] for r in ok)} / {fmt_margin(r['worst_margin_feasible_mm'] for r in ok)}",
+                 f"{sum(r['linked_any'] for r in topo)}/{len(topo)}" if topo else "–",
+                 f"{sum(not r['linked_admitting'] for r in admit)}/{len(admit)}" if admit else "–",
+                 f"{sum(not r['linked_admitting_good'] for r in admit)}/{len(admit)}" if admit else "–",
+                 str(sum(ropes)) if ropes else "n/a",
+                 f"{statistics.median(secs):.1f}" if secs else "–"]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def by_size(rows: list) -> str:
+    """A smaller table: the totals per size."""
+    header = ["size m", "plans", "failures", "loops", "FP all / feasible", "worst mm all / feasible",
+              "admitting without linked / without stable feasible linked", "median s"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for size in sorted({r["size"] for r in rows}):
+        g = [r for r in rows if r["size"] == size]
+        ok = [r for r in g if not r["failure"]]
+        admit = [r for r in ok if r["admitting"]]
+        lines.append("| " + " | ".join(str(c) for c in [
+            size, len(g), sum(r["failure"] for r in g), sum(r["n_loops"] for r in ok),
+            f"{sum(r['fp_all'] for r in ok)} / {sum(r['fp_feasible'] for r in ok)}",
+            f"{fmt_margin(r['worst_margin_mm'] for r in ok)} / {fmt_margin(r['worst_margin_feasible_mm'] for r in ok)}",
+            f"{sum(not r['linked_admitting'] for r in admit)} / {sum(not r['linked_admitting_good'] for r in admit)} of {len(admit)}",
+            f"{statistics.median([r['seconds'] for r in ok]):.1f}" if ok else "–"]) + " |")
+    return "\n".join(lines)
+
+
+def details(rows: list) -> str:
+    """The plans with a false positive, a failure, or an admitting hole left unlinked."""
+    out = []
+    for r in rows:
+        if r["failure"]:
+            out.append(f"- {r['object']} @ {r['size']} m: **failure** {r['error_type']}: {r['error']}")
+            continue
+        bad = [l for l in r["loops"] if l["fp"]]
+        if bad:
+            desc = ", ".join(f"#{l['rank']} {1000 * l['clearance']:.1f} mm"
+                             f"{' feasible' if l['feasible'] else ''}{' stable' if l['stable'] else ''}"
+                             f"{'' if l['links'] is None else ' links ' + str(l['links'])}" for l in bad)
+            out.append(f"- {r['object']} @ {r['size']} m (voxel {1000 * r['voxel']:.1f} mm): "
+                       f"{len(bad)} FP of {r['n_loops']}: {desc}")
+    for r in rows:
+        if not r["failure"] and r["admitting"] and not r["linked_admitting_good"]:
+            holes = ", ".join("–" if d is None else f"{1000 * d:.0f}" for d in r["holes_m"])
+            what = "no linked loop" if not r["linked_admitting"] else "no stable feasible linked loop"
+            out.append(f"- {r['object']} @ {r['size']} m: {what} (holes {holes} mm, "
+                       f"{r['n_loops']} loops; {r.get('message', '')})")
+    return "\n".join(out)
+
+
+def git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
+                              text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def versions() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        manifold = version("manifold3d")
+    except PackageNotFoundError:
+        manifold = "?"
+    return (f"numpy {np.__version__}, scipy {scipy.__version__}, trimesh {trimesh.__version__}, "
+            f"manifold3d {manifold}, cageloop {cageloop.__version__} "
+            f"(commit {git_commit()}), Python {platform.python_version()}")
+
+
+def figure(rows: list, items: dict, path: Path, count: int = 12) -> None:
+    """A grid of a few objects with their best loop (matplotlib)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    chosen, seen = [], set()
+    for r in rows:
+        if r["failure"] or r["family"] in seen or r["object"] not in items:
+            continue
+        seen.add(r["family"])
+        chosen.append(r)
+    chosen = chosen[:count]
+    if not chosen:
+        return
+    cols = 4
+    fig = plt.figure(figsize=(4 * cols, 4 * math.ceil(len(chosen) / cols)))
+    for n, r in enumerate(chosen):
+        ax = fig.add_subplot(math.ceil(len(chosen) / cols), cols, n + 1, projection="3d")
+        item = items[r["object"]]
+        rot = random_rotation(0, item.name)
+        mesh = item.mesh.copy()
+        mesh.apply_transform(np.r_[np.c_[rot, np.zeros(3)], [[0, 0, 0, 1]]])
+        mesh.apply_scale(r["size"] / mesh.extents.max())
+        ax.plot_trisurf(*mesh.vertices.T, triangles=mesh.faces, color="0.8", alpha=0.4, linewidth=0)
+        plan = cageloop.plan(mesh, gripper=GRIPPER, size=r["size"], resolution=r["resolution"], seed=r["seed"])
+        if plan.loops:
+            p = np.vstack([plan.loops[0].points, plan.loops[0].points[:1]])
+            ax.plot(*p.T, color="red" if not r["loops"][0]["fp"] else "magenta", lw=2)
+        lo, hi = mesh.bounds[0].min() - 0.02, mesh.bounds[1].max() + 0.02
+        ax.set_xlim(lo, hi), ax.set_ylim(lo, hi), ax.set_zlim(lo, hi)
+        ax.set_title(f"{r['object']} @ {r['size']} m", fontsize=8)
+        ax.set_axis_off()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+
+
+# ---------------------------------------------------------------------------
+# main
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--objects", type=int, default=None, help="plan only the first N objects (after --families)")
+    p.add_argument("--families", nargs="+", choices=FAMILIES, default=None, help="families (default: all)")
+    p.add_argument("--sizes", nargs="+", type=float, default=None, help=f"longest extents, m (default {SIZES})")
+    p.add_argument("--quick", action="store_true",
+                   help=f"the first {QUICK_PER_FAMILY} objects of each family at 0.15 m")
+    p.add_argument("--resolution", type=int, default=50)
+    p.add_argument("--seed", type=int, default=0, help="generator and rotation seed (the plans use seed 0)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (only 1 is supported)")
+    p.add_argument("--rows", type=Path, default=REPO / "out" / "dataset.jsonl", help="JSON lines file of the rows")
+    p.add_argument("--resume", action="store_true", help="keep the rows in --rows and skip their plans")
+    p.add_argument("--markdown", type=Path, default=None, help="write the results page to this file")
+    p.add_argument("--figure", type=Path, default=None, help="a PNG grid of one object per family with its best loop")
+    p.add_argument("--list", action="store_true", help="list the objects and exit")
+    args = p.parse_args(argv)
+    if args.jobs != 1:
+        p.error("--jobs: only 1 is supported (the machine is shared)")
+    return args
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    command = "python benchmarks/dataset.py " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    items = generate(args.seed, args.families)
+    ext_note = external_items()[1] if args.families is None or "ext" in args.families else ""
+    if args.quick:
+        picked, count = [], {}
+        for item in items:
+            count[item.family] = count.get(item.family, 0) + 1
+            if count[item.family] <= QUICK_PER_FAMILY:
+                picked.append(item)
+        items = picked
+    if args.objects is not None:
+        items = items[: args.objects]
+    sizes = args.sizes or ([0.15] if args.quick else SIZES)
+    if args.list:
+        for item in items:
+            holes = ", ".join("–" if h.diameter is None else f"{h.diameter:.3f}" for h in item.holes)
+            print(f"{item.name:28s} genus {item.genus}  faces {len(item.mesh.faces):5d}  holes [{holes}]  {item.note}")
+        print(f"{len(items)} objects. {ext_note}")
+        return 0
+    rows = read_rows(args.rows) if args.resume else []
+    done = {key(r) for r in rows}
+    args.rows.parent.mkdir(parents=True, exist_ok=True)
+    if not args.resume:
+        args.rows.write_text("")
+    todo = [(item, s) for s in sizes for item in items
+            if (item.name, float(s), args.resolution, 0) not in done]
+    print(f"{len(items)} objects × {len(sizes)} sizes: {len(todo)} plans to run, {len(done)} already in {args.rows}",
+          file=sys.stderr, flush=True)
+    start = time.perf_counter()
+    for n, (item, size) in enumerate(todo):
+        row = run_plan(item, size, args.resolution, args.seed)
+        rows.append(row)
+        with args.rows.open("a") as f:
+            f.write(json.dumps(row, default=jsonable) + "\n")
+        status = (f"FAILURE {row['error_type']}" if row["failure"] else
+                  f"{row['n_loops']} loops, FP {row['fp_all']}/{row['fp_feasible']}, "
+                  f"linked {'yes' if row['linked_any'] else 'no'}")
+        print(f"[{n + 1}/{len(todo)}] {item.name} @ {size} m: {row['seconds']:.1f} s, {status} "
+              f"({time.perf_counter() - start:.0f} s so far)", file=sys.stderr, flush=True)
+    wanted = {(item.name, float(s)) for item in items for s in sizes}
+    rows = [r for r in rows if (r["object"], float(r["size"])) in wanted and r["resolution"] == args.resolution]
+    by_name = {item.name: item for item in items}
+    text = [table(rows, by_name), "", by_size(rows), "",
+            f"r = {R_FINGER * 1000:.1f} mm, tol = {tolerance(R_FINGER) * 1000:.3f} mm; a hole admits the fingers "
+            f"when its opening is > 2r + {ADMIT_MARGIN * 1000:.0f} mm = {(2 * R_FINGER + ADMIT_MARGIN) * 1000:.0f} mm.",
+            f"Versions: {versions()}.",
+            f"Date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC. Machine: {os.cpu_count()} CPUs, "
+            f"{platform.machine()}, one job.",
+            f"Command: `{command}`"]
+    if ext_note:
+        text.append(ext_note)
+    print("\n".join(text))
+    listing = details(rows)
+    if listing:
+        print("\nPlans with false positives, failures or admitting holes left unlinked:\n" + listing)
+    if args.markdown:
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text("# Data-set benchmark\n\n" + "\n".join(text) + "\n\n## Details\n\n"
+                                 + (listing or "none") + "\n")
+    if args.figure:
+        figure(rows, by_name, args.figure)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
