@@ -622,17 +622,29 @@ def resample(points: np.ndarray, spacing: float) -> np.ndarray:
     return np.concatenate(out)
 
 
-def loop_clearance(points: np.ndarray, mesh: trimesh.Trimesh, r: float, query=None) -> float:
+def loop_clearance(points: np.ndarray, mesh: trimesh.Trimesh, r: float, query=None, where: bool = False):
     """Smallest signed distance (m) from the loop, resampled at ≤ r/8, to the
-    exact triangle mesh: negative where the loop is inside a watertight mesh."""
+    exact triangle mesh: negative where the loop is inside a watertight mesh.
+    With ``where``, (clearance, info): the loop's point there, the mesh's
+    closest point, and the angle (degrees) between the closest face's normal
+    and the direction to the loop's point: about 0 when the closest point is
+    inside a face, larger when it is on an edge or a corner (a sharp feature)."""
     dense = resample(np.asarray(points, float), r / 8)
     query = exact_distance(mesh) if query is None else query
-    _, dist, _ = query.closest(dense)
-    dist = np.asarray(dist, float)
+    closest, dist, face = query.closest(dense)
+    closest, dist, face = np.asarray(closest), np.asarray(dist, float), np.asarray(face)
     if mesh.is_watertight:
         inside = mesh.contains(dense)
         dist = np.where(inside, -dist, dist)
-    return float(dist.min())
+    i = int(np.argmin(dist))
+    if not where:
+        return float(dist[i])
+    away = dense[i] - closest[i]
+    norm = np.linalg.norm(away)
+    cosine = abs(float(mesh.face_normals[int(face[i])] @ away)) / norm if norm > 0 else 1.0
+    return float(dist[i]), dict(point=[round(float(v), 6) for v in dense[i]],
+                                closest=[round(float(v), 6) for v in closest[i]],
+                                off_normal_deg=round(math.degrees(math.acos(min(1.0, cosine))), 1))
 
 
 def linking(points: np.ndarray, cores: list, r: float) -> list:
@@ -697,11 +709,11 @@ def run_plan(item: Item, size: float, resolution: int, seed: int = 0, plan_seed:
     loops = []
     for rank, loop in enumerate(plan.loops):
         grasp = loop.grasp
-        clear = loop_clearance(loop.points, truth, r, query)
+        clear, worst = loop_clearance(loop.points, truth, r, query, where=True)
         loops.append(dict(rank=rank, length=float(loop.length), stable=bool(loop.stable),
                           feasible=bool(grasp is not None and grasp.feasible),
                           reason=None if grasp is None else grasp.reason,
-                          clearance=clear, fp=clear < r - tol,
+                          clearance=clear, fp=clear < r - tol, worst=worst,
                           links=linking(loop.points, cores, r) if cores else None,
                           rope=jsonable(getattr(loop, "rope", None))))
     row.update(loops=loops, n_loops=len(loops), message=plan.message, warnings=[str(w) for w in plan.warnings],
@@ -724,6 +736,7 @@ def summarise(row: dict) -> dict:
     every = range(len(row["holes_m"]))
     row.update(
         failure=row["error"] is not None,
+        below_voxel=sum(l["clearance"] < row["r"] - row.get("voxel", 0.0) for l in loops),
         fp_all=sum(l["fp"] for l in loops), fp_feasible=sum(l["fp"] and l["feasible"] for l in loops),
         worst_margin_mm=None if not clear else 1000 * (min(clear) - threshold),
         worst_margin_feasible_mm=None if not feas else 1000 * (min(feas) - threshold),
@@ -762,7 +775,7 @@ def fmt_margin(values) -> str:
 def table(rows: list, items_by_family: dict) -> str:
     """The markdown table: one row per family and the total."""
     header = ["family", "objects", "plans", "plan failures", "loops", "loops/plan",
-              "FP loops all / feasible", "worst clearance − (r − tol) mm all / feasible",
+              "FP loops all / feasible", "loops below r − voxel", "worst clearance − (r − tol) mm all / feasible",
               "genus ≥ 1 plans with a linked loop", "admitting plans without a linked loop",
               "… without a stable feasible linked loop", "rope-spurious loops", "median s"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -779,6 +792,7 @@ def table(rows: list, items_by_family: dict) -> str:
         cells = [family, objects, len(group), sum(r["failure"] for r in group), loops,
                  f"{loops / len(ok):.1f}" if ok else "–",
                  f"{sum(r['fp_all'] for r in ok)} / {sum(r['fp_feasible'] for r in ok)}",
+                 sum(r["below_voxel"] for r in ok),
                  f"{fmt_margin(r['worst_margin_mm'] for r in ok)} / {fmt_margin(r['worst_margin_feasible_mm'] for r in ok)}",
                  f"{sum(r['linked_any'] for r in topo)}/{len(topo)}" if topo else "–",
                  f"{sum(not r['linked_admitting'] for r in admit)}/{len(admit)}" if admit else "–",
@@ -816,7 +830,7 @@ def details(rows: list) -> str:
             continue
         bad = [l for l in r["loops"] if l["fp"]]
         if bad:
-            desc = ", ".join(f"#{l['rank']} {1000 * l['clearance']:.1f} mm"
+            desc = ", ".join(f"#{l['rank']} {1000 * l['clearance']:.1f} mm ({l['worst']['off_normal_deg']:.0f}°)"
                              f"{' feasible' if l['feasible'] else ''}{' stable' if l['stable'] else ''}"
                              f"{'' if l['links'] is None else ' links ' + str(l['links'])}" for l in bad)
             out.append(f"- {r['object']} @ {r['size']} m (voxel {1000 * r['voxel']:.1f} mm): "
@@ -896,6 +910,7 @@ def figure(rows: list, items: dict, path: Path, count: int = 12) -> None:
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--objects", type=int, default=None, help="plan only the first N objects (after --families)")
+    p.add_argument("--only", nargs="+", default=None, metavar="NAME", help="plan only these objects (see --list)")
     p.add_argument("--families", nargs="+", choices=FAMILIES, default=None, help="families (default: all)")
     p.add_argument("--sizes", nargs="+", type=float, default=None, help=f"longest extents, m (default {SIZES})")
     p.add_argument("--quick", action="store_true",
@@ -926,6 +941,12 @@ def main(argv=None) -> int:
             if count[item.family] <= QUICK_PER_FAMILY:
                 picked.append(item)
         items = picked
+    if args.only is not None:
+        unknown = set(args.only) - {item.name for item in items}
+        if unknown:
+            print(f"benchmarks/dataset.py: unknown objects {sorted(unknown)} (see --list)", file=sys.stderr)
+            return 2
+        items = [item for item in items if item.name in args.only]
     if args.objects is not None:
         items = items[: args.objects]
     sizes = args.sizes or ([0.15] if args.quick else SIZES)

@@ -1,0 +1,140 @@
+"""The data-set benchmark (benchmarks/dataset.py): its generator gives valid
+objects of the genus it declares, its clearance check flags a loop through
+the mesh, and a tiny end-to-end run gives rows with every metric."""
+
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from cageloop.shapes import torus
+from cageloop.topology import circle
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "dataset.py"
+GENERATED = ["torus", "pretzel", "plate", "mug", "thin", "knot", "flat", "box", "blob", "nut"]
+
+
+@pytest.fixture(scope="module")
+def bench():
+    """benchmarks/dataset.py as a module."""
+    spec = importlib.util.spec_from_file_location("dataset_bench", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def items(bench):
+    return bench.generate(0, GENERATED)
+
+
+def test_the_generator_gives_100_distinct_valid_objects_of_their_declared_genus(bench, items):
+    assert len(items) >= 100
+    assert len({item.name for item in items}) == len(items)
+    assert {item.family for item in items} == set(GENERATED)
+    for item in items:
+        mesh = item.mesh
+        assert mesh.is_watertight and mesh.volume > 0, item.name
+        assert mesh.body_count == 1, item.name
+        assert len(mesh.faces) <= 7000, item.name
+        assert bench.genus_of(mesh) == item.genus, item.name
+        assert len(item.holes) == item.genus, item.name  # one core per hole
+        assert mesh.extents.max() == pytest.approx(1.0)
+        for hole in item.holes:  # the core runs inside the material
+            assert mesh.contains(hole.core).all(), item.name
+            assert hole.diameter is None or hole.diameter > 0
+
+
+def test_the_generator_is_deterministic_for_a_seed(bench, items):
+    again = bench.generate(0, ["torus", "pretzel", "mug", "knot", "blob"])
+    first = {item.name: item for item in items}
+    for item in again:
+        assert np.array_equal(item.mesh.vertices, first[item.name].mesh.vertices)
+        assert np.array_equal(item.mesh.faces, first[item.name].mesh.faces)
+    other = bench.generate(1, ["blob"])
+    assert not np.array_equal(other[0].mesh.vertices, first[other[0].name].mesh.vertices)
+
+
+def test_a_meridian_through_the_hole_links_the_torus_core(bench, items):
+    item = next(i for i in items if i.family == "torus")
+    core = item.holes[0].core
+    radius = np.linalg.norm(core[0])  # the core circle's radius
+    meridian = circle([radius, 0, 0], [0, 1, 0], 0.9 * radius)
+    assert bench.linking(meridian, [core], 0.01) in ([1], [-1])
+    beside = circle([3 * radius, 0, 0], [0, 1, 0], 0.5 * radius)
+    assert bench.linking(beside, [core], 0.01) == [0]
+
+
+def test_the_clearance_check_flags_a_loop_through_a_thin_wall(bench):
+    """A ring of 2 mm wall (outer radius 50 mm): a circle round the ring's
+    rim (clearance r everywhere) passes; the same circle moved so it cuts
+    through the wall between two of its points gives a clearance below
+    r − tol, negative inside the wall, and counts as a false positive."""
+    r = bench.R_FINGER
+    tol = bench.tolerance(r)
+    outer, wall, height = 0.05, 0.002, 0.03
+    ring = trimesh.creation.annulus(r_min=outer - wall, r_max=outer, height=height, sections=96)
+    assert ring.is_watertight
+    # round the wall: a rectangle with rounded corners, r + 1 mm off every face
+    gap = r + 0.001
+    x0, x1 = outer - wall - gap, outer + gap
+    z0, z1 = -height / 2 - gap, height / 2 + gap
+    around = np.array([[x0, 0, z0], [x1, 0, z0], [x1, 0, z1], [x0, 0, z1]])
+    assert bench.loop_clearance(around, ring, r) > r - tol
+    # shifted so its inner side runs in the middle of the wall: sparse corner
+    # points 6 cm apart, the check resamples the sides and the closing segment
+    through = around + np.array([wall / 2 + gap, 0, 0])
+    clearance = bench.loop_clearance(through, ring, r)
+    assert clearance < r - tol
+    assert clearance < 0  # inside the wall: signed
+    # every point clear of the wall, only the closing segment (last point
+    # to first) crosses it
+    closing = np.array([[x0, 0, 0], [x0, 0, z1], [x1, 0, z1], [x1, 0, 0]])
+    assert bench.trimesh.proximity.closest_point(ring, closing)[1].min() > r - tol
+    assert bench.loop_clearance(closing, ring, r) < 0
+
+
+def test_a_tiny_run_gives_rows_with_every_metric(bench, tmp_path):
+    rows_file = tmp_path / "rows.jsonl"
+    markdown = tmp_path / "dataset.md"
+    args = ["--families", "torus", "blob", "--sizes", "0.15", "--resolution", "24",
+            "--rows", str(rows_file), "--markdown", str(markdown), "--only", "torus-04-a0.34", "blob-00-noisy"]
+    assert bench.main(args) == 0
+    rows = [json.loads(line) for line in rows_file.read_text().splitlines()]
+    assert [r["object"] for r in rows] == ["torus-04-a0.34", "blob-00-noisy"]
+    for row in rows:
+        for name in ("failure", "n_loops", "fp_all", "fp_feasible", "worst_margin_mm", "linked_any",
+                     "linked_admitting", "linked_admitting_good", "seconds", "rope_spurious", "admitting"):
+            assert name in row, name
+        assert not row["failure"], row["error"]
+        for loop in row["loops"]:
+            assert {"clearance", "fp", "links", "rope", "stable", "feasible"} <= set(loop)
+            assert loop["fp"] == (loop["clearance"] < row["r"] - row["tol"])
+    torus_row, blob_row = rows
+    assert torus_row["genus"] == 1 and torus_row["admitting"]
+    assert torus_row["linked_admitting"]  # the torus's meridians thread its hole
+    assert all(loop["links"] is None for loop in blob_row["loops"]) and not blob_row["admitting"]
+    text = markdown.read_text()
+    assert "| **total** |" in text and "Command:" in text and "commit" in text
+    # --resume keeps the rows and plans nothing new
+    assert bench.main(args + ["--resume"]) == 0
+    assert len(rows_file.read_text().splitlines()) == 2
+
+
+def test_a_plan_failure_is_a_row_not_a_crash(bench, monkeypatch):
+    item = bench.Item("torus-x", "torus", torus(0.05, 0.02), 1,
+                      [bench.Hole(0.06, circle([0, 0, 0], [0, 0, 1], 0.05, 200))])
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(bench.cageloop, "plan", broken)
+    row = bench.run_plan(item, 0.15, 24)
+    assert row["failure"] and row["error_type"] == "RuntimeError" and row["n_loops"] == 0
+    assert math.isnan(row["seconds"]) is False
