@@ -59,8 +59,8 @@ Measured independently of the planner's verdicts, per plan:
   reported loop linked with an admitting hole's core, and plans with no
   such loop that is also stable and feasible;
 - the loop's ``rope`` field (the rope test the planner is gaining) when the
-  planner gives it, else None; loops whose ``rope`` is False are counted as
-  spurious.
+  planner gives it, else None; loops whose rope does not hold (``rope`` is
+  False or ``rope["holds"]`` is False) are counted as spurious.
 
 The table (stdout; progress on stderr) gives one row per family and the
 total. ``--markdown FILE`` writes it with the commit, date, versions,
@@ -743,9 +743,18 @@ def summarise(row: dict) -> dict:
         linked_any=any(linked(l, every) for l in loops),
         linked_admitting=any(linked(l, through) for l in loops),
         linked_admitting_good=any(linked(l, through) and l["stable"] and l["feasible"] for l in loops),
-        rope_spurious=None if all(l["rope"] is None for l in loops) else sum(l["rope"] is False for l in loops),
+        rope_spurious=None if all(l["rope"] is None for l in loops) else sum(slid_off(l["rope"]) for l in loops),
     )
     return row
+
+
+def slid_off(rope) -> bool:
+    """Whether a loop's rope field says it slides off: False, or a dict
+    whose ``holds`` is False (the planner's rope test gives
+    ``{"holds", "length", "reason"}``)."""
+    if isinstance(rope, dict):
+        return rope.get("holds") is False
+    return rope is False
 
 
 def key(row: dict) -> tuple:

@@ -138,3 +138,9 @@ def test_a_plan_failure_is_a_row_not_a_crash(bench, monkeypatch):
     row = bench.run_plan(item, 0.15, 24)
     assert row["failure"] and row["error_type"] == "RuntimeError" and row["n_loops"] == 0
     assert math.isnan(row["seconds"]) is False
+
+
+def test_the_rope_field_counts_loops_that_slide_off(bench):
+    assert bench.slid_off({"holds": False, "length": 0.0, "reason": "it slides off"})
+    assert not bench.slid_off({"holds": True, "length": 0.2, "reason": None})
+    assert bench.slid_off(False) and not bench.slid_off(None) and not bench.slid_off(True)
