@@ -644,7 +644,22 @@ def loop_clearance(points: np.ndarray, mesh: trimesh.Trimesh, r: float, query=No
     cosine = abs(float(mesh.face_normals[int(face[i])] @ away)) / norm if norm > 0 else 1.0
     return float(dist[i]), dict(point=[round(float(v), 6) for v in dense[i]],
                                 closest=[round(float(v), 6) for v in closest[i]],
-                                off_normal_deg=round(math.degrees(math.acos(min(1.0, cosine))), 1))
+                                off_normal_deg=round(math.degrees(math.acos(min(1.0, cosine))), 1),
+                                feature_deg=round(feature_angle(mesh, closest[i], int(face[i])), 1))
+
+
+def feature_angle(mesh: trimesh.Trimesh, point: np.ndarray, face: int, eps: float = 1e-7) -> float:
+    """The largest angle (degrees) between the normals of the faces that
+    touch `point` (within `eps` m), a closest point on `face`: 0 inside a
+    face, the dihedral angle on an edge (90 on a box's edge, about 360/n
+    between the facets of an n-sided tube)."""
+    near = np.unique(np.concatenate([mesh.vertex_faces[v] for v in mesh.faces[face]]))
+    near = near[near >= 0]
+    on = trimesh.triangles.closest_point(mesh.triangles[near], np.repeat(point[None], len(near), axis=0))
+    touching = near[np.linalg.norm(on - point, axis=1) <= eps]
+    normals = mesh.face_normals[np.r_[touching, face]]
+    cosines = np.clip(normals @ normals.T, -1.0, 1.0)
+    return float(np.degrees(np.arccos(cosines.min())))
 
 
 def linking(points: np.ndarray, cores: list, r: float) -> list:
@@ -839,7 +854,7 @@ def details(rows: list) -> str:
             continue
         bad = [l for l in r["loops"] if l["fp"]]
         if bad:
-            desc = ", ".join(f"#{l['rank']} {1000 * l['clearance']:.1f} mm ({l['worst']['off_normal_deg']:.0f}°)"
+            desc = ", ".join(f"#{l['rank']} {1000 * l['clearance']:.1f} mm (edge {l['worst'].get('feature_deg', float('nan')):.0f}°)"
                              f"{' feasible' if l['feasible'] else ''}{' stable' if l['stable'] else ''}"
                              f"{'' if l['links'] is None else ' links ' + str(l['links'])}" for l in bad)
             out.append(f"- {r['object']} @ {r['size']} m (voxel {1000 * r['voxel']:.1f} mm): "

@@ -144,3 +144,15 @@ def test_the_rope_field_counts_loops_that_slide_off(bench):
     assert bench.slid_off({"holds": False, "length": 0.0, "reason": "it slides off"})
     assert not bench.slid_off({"holds": True, "length": 0.2, "reason": None})
     assert bench.slid_off(False) and not bench.slid_off(None) and not bench.slid_off(True)
+
+
+def test_the_feature_angle_is_the_dihedral_angle_at_the_closest_point(bench):
+    box = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    face = int(np.argmax(box.face_normals[:, 2]))  # a top face
+    centre = box.triangles[face].mean(axis=0)
+    assert bench.feature_angle(box, centre, face) == pytest.approx(0.0, abs=1e-6)
+    # on a top edge (x = 0.05, z = 0.05): the top and the side meet at 90°
+    edge_faces = [f for f in range(len(box.faces))
+                  if box.face_normals[f, 2] > 0.9 and np.isclose(box.triangles[f][:, 0], 0.05).sum() == 2]
+    point = np.array([0.05, 0.0, 0.05])
+    assert bench.feature_angle(box, point, edge_faces[0]) == pytest.approx(90.0, abs=1e-6)
