@@ -48,7 +48,11 @@ Measured independently of the planner's verdicts, per plan:
   (:func:`cageloop.grasp.exact_distance`, signed: negative inside the
   watertight mesh); a loop whose smallest clearance is below r − tol, tol =
   min(1 mm, 0.05 r), is a false positive. Counted over all loops and over
-  those whose grasp the plan reports feasible;
+  those whose grasp the plan reports feasible, and, apart, the loops below
+  r − one voxel (the bound of the project's own oracle tests). Each loop's
+  row keeps where it comes closest (``worst``: its point, the mesh's
+  closest point, and the dihedral angle there, ``feature_deg``: 0 on a
+  face, 90 on a box's edge);
 - the Gauss linking number of each loop with each hole's core
   (:func:`cageloop.topology.linking_number`): a loop is linked when one of
   them rounds to a nonzero integer;

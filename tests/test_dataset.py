@@ -4,7 +4,6 @@ the mesh, and a tiny end-to-end run gives rows with every metric."""
 
 import importlib.util
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -137,7 +136,7 @@ def test_a_plan_failure_is_a_row_not_a_crash(bench, monkeypatch):
     monkeypatch.setattr(bench.cageloop, "plan", broken)
     row = bench.run_plan(item, 0.15, 24)
     assert row["failure"] and row["error_type"] == "RuntimeError" and row["n_loops"] == 0
-    assert math.isnan(row["seconds"]) is False
+    assert row["seconds"] >= 0 and row["loops"] == []
 
 
 def test_the_rope_field_counts_loops_that_slide_off(bench):
