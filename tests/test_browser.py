@@ -139,9 +139,11 @@ def test_page_loads_without_javascript_errors_and_fetches_nothing(chromium, page
     assert report["svg"] >= 1 and report["canvases"] >= 1 and not report["webgl_message"]
     doc = json.loads(page.with_suffix(".json").read_text())
     loops = len(doc["loops"])
-    # object, S_r, base points, saddles, one per loop, hand and frame per grasp
+    # object, S_r, base points, saddles, the table (the torus rests on one), one per loop, hand and frame per grasp
     grasps = sum(1 for l in doc["loops"] if "grasp" in l)
-    assert report["traces"] == 4 + loops + 2 * grasps
+    table = 1 if doc["scene"]["support"] is not None else 0
+    assert table == 1
+    assert report["traces"] == 4 + table + loops + 2 * grasps
     assert report["legend"] == report["traces"]
 
 
