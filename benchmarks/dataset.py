@@ -695,49 +695,129 @@ def jsonable(value):
     return repr(value)
 
 
-def run_plan(item: Item, size: float, resolution: int, seed: int = 0, plan_seed: int = 0) -> dict:
-    """Plan one object at one size and measure it: one row (dict)."""
+def rotated_mesh(item: Item, seed: int = 0) -> trimesh.Trimesh:
+    """The object turned by its seeded random rotation (mesh units, longest
+    extent of the unturned object 1): what the benchmark's OBJ holds."""
     rot = random_rotation(seed, item.name)
     mesh = item.mesh.copy()
     mesh.apply_transform(np.r_[np.c_[rot, np.zeros(3)], [[0, 0, 0, 1]]])
-    k = size / mesh.extents.max()
-    mesh.apply_scale(k)
-    cores = [(hole.core @ rot.T) * k for hole in item.holes]
+    return mesh
+
+
+def write_meshes(items: list, folder: Path, seed: int = 0) -> dict:
+    """{name: path}: each object's turned mesh as ``folder/NAME.obj``
+    (deterministic text; rewritten only when it differs, so a batch's
+    resume sees the same file)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for item in items:
+        path = (folder / f"{item.name}.obj").resolve()
+        text = trimesh.exchange.obj.export_obj(rotated_mesh(item, seed), include_normals=False,
+                                               include_color=False, include_texture=False, digits=9)
+        if not path.is_file() or path.read_text() != text:
+            path.write_text(text)
+        paths[item.name] = path
+    return paths
+
+
+def plans_folder(out: Path, size: float) -> Path:
+    """The batch output folder of one size."""
+    return out / f"plans-{size:g}"
+
+
+def batch_plans(paths: dict, out: Path, size: float, resolution: int, workers: int, backend: str,
+                resume: bool = True) -> dict:
+    """Plan every mesh of `paths` at `size` through :func:`cageloop.batch.run_batch`
+    into ``plans_folder(out, size)``; {name: (batch Row, plan document or None, plan file)}."""
+    from cageloop.batch import FAILED, BatchOptions, run_batch
+
+    folder = plans_folder(out, size)
+    names = list(paths)
+    options = BatchOptions(gripper=GRIPPER, size=size, resolution=resolution, seed=0, workers=workers,
+                           backend=backend, resume=resume)
+    rows = {Path(row.source).resolve(): row for row in run_batch([str(paths[n]) for n in names], folder, options)}
+    result = {}
+    for name in names:  # the batch's rows come in its own order: matched by source
+        row = rows[Path(paths[name]).resolve()]
+        if row.status == "failed":
+            try:
+                error = json.loads((folder / FAILED / f"{row.id}.json").read_text())["error"]
+            except (OSError, ValueError, KeyError):
+                error = row.message
+            result[name] = (row, None, None, error)
+        else:
+            path = folder / f"{row.id}.json"
+            result[name] = (row, json.loads(path.read_text()), path, None)
+    return result
+
+
+def world_truth(mesh_path: Path, doc: dict) -> tuple:
+    """(mesh, 4×4): the exact mesh of the OBJ the plan read, scaled by the
+    plan's ``object.scale`` and turned by its ``object.transform`` into the
+    plan's world frame (where its loops are), and that 4×4 (scaled input
+    frame → world)."""
+    mesh = trimesh.load(mesh_path, force="mesh", process=True)
+    mesh.apply_scale(float(doc["object"]["scale"]))
+    transform = np.asarray(doc["object"]["transform"], float).reshape(4, 4)
+    if doc.get("frame", "world") == "world":
+        mesh.apply_transform(transform)
+    else:
+        transform = np.eye(4)
+    return mesh, transform
+
+
+def error_type(message: str | None) -> str | None:
+    """The exception's type from a batch failure's one-line error."""
+    if message is None:
+        return None
+    if message.startswith("internal error: "):
+        return message[len("internal error: "):].split(":", 1)[0]
+    return "CageloopInputError"
+
+
+def evaluate(item: Item, size: float, resolution: int, mesh_path: Path | None, doc: dict | None,
+             seconds: float | None, error: str | None = None, seed: int = 0, plan_file=None) -> dict:
+    """Measure one plan document (a batch's ``ID.json``) of `item` at `size`
+    against the exact mesh of `mesh_path`: one row (dict). `doc` None: the
+    plan failed with `error`."""
+    rot = random_rotation(seed, item.name)
+    k = size / rotated_mesh(item, seed).extents.max()
     r = R_FINGER
     tol = tolerance(r)
     holes = [None if h.diameter is None else float(h.diameter * k) for h in item.holes]
     admits = [bool(d is None or d > 2 * r + ADMIT_MARGIN) for d in holes]
     row = dict(object=item.name, family=item.family, genus=item.genus, size=size, resolution=resolution,
-               seed=plan_seed, faces=len(mesh.faces), holes_m=holes, admits=admits,
+               seed=0, faces=len(item.mesh.faces), holes_m=holes, admits=admits,
                admitting=any(a for a, d in zip(admits, holes) if d is not None),
-               r=r, tol=tol, error=None, error_type=None)
-    start = time.perf_counter()
-    try:
-        plan = cageloop.plan(mesh, gripper=GRIPPER, size=size, resolution=resolution, seed=plan_seed)
-    except Exception as exc:  # every exception is a failure on these valid objects
-        row.update(seconds=time.perf_counter() - start, error=str(exc)[:300], error_type=type(exc).__name__,
-                   loops=[], n_loops=0)
+               r=r, tol=tol, error=None, error_type=None, seconds=seconds,
+               plan_file=None if plan_file is None else str(plan_file))
+    if doc is None:
+        row.update(error=(error or "the plan failed")[:300], error_type=error_type(error), loops=[], n_loops=0)
         return summarise(row)
-    row["seconds"] = time.perf_counter() - start
-    r = plan.gripper.finger_radius
+    r = float(doc["gripper"]["finger_radius"])
     assert abs(r - R_FINGER) < 1e-12, r
-    truth = mesh.copy()
-    truth.apply_scale(plan.object.scale)  # ~1: the mesh already has the size
-    cores = [c * plan.object.scale for c in cores]
+    truth, transform = world_truth(mesh_path, doc)
+    scale = float(doc["object"]["scale"])
+    cores = [trimesh.transform_points((hole.core @ rot.T) * scale, transform) for hole in item.holes]
     query = exact_distance(truth)
     loops = []
-    for rank, loop in enumerate(plan.loops):
-        grasp = loop.grasp
-        clear, worst = loop_clearance(loop.points, truth, r, query, where=True)
-        loops.append(dict(rank=rank, length=float(loop.length), stable=bool(loop.stable),
-                          feasible=bool(grasp is not None and grasp.feasible),
-                          reason=None if grasp is None else grasp.reason,
-                          clearance=clear, fp=clear < r - tol, worst=worst,
-                          links=linking(loop.points, cores, r) if cores else None,
-                          rope=jsonable(getattr(loop, "rope", None))))
-    row.update(loops=loops, n_loops=len(loops), message=plan.message, warnings=[str(w) for w in plan.warnings],
-               planner_seconds=float(plan.total_seconds), scale=float(plan.object.scale),
-               voxel=float(plan.space.spacing))
+    for rank, loop in enumerate(doc["loops"]):
+        points = np.asarray(loop["points"], float)
+        grasp = loop.get("grasp") or {}
+        clear, worst = loop_clearance(points, truth, r, query, where=True)
+        loops.append(dict(rank=rank, length=float(loop["length"]), stable=bool(loop["stable"]),
+                          feasible=bool(loop.get("feasible", False)),
+                          reason=grasp.get("reason"), clearance=clear, fp=clear < r - tol, worst=worst,
+                          planner_clearance=loop.get("clearance"), repaired=loop.get("repaired"),
+                          links=linking(points, cores, r) if cores else None,
+                          rope=jsonable(loop.get("rope"))))
+    counts = doc.get("counts", {})
+    support = (doc.get("scene") or {}).get("support")
+    row.update(loops=loops, n_loops=len(loops), message=doc["message"], warnings=list(doc.get("warnings", [])),
+               scale=scale, voxel=float(doc["space"]["voxel"]), pose=doc["object"].get("pose"),
+               transform=doc["object"].get("transform"), support=support,
+               repaired=counts.get("repaired"), unverified=counts.get("unverified"),
+               slid_off=counts.get("slid_off"), marginal=counts.get("marginal"))
     return summarise(row)
 
 
@@ -816,7 +896,7 @@ def table(rows: list, items_by_family: dict) -> str:
         topo = [r for r in ok if r["genus"] and any(True for _ in r["holes_m"])]
         admit = [r for r in ok if r["admitting"]]
         ropes = [r["rope_spurious"] for r in ok if r["rope_spurious"] is not None]
-        secs = [r["seconds"] for r in ok]
+        secs = [r["seconds"] for r in ok if r["seconds"] is not None]
         cells = [family, objects, len(group), sum(r["failure"] for r in group), loops,
                  f"{loops / len(ok):.1f}" if ok else "–",
                  f"{sum(r['fp_all'] for r in ok)} / {sum(r['fp_feasible'] for r in ok)}",
@@ -845,7 +925,33 @@ def by_size(rows: list) -> str:
             f"{sum(r['fp_all'] for r in ok)} / {sum(r['fp_feasible'] for r in ok)}",
             f"{fmt_margin(r['worst_margin_mm'] for r in ok)} / {fmt_margin(r['worst_margin_feasible_mm'] for r in ok)}",
             f"{sum(not r['linked_admitting'] for r in admit)} / {sum(not r['linked_admitting_good'] for r in admit)} of {len(admit)}",
-            f"{statistics.median([r['seconds'] for r in ok]):.1f}" if ok else "–"]) + " |")
+            median_seconds(ok)]) + " |")
+    return "\n".join(lines)
+
+
+def median_seconds(rows: list) -> str:
+    secs = [r["seconds"] for r in rows if r["seconds"] is not None]
+    return f"{statistics.median(secs):.1f}" if secs else "–"
+
+
+def planner_counts(rows: list) -> str:
+    """The planner's own counts per family (``counts`` of the plan
+    documents): loops repaired or dropped by the exact-mesh check, loops it
+    could not verify, loops its rope test saw slide off; plans without a
+    loop or without a feasible one; how the objects were put on the table."""
+    header = ["family", "plans", "repaired", "unverified", "slid off (rope)", "plans without a loop",
+              "plans without a feasible loop", "resting pose: file's up / stable pose"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    groups = [(f, [r for r in rows if r["family"] == f]) for f in FAMILIES]
+    groups = [(f, g) for f, g in groups if g] + [("**total**", rows)]
+    for family, group in groups:
+        ok = [r for r in group if not r["failure"]]
+        filed = sum("file's" in (r.get("pose") or "") for r in ok)
+        cells = [family, len(group), sum(r.get("repaired") or 0 for r in ok),
+                 sum(r.get("unverified") or 0 for r in ok), sum(r.get("slid_off") or 0 for r in ok),
+                 sum(r["n_loops"] == 0 for r in ok), sum(not any(l["feasible"] for l in r["loops"]) for r in ok),
+                 f"{filed} / {len(ok) - filed}"]
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(lines)
 
 
@@ -893,7 +999,8 @@ def versions() -> str:
 
 
 def figure(rows: list, items: dict, path: Path, count: int = 12) -> None:
-    """A grid of a few objects with their best loop (matplotlib)."""
+    """A grid of a few objects with their best loop (matplotlib), in the
+    plan's world frame, from the plan files."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -901,7 +1008,7 @@ def figure(rows: list, items: dict, path: Path, count: int = 12) -> None:
 
     chosen, seen = [], set()
     for r in rows:
-        if r["failure"] or r["family"] in seen or r["object"] not in items:
+        if r["failure"] or r["family"] in seen or r["object"] not in items or not r.get("plan_file"):
             continue
         seen.add(r["family"])
         chosen.append(r)
@@ -912,15 +1019,12 @@ def figure(rows: list, items: dict, path: Path, count: int = 12) -> None:
     fig = plt.figure(figsize=(4 * cols, 4 * math.ceil(len(chosen) / cols)))
     for n, r in enumerate(chosen):
         ax = fig.add_subplot(math.ceil(len(chosen) / cols), cols, n + 1, projection="3d")
-        item = items[r["object"]]
-        rot = random_rotation(0, item.name)
-        mesh = item.mesh.copy()
-        mesh.apply_transform(np.r_[np.c_[rot, np.zeros(3)], [[0, 0, 0, 1]]])
-        mesh.apply_scale(r["size"] / mesh.extents.max())
+        doc = json.loads(Path(r["plan_file"]).read_text())
+        mesh, _ = world_truth(Path(doc["input"]["source"]), doc)
         ax.plot_trisurf(*mesh.vertices.T, triangles=mesh.faces, color="0.8", alpha=0.4, linewidth=0)
-        plan = cageloop.plan(mesh, gripper=GRIPPER, size=r["size"], resolution=r["resolution"], seed=r["seed"])
-        if plan.loops:
-            p = np.vstack([plan.loops[0].points, plan.loops[0].points[:1]])
+        if doc["loops"]:
+            p = np.asarray(doc["loops"][0]["points"], float)
+            p = np.vstack([p, p[:1]])
             ax.plot(*p.T, color="red" if not r["loops"][0]["fp"] else "magenta", lw=2)
         lo, hi = mesh.bounds[0].min() - 0.02, mesh.bounds[1].max() + 0.02
         ax.set_xlim(lo, hi), ax.set_ylim(lo, hi), ax.set_zlim(lo, hi)
@@ -929,6 +1033,83 @@ def figure(rows: list, items: dict, path: Path, count: int = 12) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
+
+
+# ---------------------------------------------------------------------------
+# simulated grasps
+
+
+def sim_candidates(rows: list, size: float, count: int) -> list:
+    """The first `count` rows at `size` with a feasible loop, taken in turn
+    from each family (in FAMILIES order), so that the subset spreads."""
+    pools = {f: [r for r in rows if r["family"] == f and float(r["size"]) == float(size) and not r["failure"]
+                 and any(l["feasible"] for l in r["loops"])] for f in FAMILIES}
+    chosen = []
+    while len(chosen) < count and any(pools.values()):
+        for f in FAMILIES:
+            if pools[f] and len(chosen) < count:
+                chosen.append(pools[f].pop(0))
+    return chosen
+
+
+def run_simulations(rows: list, paths: dict, out: Path, size: float, count: int, trials: int) -> list:
+    """Grasp-and-lift trials (:func:`cageloop.sim.simulate`, the plan's own
+    document, ``trials`` turns) of :func:`sim_candidates`; one record each,
+    kept in ``out/sim-SIZE.jsonl`` and reused on the next run."""
+    from cageloop.sim import simulate
+
+    store = out / f"sim-{size:g}.jsonl"
+    done = {}
+    for rec in read_rows(store):
+        done[(rec["object"], rec["trials"])] = rec
+    records = []
+    chosen = sim_candidates(rows, size, count)
+    for n, row in enumerate(chosen):
+        key_ = (row["object"], trials)
+        if key_ in done:
+            records.append(done[key_])
+            continue
+        doc = json.loads(Path(row["plan_file"]).read_text())
+        start = time.perf_counter()
+        try:
+            res = simulate(str(paths[row["object"]]), plan_doc=doc, trials=trials, size=size, seed=0)
+            rec = dict(object=row["object"], family=row["family"], size=size, trials=trials,
+                       successes=sum(t.success for t in res.trials),
+                       failures=[t.failure for t in res.trials if not t.success],
+                       details=[t.detail for t in res.trials if not t.success],
+                       loops=[t.loop for t in res.trials], message=res.message, error=None)
+        except Exception as exc:  # recorded, the others go on
+            rec = dict(object=row["object"], family=row["family"], size=size, trials=trials, successes=0,
+                       failures=["error"] * trials, details=[f"{type(exc).__name__}: {exc}"[:300]],
+                       loops=[], message="", error=f"{type(exc).__name__}: {exc}"[:300])
+        rec["seconds"] = time.perf_counter() - start
+        records.append(rec)
+        with store.open("a") as f:
+            f.write(json.dumps(rec, default=jsonable) + "\n")
+        print(f"[sim {n + 1}/{len(chosen)}] {row['object']} @ {size} m: {rec['successes']}/{trials} "
+              f"({', '.join(str(x) for x in rec['failures']) or 'all held'}; {rec['seconds']:.0f} s)",
+              file=sys.stderr, flush=True)
+    return records
+
+
+def sim_table(records: list) -> str:
+    """The simulated trials: one row per object and the total."""
+    if not records:
+        return ""
+    lines = ["| object | successes / trials | failure kinds | s |", "|---|---|---|---|"]
+    kinds = {}
+    for rec in records:
+        for kind in rec["failures"]:
+            kinds[kind] = kinds.get(kind, 0) + 1
+        fails = ", ".join(f"{k} ×{rec['failures'].count(k)}" for k in dict.fromkeys(rec["failures"]))
+        lines.append(f"| {rec['object']} | {rec['successes']} / {rec['trials']} | {fails or '–'} | "
+                     f"{rec['seconds']:.0f} |")
+    total = sum(r["successes"] for r in records)
+    trials = sum(r["trials"] for r in records)
+    lines.append(f"| **total** ({len(records)} objects) | {total} / {trials} | "
+                 f"{', '.join(f'{k} ×{v}' for k, v in kinds.items()) or '–'} | "
+                 f"{sum(r['seconds'] for r in records):.0f} |")
+    return "\n".join(lines)
 
 
 # ---------------------------------------------------------------------------
@@ -945,15 +1126,26 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help=f"the first {QUICK_PER_FAMILY} objects of each family at 0.15 m")
     p.add_argument("--resolution", type=int, default=50)
     p.add_argument("--seed", type=int, default=0, help="generator and rotation seed (the plans use seed 0)")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (only 1 is supported)")
-    p.add_argument("--rows", type=Path, default=REPO / "out" / "dataset.jsonl", help="JSON lines file of the rows")
-    p.add_argument("--resume", action="store_true", help="keep the rows in --rows and skip their plans")
-    p.add_argument("--markdown", type=Path, default=None, help="write the results page to this file")
+    p.add_argument("--jobs", type=int, default=2, help="batch worker processes (default 2)")
+    p.add_argument("--backend", choices=["auto", "ray", "process"], default="process",
+                   help="cageloop batch's backend (default: the process pool)")
+    p.add_argument("--out", type=Path, default=REPO / "out" / "dataset",
+                   help="folder of the meshes (meshes/NAME.obj) and the batch plans (plans-SIZE/)")
+    p.add_argument("--fresh", action="store_true", help="plan again even when a batch plan is in --out")
+    p.add_argument("--rows", type=Path, default=None, help="JSON lines file of the rows (default OUT/rows.jsonl)")
+    p.add_argument("--resume", action="store_true", help="keep the rows in --rows and skip measuring their plans")
+    p.add_argument("--simulate", type=int, default=0, metavar="N",
+                   help="simulate grasps of the first N objects with a feasible loop (spread over families)")
+    p.add_argument("--sim-trials", type=int, default=3, help="trials per simulated object (default 3)")
+    p.add_argument("--sim-size", type=float, default=0.15, help="the size of the simulated plans, m (default 0.15)")
+    p.add_argument("--markdown", type=Path, default=None, help="write the tables to this file")
     p.add_argument("--figure", type=Path, default=None, help="a PNG grid of one object per family with its best loop")
     p.add_argument("--list", action="store_true", help="list the objects and exit")
     args = p.parse_args(argv)
-    if args.jobs != 1:
-        p.error("--jobs: only 1 is supported (the machine is shared)")
+    if args.jobs < 1:
+        p.error("--jobs: at least 1")
+    if args.rows is None:
+        args.rows = args.out / "rows.jsonl"
     return args
 
 
@@ -978,6 +1170,8 @@ def main(argv=None) -> int:
     if args.objects is not None:
         items = items[: args.objects]
     sizes = args.sizes or ([0.15] if args.quick else SIZES)
+    if args.simulate and args.sim_size not in sizes:
+        sizes = sizes + [args.sim_size]
     if args.list:
         for item in items:
             holes = ", ".join("–" if h.diameter is None else f"{h.diameter:.3f}" for h in item.holes)
@@ -989,35 +1183,52 @@ def main(argv=None) -> int:
     args.rows.parent.mkdir(parents=True, exist_ok=True)
     if not args.resume:
         args.rows.write_text("")
-    todo = [(item, s) for s in sizes for item in items
-            if (item.name, float(s), args.resolution, 0) not in done]
-    print(f"{len(items)} objects × {len(sizes)} sizes: {len(todo)} plans to run, {len(done)} already in {args.rows}",
-          file=sys.stderr, flush=True)
-    start = time.perf_counter()
-    for n, (item, size) in enumerate(todo):
-        row = run_plan(item, size, args.resolution, args.seed)
-        rows.append(row)
-        with args.rows.open("a") as f:
-            f.write(json.dumps(row, default=jsonable) + "\n")
-        status = (f"FAILURE {row['error_type']}" if row["failure"] else
-                  f"{row['n_loops']} loops, FP {row['fp_all']}/{row['fp_feasible']}, "
-                  f"linked {'yes' if row['linked_any'] else 'no'}")
-        print(f"[{n + 1}/{len(todo)}] {item.name} @ {size} m: {row['seconds']:.1f} s, {status} "
-              f"({time.perf_counter() - start:.0f} s so far)", file=sys.stderr, flush=True)
-    wanted = {(item.name, float(s)) for item in items for s in sizes}
-    rows = [r for r in rows if (r["object"], float(r["size"])) in wanted and r["resolution"] == args.resolution]
+    paths = write_meshes(items, args.out / "meshes", args.seed)
     by_name = {item.name: item for item in items}
-    text = [table(rows, by_name), "", by_size(rows), "",
+    start = time.perf_counter()
+    for size in sizes:
+        todo = [item for item in items if (item.name, float(size), args.resolution, 0) not in done]
+        print(f"{len(items)} objects @ {size} m: {len(todo)} plans to measure, {len(items) - len(todo)} already in "
+              f"{args.rows}; planning through cageloop batch into {plans_folder(args.out, size)} "
+              f"({args.jobs} workers, {args.backend} backend)", file=sys.stderr, flush=True)
+        if not todo:
+            continue
+        t = time.perf_counter()
+        plans = batch_plans({i.name: paths[i.name] for i in todo}, args.out, size, args.resolution, args.jobs,
+                            args.backend, resume=not args.fresh)
+        print(f"  batch done in {time.perf_counter() - t:.0f} s; measuring", file=sys.stderr, flush=True)
+        for n, item in enumerate(todo):
+            brow, doc, plan_file, error = plans[item.name]
+            row = evaluate(item, size, args.resolution, paths[item.name], doc, brow.seconds, error, args.seed,
+                           plan_file)
+            rows.append(row)
+            with args.rows.open("a") as f:
+                f.write(json.dumps(row, default=jsonable) + "\n")
+            status = (f"FAILURE {row['error_type']}" if row["failure"] else
+                      f"{row['n_loops']} loops, FP {row['fp_all']}/{row['fp_feasible']}, "
+                      f"linked {'yes' if row['linked_any'] else 'no'}")
+            secs = "?" if row["seconds"] is None else f"{row['seconds']:.1f}"
+            print(f"[{n + 1}/{len(todo)}] {item.name} @ {size} m: {secs} s, {status} "
+                  f"({time.perf_counter() - start:.0f} s so far)", file=sys.stderr, flush=True)
+    wanted = {(item.name, float(s)) for item in items for s in (args.sizes or ([0.15] if args.quick else SIZES))}
+    rows = [r for r in rows if (r["object"], float(r["size"])) in wanted and r["resolution"] == args.resolution]
+    all_rows = rows
+    sim_records = (run_simulations(read_rows(args.rows), paths, args.out, args.sim_size, args.simulate,
+                                   args.sim_trials) if args.simulate else [])
+    text = [table(all_rows, by_name), "", by_size(all_rows), "", planner_counts(all_rows), "",
             f"r = {R_FINGER * 1000:.1f} mm, tol = {tolerance(R_FINGER) * 1000:.3f} mm; a hole admits the fingers "
             f"when its opening is > 2r + {ADMIT_MARGIN * 1000:.0f} mm = {(2 * R_FINGER + ADMIT_MARGIN) * 1000:.0f} mm.",
             f"Versions: {versions()}.",
             f"Date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC. Machine: {os.cpu_count()} CPUs, "
-            f"{platform.machine()}, one job.",
+            f"{platform.machine()}; cageloop batch, {args.jobs} workers, {args.backend} backend.",
             f"Command: `{command}`"]
     if ext_note:
         text.append(ext_note)
+    if sim_records:
+        text += ["", f"Simulated grasp-and-lift trials (cageloop.sim.simulate with the plan's document, "
+                     f"{args.sim_trials} trials, {args.sim_size} m):", "", sim_table(sim_records)]
     print("\n".join(text))
-    listing = details(rows)
+    listing = details(all_rows)
     if listing:
         print("\nPlans with false positives, failures or admitting holes left unlinked:\n" + listing)
     if args.markdown:
@@ -1025,7 +1236,7 @@ def main(argv=None) -> int:
         args.markdown.write_text("# Data-set benchmark\n\n" + "\n".join(text) + "\n\n## Details\n\n"
                                  + (listing or "none") + "\n")
     if args.figure:
-        figure(rows, by_name, args.figure)
+        figure(all_rows, by_name, args.figure)
     return 0
 
 
