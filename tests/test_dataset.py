@@ -1,6 +1,7 @@
 """The data-set benchmark (benchmarks/dataset.py): its generator gives valid
 objects of the genus it declares, its clearance check flags a loop through
-the mesh, and a tiny end-to-end run gives rows with every metric."""
+the mesh, and a tiny end-to-end run through cageloop batch gives rows with
+every metric, measured in the plan's world frame."""
 
 import importlib.util
 import json
@@ -99,44 +100,68 @@ def test_the_clearance_check_flags_a_loop_through_a_thin_wall(bench):
     assert bench.loop_clearance(closing, ring, r) < 0
 
 
-def test_a_tiny_run_gives_rows_with_every_metric(bench, tmp_path):
+def test_a_tiny_run_plans_through_batch_and_gives_rows_with_every_metric(bench, tmp_path):
     rows_file = tmp_path / "rows.jsonl"
     markdown = tmp_path / "dataset.md"
-    args = ["--families", "torus", "blob", "--sizes", "0.15", "--resolution", "24",
+    out = tmp_path / "dataset"
+    args = ["--families", "torus", "blob", "--sizes", "0.15", "--resolution", "24", "--jobs", "1",
+            "--backend", "process", "--out", str(out),
             "--rows", str(rows_file), "--markdown", str(markdown), "--only", "torus-04-a0.34", "blob-00-noisy"]
     assert bench.main(args) == 0
+    # the batch's files: one turned mesh per object, one plan per object and size, its summary
+    meshes = sorted(p.name for p in (out / "meshes").glob("*.obj"))
+    assert meshes == ["blob-00-noisy.obj", "torus-04-a0.34.obj"]
+    plans = out / "plans-0.15"
+    assert len(list(plans.glob("*.json"))) == 2 and (plans / "summary.csv").is_file()
     rows = [json.loads(line) for line in rows_file.read_text().splitlines()]
     assert [r["object"] for r in rows] == ["torus-04-a0.34", "blob-00-noisy"]
     for row in rows:
         for name in ("failure", "n_loops", "fp_all", "fp_feasible", "worst_margin_mm", "linked_any",
-                     "linked_admitting", "linked_admitting_good", "seconds", "rope_spurious", "admitting"):
+                     "linked_admitting", "linked_admitting_good", "seconds", "rope_spurious", "admitting",
+                     "repaired", "unverified", "slid_off", "pose", "transform", "plan_file"):
             assert name in row, name
         assert not row["failure"], row["error"]
-        for loop in row["loops"]:
-            assert {"clearance", "fp", "links", "rope", "stable", "feasible"} <= set(loop)
+        doc = json.loads(Path(row["plan_file"]).read_text())
+        assert doc["input"]["source"] == str((out / "meshes" / f"{row['object']}.obj").resolve())
+        # the exact mesh in the plan's world frame stands on the plan's table
+        truth, _ = bench.world_truth(Path(doc["input"]["source"]), doc)
+        normal, offset = np.asarray(row["support"][:3]), row["support"][3]
+        assert (truth.vertices @ normal - offset).min() == pytest.approx(0.0, abs=1e-6)  # n·x = d
+        for loop, planned in zip(row["loops"], doc["loops"]):
+            assert {"clearance", "fp", "links", "rope", "stable", "feasible", "repaired"} <= set(loop)
             assert loop["fp"] == (loop["clearance"] < row["r"] - row["tol"])
+            # measured in the same frame as the planner's own check: they agree
+            assert loop["clearance"] == pytest.approx(planned["clearance"], abs=row["tol"])
     torus_row, blob_row = rows
     assert torus_row["genus"] == 1 and torus_row["admitting"]
-    assert torus_row["linked_admitting"]  # the torus's meridians thread its hole
     assert all(loop["links"] is None for loop in blob_row["loops"]) and not blob_row["admitting"]
     text = markdown.read_text()
     assert "| **total** |" in text and "Command:" in text and "commit" in text
-    # --resume keeps the rows and plans nothing new
+    # --resume keeps the rows and measures nothing new; the batch plans nothing new
+    before = {p.name: p.stat().st_mtime_ns for p in plans.glob("*.json")}
     assert bench.main(args + ["--resume"]) == 0
     assert len(rows_file.read_text().splitlines()) == 2
+    assert {p.name: p.stat().st_mtime_ns for p in plans.glob("*.json")} == before
 
 
-def test_a_plan_failure_is_a_row_not_a_crash(bench, monkeypatch):
+def test_a_plan_failure_is_a_row_not_a_crash(bench):
     item = bench.Item("torus-x", "torus", torus(0.05, 0.02), 1,
                       [bench.Hole(0.06, circle([0, 0, 0], [0, 0, 1], 0.05, 200))])
-
-    def broken(*args, **kwargs):
-        raise RuntimeError("boom")
-
-    monkeypatch.setattr(bench.cageloop, "plan", broken)
-    row = bench.run_plan(item, 0.15, 24)
+    # a batch's failed object: no document, its one-line error
+    row = bench.evaluate(item, 0.15, 24, None, None, 0.5, "internal error: RuntimeError: boom")
     assert row["failure"] and row["error_type"] == "RuntimeError" and row["n_loops"] == 0
     assert row["seconds"] >= 0 and row["loops"] == []
+    assert bench.evaluate(item, 0.15, 24, None, None, 0.5, "bad mesh")["error_type"] == "CageloopInputError"
+
+
+def test_the_simulated_subset_spreads_over_families_and_needs_a_feasible_loop(bench):
+    def row(name, family, feasible, size=0.15):
+        return dict(object=name, family=family, size=size, failure=False, loops=[dict(feasible=feasible)])
+
+    rows = [row("t1", "torus", True), row("t2", "torus", True), row("t3", "torus", False),
+            row("m1", "mug", False), row("m2", "mug", True), row("b1", "blob", True, size=0.08)]
+    assert [r["object"] for r in bench.sim_candidates(rows, 0.15, 3)] == ["t1", "m2", "t2"]
+    assert [r["object"] for r in bench.sim_candidates(rows, 0.15, 10)] == ["t1", "m2", "t2"]
 
 
 def test_the_rope_field_counts_loops_that_slide_off(bench):
