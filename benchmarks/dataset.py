@@ -2,9 +2,11 @@
 
 Usage::
 
-    python benchmarks/dataset.py [--quick] [--objects N] [--families torus mug ...]
-                                 [--sizes 0.08 0.15 0.25] [--resolution 50]
-                                 [--rows out/dataset.jsonl] [--resume]
+    python benchmarks/dataset.py [--quick] [--objects N] [--only NAME ...] [--families torus mug ...]
+                                 [--sizes 0.08 0.15 0.25] [--resolution 50] [--jobs 2]
+                                 [--backend process|ray|auto] [--out out/dataset] [--fresh]
+                                 [--rows out/dataset/rows.jsonl] [--resume]
+                                 [--simulate N] [--sim-trials 3] [--sim-size 0.15]
                                  [--markdown docs/results/dataset.md] [--figure out/dataset.png]
                                  [--list]
 
@@ -35,11 +37,23 @@ wall it stands on). Families:
   bunny, cow), read from the installed package and skipped with a note when
   it is absent; their holes are not known (no cores).
 
-Each object is turned by a seeded random rotation and scaled so its longest
-bounding-box extent is each of ``--sizes`` (default 0.08, 0.15, 0.25 m), then
-planned with the defaults (``cageloop.plan(mesh, size=S, seed=0)``,
-``--resolution`` 50, gripper bh8-282). Every plan's row goes to ``--rows``
-(JSON lines) as it finishes; ``--resume`` skips the plans already there.
+Each object is turned by a seeded random rotation and written as
+``OUT/meshes/NAME.obj`` (deterministic), then planned through
+:func:`cageloop.batch.run_batch` with the defaults, one batch folder per
+size (``OUT/plans-SIZE/ID.json`` and ``summary.csv``; ``BatchOptions(size=S,
+seed=0, workers=--jobs, backend=--backend)``, ``--resolution`` 50, gripper
+bh8-282, ``up="auto"``: the planner puts the object in a resting pose on a
+table). The batch resumes: plans already in the folder, made from the same
+file with the same options, are not made again (``--fresh`` makes them
+again). Every plan's row goes to ``--rows`` (JSON lines) once measured;
+``--resume`` keeps the rows there and measures only the others.
+
+Each plan document is measured against the exact mesh read from the same
+OBJ, scaled by the plan's ``object.scale`` and turned by its
+``object.transform`` into the plan's world frame (where its loops, grasps
+and table are); the hole cores are turned the same way. The row also keeps
+the planner's own counts (``repaired``, ``unverified``, ``slid_off``),
+``object.pose``, the transform and the table.
 
 Measured independently of the planner's verdicts, per plan:
 
@@ -56,8 +70,8 @@ Measured independently of the planner's verdicts, per plan:
 - the Gauss linking number of each loop with each hole's core
   (:func:`cageloop.topology.linking_number`): a loop is linked when one of
   them rounds to a nonzero integer;
-- a plan failure: an exception other than CageloopInputError, or
-  CageloopInputError for these valid objects;
+- a plan failure: a batch ``failed`` row (an exception, CageloopInputError
+  included: these objects are valid);
 - for genus ≥ 1 objects with a hole that admits the fingers (opening
   diameter > 2r + ``ADMIT_MARGIN``, at the plan's size): plans with no
   reported loop linked with an admitting hole's core, and plans with no
@@ -66,9 +80,15 @@ Measured independently of the planner's verdicts, per plan:
   planner gives it, else None; loops whose rope does not hold (``rope`` is
   False or ``rope["holds"]`` is False) are counted as spurious.
 
-The table (stdout; progress on stderr) gives one row per family and the
-total. ``--markdown FILE`` writes it with the commit, date, versions,
-machine and command.
+``--simulate N``: grasp-and-lift trials (:func:`cageloop.sim.simulate`
+with the plan's own document, ``--sim-trials`` of them, at ``--sim-size``)
+of the first N objects that have a feasible loop at that size, taken in
+turn from each family; successes and failure kinds per object, kept in
+``OUT/sim-SIZE.jsonl`` and reused on the next run.
+
+The tables (stdout; progress on stderr) give one row per family and the
+total, the totals per size and the planner's own counts. ``--markdown
+FILE`` writes them with the commit, date, versions, machine and command.
 """
 
 from __future__ import annotations
