@@ -966,7 +966,7 @@ def planner_counts(rows: list) -> str:
     groups = [(f, g) for f, g in groups if g] + [("**total**", rows)]
     for family, group in groups:
         ok = [r for r in group if not r["failure"]]
-        filed = sum("file's" in (r.get("pose") or "") for r in ok)
+        filed = sum((r.get("pose") or "").startswith("the file's") for r in ok)
         cells = [family, len(group), sum(r.get("repaired") or 0 for r in ok),
                  sum(r.get("unverified") or 0 for r in ok), sum(r.get("slid_off") or 0 for r in ok),
                  sum(r["n_loops"] == 0 for r in ok), sum(not any(l["feasible"] for l in r["loops"]) for r in ok),
