@@ -960,7 +960,8 @@ def planner_counts(rows: list) -> str:
     could not verify, loops its rope test saw slide off; plans without a
     loop or without a feasible one; how the objects were put on the table."""
     header = ["family", "plans", "repaired", "unverified", "slid off (rope)", "plans without a loop",
-              "plans without a feasible loop", "resting pose: file's up / stable pose"]
+              "plans without a feasible loop", "… whose every loop passes below the table",
+              "resting pose: file's up / stable pose"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     groups = [(f, [r for r in rows if r["family"] == f]) for f in FAMILIES]
     groups = [(f, g) for f, g in groups if g] + [("**total**", rows)]
@@ -970,6 +971,7 @@ def planner_counts(rows: list) -> str:
         cells = [family, len(group), sum(r.get("repaired") or 0 for r in ok),
                  sum(r.get("unverified") or 0 for r in ok), sum(r.get("slid_off") or 0 for r in ok),
                  sum(r["n_loops"] == 0 for r in ok), sum(not any(l["feasible"] for l in r["loops"]) for r in ok),
+                 sum(r["n_loops"] > 0 and all("below the table" in (l["reason"] or "") for l in r["loops"]) for r in ok),
                  f"{filed} / {len(ok) - filed}"]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(lines)
