@@ -14,7 +14,7 @@ import cageloop
 from cageloop import sim
 from cageloop.gripper import HandModel, load_gripper
 from cageloop.scene import APPROACH, rest_rotation, rests_upright
-from cageloop.shapes import mug, torus
+from cageloop.shapes import mug, sphere, torus
 
 HAND = load_gripper("bh8-282")
 
@@ -180,3 +180,19 @@ def test_poses_in_the_file_frame_are_the_world_poses_turned_back(y_up_plan):
     b = sim.plan_candidates(obj, HAND, "cageloop", plan_doc=file)
     for x, y in zip(a, b):
         np.testing.assert_allclose(x.pose, y.pose, atol=1e-6)
+
+
+def test_a_torus_standing_on_its_rim_or_an_egg_on_its_tip_is_laid_down():
+    """Both balance in their files' orientation but fall at the slightest
+    tip: the resting pose is the one they fall into."""
+    standing = torus()
+    standing.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [1, 0, 0]))
+    egg = trimesh.creation.icosphere(3)
+    egg.apply_scale([0.03, 0.03, 0.08])
+    for mesh in (standing, egg):
+        assert not rests_upright(mesh, np.eye(3))
+        rotation, _ = rest_rotation(mesh, "auto")
+        assert rests_upright(mesh, rotation)
+        turned = mesh.vertices @ rotation.T
+        assert np.ptp(turned[:, 2]) < 0.6 * np.ptp(turned, axis=0).max()  # lying, not standing
+    assert rests_upright(sphere(), np.eye(3))  # a sphere's balance is neutral: kept

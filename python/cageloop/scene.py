@@ -47,11 +47,12 @@ APPROACH_STEPS = 11
 UP_AXES = {"x": (1, 0, 0), "-x": (-1, 0, 0), "y": (0, 1, 0), "-y": (0, -1, 0), "z": (0, 0, 1), "-z": (0, 0, -1)}
 UP_CHOICES = ("auto", "none", *UP_AXES)
 
-#: the object rests on its lowest points in a pose when the centre of mass,
-#: seen from above, lies within this fraction of its size inside their hull.
-REST_MARGIN_FRACTION = 0.01
-#: points this fraction of the size above the lowest one touch the table.
-CONTACT_FRACTION = 0.005
+#: a pose is a rest when tipping the object this many degrees, any way,
+#: does not lower its centre of mass (above its lowest point) by more than
+#: REST_TOLERANCE of its size: a base, a face, or a sphere's neutral
+#: balance rests; a torus standing on its rim or an egg on its tip falls.
+TIP_DEGREES = 5.0
+REST_TOLERANCE = 0.001
 
 
 def check_up(up) -> str:
@@ -76,45 +77,25 @@ def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return trimesh.transformations.rotation_matrix(math.atan2(s, c), axis / s)[:3, :3]
 
 
-def rests_upright(mesh: trimesh.Trimesh, rotation: np.ndarray) -> bool:
-    """Whether `mesh` turned by `rotation` (3, 3) rests on its lowest points
-    under gravity −z: its centre of mass, seen from above, inside the hull
-    of the points within :data:`CONTACT_FRACTION` of the size of the lowest
-    (by :data:`REST_MARGIN_FRACTION` of the size; a point or an edge of
-    contact within that distance, as under a sphere)."""
-    vertices = mesh.vertices @ rotation.T
-    size = float(np.ptp(vertices, axis=0).max())
-    low = vertices[vertices[:, 2] <= vertices[:, 2].min() + CONTACT_FRACTION * size, :2]
+def centre_height(mesh: trimesh.Trimesh, rotation: np.ndarray) -> float:
+    """Height (m) of the centre of mass of `mesh` turned by `rotation`
+    (3, 3) above its lowest point."""
     com = rotation @ (mesh.center_mass if mesh.is_volume else mesh.centroid)
-    return inside_by(com[:2], low, REST_MARGIN_FRACTION * size)
+    return float(com[2] - (mesh.vertices @ rotation.T)[:, 2].min())
 
 
-def inside_by(point: np.ndarray, points: np.ndarray, margin: float) -> bool:
-    """Whether the 2-D `point` (2,) lies at least `margin` inside the convex
-    hull of `points` (m, 2), or, for a hull of no area, within `margin` of it."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:
-        hull = ConvexHull(points)
-    except (QhullError, ValueError):
-        nearest = _distance_to_segments(point, points)
-        return nearest <= margin
-    # hull.equations: [n, d] with n·x + d ≤ 0 inside
-    depth = -(hull.equations[:, :2] @ point + hull.equations[:, 2])
-    return bool(depth.min() >= margin)
-
-
-def _distance_to_segments(point: np.ndarray, points: np.ndarray) -> float:
-    """Distance (m) from `point` (2,) to the segment spanned by collinear
-    `points` (m, 2) (their extreme pair), or to the point they coincide in."""
-    if len(points) == 1 or np.ptp(points, axis=0).max() < 1e-12:
-        return float(np.linalg.norm(points[0] - point))
-    direction = points[-1] - points[0]
-    direction = direction / np.linalg.norm(direction)
-    t = (points - points[0]) @ direction
-    a, b = points[0] + t.min() * direction, points[0] + t.max() * direction
-    u = float(np.clip((point - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0))
-    return float(np.linalg.norm(a + u * (b - a) - point))
+def rests_upright(mesh: trimesh.Trimesh, rotation: np.ndarray) -> bool:
+    """Whether `mesh` turned by `rotation` (3, 3) rests on a table under
+    gravity −z: no tip by :data:`TIP_DEGREES` about a horizontal axis
+    lowers its centre of mass by more than :data:`REST_TOLERANCE` of its
+    size (a local minimum of its potential energy, or a neutral one)."""
+    size = float(np.ptp(mesh.vertices, axis=0).max())
+    height = centre_height(mesh, rotation)
+    for axis in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (1, 1, 0), (1, -1, 0), (-1, 1, 0), (-1, -1, 0)):
+        tip = trimesh.transformations.rotation_matrix(math.radians(TIP_DEGREES), axis)[:3, :3]
+        if centre_height(mesh, tip @ rotation) < height - REST_TOLERANCE * size:
+            return False
+    return True
 
 
 def file_type_of(source) -> str | None:
