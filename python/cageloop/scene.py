@@ -50,9 +50,11 @@ UP_CHOICES = ("auto", "none", *UP_AXES)
 #: a pose is a rest when tipping the object this many degrees, any way,
 #: does not lower its centre of mass (above its lowest point) by more than
 #: REST_TOLERANCE of its size: a base, a face, or a sphere's neutral
-#: balance rests; a torus standing on its rim or an egg on its tip falls.
-TIP_DEGREES = 5.0
-REST_TOLERANCE = 0.001
+#: balance rests; a torus standing on its rim (1.2% lower at 15°) or an
+#: egg on its tip (1.5%) falls. At 15° a faceted sphere's own facets (a
+#: 10 mm one of cageloop.shapes.sphere) stay within the tolerance.
+TIP_DEGREES = 15.0
+REST_TOLERANCE = 0.005
 
 
 def check_up(up) -> str:
