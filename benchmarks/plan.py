@@ -40,7 +40,8 @@ CASES = {
 COMMON = dict(gripper="bh8-282", base_points=500, seed=0)
 
 STAGES = ["load", "offset surface", "grasping space", "base points", "loops",
-          "loops: trace", "loops: tighten and merge", "loops: stability", "loops: slide", "grasps", "margins"]
+          "loops: trace", "loops: tighten and merge", "loops: stability", "loops: rope", "loops: slide", "verify",
+          "grasps", "margins"]
 # the paper's loop computation (design stages 1-8), which the reference
 # figures time; "grasps" (stages 9-10, ranking and gripper configuration)
 # comes on top of it

@@ -93,7 +93,7 @@ class Loop:
     unseen: bool = False          # wraps only what no sensor saw (reach > UNSEEN_REACH·r), set by the planner
     margin: float = float("nan")  # metres the object may grow and the loop still cage it (cageloop.plan.measure_margins)
     probe: dict | None = None     # what the stability probe measured (probe_stability), before the slide
-    rope: dict | None = None      # the rope test's verdict (cageloop.verify.rope_test): holds, length, reason
+    rope: dict | None = None      # the rope test's verdict (rope_test): holds, length, reason
     clearance: float = float("nan")  # metres: distance to the object itself (cageloop.verify.verify_loops)
     repaired: bool = False        # moved out to keep r from the object itself (cageloop.verify.repair)
 

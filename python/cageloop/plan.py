@@ -459,7 +459,7 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         this height against gravity, in the input's frame and units
         (scaled with it by ``size``; ``options.table_height`` records it as
         given): loops that pass through it get no grasp
-        (:func:`refuse_through_table`), and a scan's fit holds to the space
+        (:func:`loop_through_scene`), and a scan's fit holds to the space
         its cameras saw through down to it (:data:`cageloop.load.FREE_SPACE`).
         ``"auto"``: find the table in a raw scan and cut it out
         (:func:`cageloop.cloud.find_table`; clouds only). None (default):
@@ -1097,16 +1097,6 @@ def refuse_loop(loop, why: str) -> None:
         return
     loop.grasp.reason = f"{why}; {loop.grasp.reason}" if loop.grasp.reason else why
     loop.grasp.feasible = False
-
-
-def refuse_through_table(loop, plane: np.ndarray, r: float) -> None:
-    """Mark `loop`'s grasp infeasible when the loop passes nearer the table
-    (``plane`` (4,), :attr:`cageloop.load.Surface.support`) than
-    (1 − :data:`TABLE_TOLERANCE`) × the finger radius r (metres)
-    (:func:`loop_through_scene` with the table alone)."""
-    why = loop_through_scene(loop, Scene(np.asarray(plane, float)), r)
-    if why:
-        refuse_loop(loop, why)
 
 
 def infeasible_reasons(loops: list, most: int = 3) -> str:

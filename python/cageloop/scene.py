@@ -138,14 +138,6 @@ def _axis_words(v: np.ndarray) -> str:
     return "direction (" + ", ".join(f"{c:.2f}" for c in v) + ")"
 
 
-def table_under(mesh_or_points, rotation: np.ndarray, gap: float = 0.0) -> np.ndarray:
-    """The support plane (4,) ``[0, 0, 1, z]`` `gap` metres below the lowest
-    point of the object (a mesh or points (n, 3)) turned by `rotation`."""
-    points = mesh_or_points.vertices if isinstance(mesh_or_points, trimesh.Trimesh) else mesh_or_points
-    low = float((np.asarray(points, float) @ rotation.T)[:, 2].min())
-    return np.array([0.0, 0.0, 1.0, low - float(gap)])
-
-
 @dataclass(frozen=True)
 class Obstacle:
     """A mesh the hand must keep clear of (world frame, metres)."""
@@ -201,15 +193,6 @@ class Scene:
             closer = dist < gap
             gap[closer], what[closer] = dist[closer], name
         return gap - np.asarray(radii, float), what
-
-    def transformed(self, transform: np.ndarray) -> "Scene":
-        """The scene moved by a rigid `transform` (4, 4)."""
-        support = None
-        if self.support is not None:
-            n = transform[:3, :3] @ self.support[:3]
-            support = np.append(n, self.support[3] + n @ transform[:3, 3])
-        obstacles = tuple(Obstacle.of(o.name, o.mesh.copy().apply_transform(transform)) for o in self.obstacles)
-        return Scene(support, obstacles, self.margin)
 
 
 def approach_frames(pose: np.ndarray, distance: float = APPROACH, steps: int = APPROACH_STEPS) -> list:

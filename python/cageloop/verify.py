@@ -135,7 +135,6 @@ def verify_loops(loops: list, space: GraspingSpace, clearance: ObjectClearance, 
     failing = []
     for loop in loops:
         loop.clearance = clearance.clearance(loop.points, r)
-        loop.repaired = False
         if loop.clearance < need:
             failing.append(loop)
     mended = repair(failing, space, clearance, r, p, min_length, params) if failing else {}
@@ -158,7 +157,6 @@ def measure_clearances(loops: list, clearance: ObjectClearance, r: float) -> Non
     whose loops are meant to hug the object)."""
     for loop in loops:
         loop.clearance = clearance.clearance(loop.points, r)
-        loop.repaired = False
 
 
 def corrected_space(space: GraspingSpace, loops: list, clearance: ObjectClearance, r: float,
