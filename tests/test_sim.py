@@ -20,6 +20,7 @@ from cageloop import sim  # noqa: E402
 from cageloop.decompose import Decomposition, mug_hole_probe, probe_points  # noqa: E402
 from cageloop.errors import CageloopInputError  # noqa: E402
 from cageloop.gripper import HandModel, load_gripper  # noqa: E402
+from cageloop.protocol import SimProtocol  # noqa: E402
 from cageloop.sim_scene import ObjectBody, scene_xml  # noqa: E402
 
 HAND = load_gripper("bh8-282")
@@ -118,8 +119,8 @@ def test_sensible_mug_grasp_succeeds(mug, mug_candidates):
     for angle in (0.0, 130.0):
         result = sim.run_trial(mug, HAND, cand, angle=angle, shift=(0.01, -0.005))
         assert result.success, result.detail
-        assert result.failure is None and result.rise > sim.MIN_RISE
-        assert result.displacement_norm < sim.MAX_SLIP
+        assert result.failure is None and result.rise > SimProtocol().min_rise
+        assert result.displacement_norm < SimProtocol().max_slip
 
 
 def test_hand_beside_the_mug_fails(mug, mug_candidates):
@@ -243,7 +244,7 @@ def test_trial_motions_are_seeded_and_spread():
     assert a == b
     angles = [m[0] for m in a]
     assert all(k * 36 <= x < (k + 1) * 36 for k, x in enumerate(angles))
-    assert all(math.hypot(*m[1]) <= sim.SHIFT for m in a)
+    assert all(math.hypot(*m[1]) <= SimProtocol().shift for m in a)
 
 
 def test_a_hand_approaching_turned_lifts_the_mug_by_its_handle():
@@ -292,4 +293,4 @@ def test_a_grasp_with_a_finger_that_cannot_flex_gives_way_to_one_whose_fingers_a
     result = sim.simulate(None, method="cageloop", trials=10, seed=0, obj=obj,
                           candidates=sim.candidates_from_plan(plan, "cageloop", np.eye(4)))
     assert result.success_rate == 1.0, result.message
-    assert max(t.displacement_norm for t in result.trials) < sim.MAX_SLIP
+    assert max(t.displacement_norm for t in result.trials) < SimProtocol().max_slip

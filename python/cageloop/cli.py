@@ -162,9 +162,33 @@ def add_simulate_command(sub) -> None:
     p.add_argument("--allow-infeasible", action="store_true",
                    help="execute a grasp the planner's interference check failed when no feasible one is left "
                         "(default: the trials fail, with the planner's reason)")
-    p.add_argument("--frames", help="render the first trial into this folder (PNG every 0.1 s)")
+    p.add_argument("--perception", type=int, choices=range(4), metavar="LEVEL",
+                   help="perception error level 0-3: sigma 0, 5 mm/5 deg, 10 mm/10 deg, 20 mm/15 deg of position "
+                        "and turn, tilted for standing objects (default: 2 mm/1 deg)")
+    p.add_argument("--friction", type=float, metavar="MU",
+                   help="friction coefficient between the hand and the object (levels 1.0, 0.5, 0.2; default 1.0)")
+    p.add_argument("--shake", action="store_true",
+                   help="shake the wrist after the lift: +-3 cm at 2 Hz along x for 2 s, then hold")
+    p.add_argument("--timestep", type=float, metavar="S", help="physics time step in seconds (default 0.002)")
+    p.add_argument("--jobs", type=int, default=1, help="trials run at once in separate processes (default 1)")
+    p.add_argument("--frames", help="render the first trial into this folder (PNG every 0.1 s; created if missing)")
     p.add_argument("--out", metavar="FILE", help="write the JSON here instead of standard output")
     p.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+
+    def protocol_of(args):
+        from dataclasses import replace
+
+        from .protocol import SimProtocol
+
+        proto = SimProtocol().with_levels(perception=args.perception, shake=args.shake or None)
+        for option, name in (("--friction", "friction"), ("--timestep", "timestep")):
+            value = getattr(args, name)
+            if value is not None:
+                try:
+                    proto = replace(proto, **{name: value})
+                except ValueError as exc:
+                    raise CageloopInputError(f"{option}: {exc}") from None
+        return proto
 
     def run(args) -> int:
         import json
@@ -174,6 +198,14 @@ def add_simulate_command(sub) -> None:
         check_outputs({"--out": args.out}, inputs=(args.input, args.plan))
         if args.trials is None or not 1 <= args.trials <= 1000:
             raise CageloopInputError(f"--trials must be a whole number from 1 to 1000, got {args.trials}")
+        if not 1 <= args.jobs <= 256:
+            raise CageloopInputError(f"--jobs must be from 1 to 256, got {args.jobs}")
+        protocol = protocol_of(args)
+        if args.frames is not None:
+            try:
+                Path(args.frames).mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise CageloopInputError(f"--frames: cannot create folder '{args.frames}': {exc.strerror}") from None
         if args.fixture is not None and not (0.0 < args.fixture <= 2.0):
             raise CageloopInputError(f"--fixture must be a height in metres above 0 and at most 2, got {args.fixture}")
         doc = None
@@ -190,7 +222,8 @@ def add_simulate_command(sub) -> None:
                           gripper=args.gripper, plan_doc=doc, density=args.density, mass=args.mass,
                           frames=args.frames, progress=report,
                           stand=None if args.fixture is None else (0.0, args.fixture), up=args.up,
-                          allow_infeasible=args.allow_infeasible)
+                          allow_infeasible=args.allow_infeasible, protocol=protocol, workers=args.jobs,
+                          notify=None if args.quiet else lambda text: print(f"cageloop: {text}", file=sys.stderr))
         text = result.to_json()
         if args.out is not None:
             write_atomically(args.out, text)

@@ -127,9 +127,11 @@ def coacd_options(mesh: trimesh.Trimesh) -> dict:
 
 
 def run_coacd(mesh: trimesh.Trimesh, threshold: float, options: dict | None = None,
-              use_cache: bool = True) -> tuple:
+              use_cache: bool = True, notify=None) -> tuple:
     """CoACD parts of a mesh, from the cache when there: (parts, cached).
-    `options` default to :func:`coacd_options` of the mesh."""
+    `options` default to :func:`coacd_options` of the mesh; `notify(text)`
+    is called before a decomposition that is not cached runs (it can take
+    half a minute)."""
     options = dict(coacd_options(mesh) if options is None else options)
     key = content_key(mesh, threshold, options)
     path = cache_dir() / f"{key}.npz"
@@ -142,6 +144,8 @@ def run_coacd(mesh: trimesh.Trimesh, threshold: float, options: dict | None = No
             pass  # a broken cache entry: recompute
     import coacd
 
+    if notify is not None:
+        notify(f"decomposing the object into convex parts (CoACD, concavity {threshold:g}; cached in {cache_dir()})")
     coacd.set_log_level("error")
     result = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, int)),
                              threshold=threshold, **options)
@@ -161,7 +165,7 @@ def run_coacd(mesh: trimesh.Trimesh, threshold: float, options: dict | None = No
 
 
 def decompose(mesh: trimesh.Trimesh, probes=(), thresholds=THRESHOLDS, options: dict | None = None,
-              use_cache: bool = True, seed: int = 0) -> Decomposition:
+              use_cache: bool = True, seed: int = 0, notify=None) -> Decomposition:
     """Convex parts of `mesh` with their fidelity.
 
     Parameters
@@ -173,6 +177,8 @@ def decompose(mesh: trimesh.Trimesh, probes=(), thresholds=THRESHOLDS, options: 
         the threshold is lowered until they are (or the last threshold).
     thresholds : sequence of float
         CoACD concavity thresholds to try, coarsest first.
+    notify : callable, optional
+        ``notify(text)`` before each decomposition that is not cached.
     """
     start = time.perf_counter()
     if is_convex(mesh):
@@ -185,7 +191,7 @@ def decompose(mesh: trimesh.Trimesh, probes=(), thresholds=THRESHOLDS, options: 
     dec = None
     options = dict(coacd_options(mesh) if options is None else options)
     for threshold in thresholds:
-        parts, cached = run_coacd(mesh, threshold, options, use_cache)
+        parts, cached = run_coacd(mesh, threshold, options, use_cache, notify)
         dec = Decomposition(parts)
         dec.fidelity = fidelity(mesh, dec, probes, seed)
         dec.fidelity.update(convex=False, threshold=threshold, cached=cached,

@@ -21,14 +21,15 @@ point that high above the table, welded in place until the lift begins,
 then held by the hand alone. Plans are made once per object in the rest frame; each trial turns
 the object about the vertical axis through its centre of mass by a new
 angle (stratified: trial k in [k, k+1)·360°/N) and shifts it by up to
-:data:`SHIFT` in the table plane, and the plan is transformed by the same
+``protocol.shift`` (2 cm) in the table plane, and the plan is transformed by the same
 rigid motion. That is exact, not an approximation of replanning: the
 pipeline is equivariant under rotations about gravity and translations (up
 to its voxel grid, which turns with the object under this scheme), so one
 plan serves every trial and 10 trials cost one plan. The hand is commanded
 from the *perceived* pose, the true one with a small error (Gaussian,
-:data:`POSE_NOISE` metres in x and y and :data:`YAW_NOISE` degrees about z
-by default), as a depth camera would give.
+σ 2 mm in x and y and 1° about z by default, or a named level of
+:mod:`cageloop.protocol`: up to 20 mm and 15°, and tilted for objects that
+stand), as a depth camera would give.
 
 Which loop. A method's loops in its order (cageloop: the plan's, feasible
 grasps first; surface loops: by score alone, feasible or not, as a method
@@ -55,17 +56,19 @@ Trial, in simulated time:
    open hand): one motor per finger, the distal link coupled to the
    proximal (``distal_coupling``); when the proximal link is stopped the
    distal goes on alone (the BH8's TorqueSwitch); every stopped joint is
-   then commanded :data:`SQUEEZE` (10°) past where it stopped, so the
+   then commanded ``protocol.squeeze`` (10°) past where it stopped, so the
    position servos press with up to their torque limits; 0.3 s to settle.
    *No closure* if no finger or the palm touches the object then;
 4. lift 0.10 m in 1.0 s along +z, hold 2.0 s.
 
 Success: at the end of the hold the object's centre of mass is at least
-:data:`MIN_RISE` (0.05 m) higher than before the lift (it left the table
-with the hand) and has moved at most :data:`MAX_SLIP` (0.03 m) relative to
+``protocol.min_rise`` (0.05 m) higher than before the lift (it left the
+table with the hand) and has moved at most ``protocol.max_slip`` (0.03 m) relative to
 the palm since the fingers closed. Otherwise *dropped during lift* (it
 stayed behind or fell) or *slipped in the hand* (lifted, but moved more
-than MAX_SLIP in the hand).
+than max_slip in the hand). With ``protocol.shake`` the wrist shakes
+after the lift (±3 cm at 2 Hz for 2 s) before the hold. The friction
+between hand and object is ``protocol.friction``.
 """
 
 from __future__ import annotations
@@ -101,26 +104,20 @@ from .errors import CageloopInputError, check_seed, is_whole_number  # noqa: E40
 from .gripper import Gripper, HandModel, HandPose, load_gripper  # noqa: E402
 from .scene import (APPROACH, PATH_TOLERANCE, Scene, check_up, file_type_of, path_conflict,  # noqa: E402
                     rest_rotation, scene_conflict)
+from .protocol import SimProtocol, wilson_interval  # noqa: E402
 from .sim_scene import ObjectBody, quat_to_rotation, rotation_to_quat, scene_xml, TIMESTEP  # noqa: E402
 
 SCHEMA = "cageloop.sim/1"
 METHODS = ("cageloop", "surface", "topdown")
 DENSITY = 600.0          # kg/m³ (wood, filled plastic): the object's default density
-LIFT = 0.10              # m along +z
-HOLD = 2.0               # s
-SQUEEZE = 10.0           # degrees past the wrapped angles
-SHIFT = 0.02             # m, largest shift of the object in the table plane per trial
-POSE_NOISE = 0.002       # m, σ of the perceived position (x, y)
-YAW_NOISE = 1.0          # degrees, σ of the perceived turn
 APPROACH_MOVE = 0.005    # m: the object pushed farther on approach is a collision
 APPROACH_TURN = 5.0      # degrees
 APPROACH_LAG = 0.010     # m: the wrist blocked on its way
 APPROACH_FORCE = 25.0    # N: the hand pressing harder on a fixture-held object on its way in (the
 #                          arm servo's 4000 N/m over ~6 mm: deeper than the planner's own one-voxel
 #                          clearance tolerance for the open hand)
-MIN_RISE = 0.05          # m
-MAX_SLIP = 0.03          # m
 TABLE_MARGIN = 0.002     # m: hand samples below table + margin hit the table
+FLAT_RATIO = 1.0 / 3.0   # an object lower than this fraction of its widest horizontal extent lies flat
 
 
 @dataclass
@@ -226,6 +223,8 @@ class SimResult:
                "method": self.method, "gripper": self.gripper.name, "seed": int(self.seed),
                "settings": self.settings, "decomposition": _clean(self.object.fidelity),
                "success_rate": round(self.success_rate, 6), "successes": sum(t.success for t in self.trials),
+               "success_interval": [round(v, 6) for v in wilson_interval(sum(t.success for t in self.trials),
+                                                                       len(self.trials))],
                "trials": [t.to_dict() for t in self.trials], "message": self.message}
         if timings:
             doc["timings"] = {k: round(v, 3) for k, v in self.timings.items()}
@@ -280,7 +279,7 @@ def mass_properties(mesh: trimesh.Trimesh, parts, density: float, mass: float | 
 
 def prepare_object(source, size: float | None = None, density: float = DENSITY, mass: float | None = None,
                    probes=(), name: str | None = None, use_cache: bool = True, stand=None,
-                   up: str = "auto") -> SimObject:
+                   up: str = "auto", notify=None) -> SimObject:
     """Load the object, decompose it into convex parts (cached), give it a
     mass and let it settle on the table; returns it in its rest frame.
     ``stand=(radius, height)`` presents it instead on a fixture: its lowest
@@ -292,7 +291,8 @@ def prepare_object(source, size: float | None = None, density: float = DENSITY, 
     of parts (see :func:`cageloop.decompose.decompose`); for the bundled
     mug the handle probe is added by itself. `up`: which way is up, as
     for :func:`cageloop.plan` (:func:`cageloop.scene.rest_rotation`; ``"none"``
-    keeps the file's frame, lowest point down)."""
+    keeps the file's frame, lowest point down). `notify(text)` is told
+    when a convex decomposition that is not cached starts."""
     from .decompose import decompose, mug_hole_probe
     from .load import load_surface
 
@@ -307,7 +307,7 @@ def prepare_object(source, size: float | None = None, density: float = DENSITY, 
     probes = list(probes)
     if isinstance(source, str) and source == "mug" and not Path(source).exists():
         probes.append(mug_hole_probe(scale=surface.scale))
-    dec = decompose(mesh, probes=probes, use_cache=use_cache)
+    dec = decompose(mesh, probes=probes, use_cache=use_cache, notify=notify)
     m, com, inertia = mass_properties(mesh, dec.parts, density, mass)
     # placement: turned up (the plan's rotation), lowest point on the table,
     # centre of mass above the origin
@@ -522,14 +522,15 @@ class Trial:
     """One grasp-and-lift run in a freshly built model (world frame)."""
 
     def __init__(self, obj: SimObject, hand: Gripper, object_pose: np.ndarray, grasp: Candidate,
-                 frames: str | None = None, frame_size=(640, 480)):
-        self.hand, self.obj, self.grasp = hand, obj, grasp
+                 frames: str | None = None, frame_size=(640, 480), protocol: SimProtocol = SimProtocol()):
+        self.hand, self.obj, self.grasp, self.protocol = hand, obj, grasp, protocol
         start = grasp.pose.copy()
         start[:3, 3] += APPROACH * grasp.pose[:3, 0]
         self.start = start
         xml = scene_xml(obj.body, object_pose[:3, 3], rotation_to_quat(object_pose[:3, :3]), hand,
                         start[:3, 3], start[:3, :3], fixture=obj.stand is not None)
         self.model = mujoco.MjModel.from_xml_string(xml)
+        self.model.opt.timestep = protocol.timestep
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.finger_geoms = {m.geom(f"{f.name}_g{k}").id for f in hand.finger_layout for k in range(len(hand.links))}
@@ -610,7 +611,7 @@ class Trial:
 
     # running
     def step(self, seconds: float, control=None, watch: bool = False) -> None:
-        n = max(1, int(round(seconds / TIMESTEP)))
+        n = max(1, int(round(seconds / self.model.opt.timestep)))
         t0 = self.data.time
         for _ in range(n):
             if control is not None:
@@ -683,22 +684,38 @@ class Trial:
             return (False, "no closure", "no finger touches the object after closing", np.zeros(3), 0.0, 0)
         held = self.com_in_palm()
         z0 = float(d.body("object").xipos[2])
-        lift = np.array([0.0, 0.0, LIFT])
+        proto = self.protocol
+        lift = np.array([0.0, 0.0, proto.lift])
         if self.obj.stand is not None:
             self.data.eq_active[0] = 0  # the fixture lets go
         self.step(1.0, lambda s: self.set_wrist(target + min_jerk(s) * lift))
-        self.step(HOLD)
+        if proto.shake is not None:
+            self.shake(target + lift, proto.shake)
+        self.step(proto.hold)
         rise = float(d.body("object").xipos[2]) - z0
         disp = self.com_in_palm() - held
         slip = float(np.linalg.norm(disp))
-        if rise < MIN_RISE:
-            return (False, "dropped during lift", f"the object rose {rise * 1000:.0f} mm of the hand's {LIFT * 1000:.0f}",
-                    disp, rise, fingers)
-        if slip > MAX_SLIP:
+        if rise < proto.min_rise:
+            return (False, "dropped during lift",
+                    f"the object rose {rise * 1000:.0f} mm of the hand's {proto.lift * 1000:.0f}", disp, rise, fingers)
+        if slip > proto.max_slip:
             return (False, "slipped in the hand", f"the object moved {slip * 1000:.0f} mm relative to the palm",
                     disp, rise, fingers)
         return (True, None, f"held: rose {rise * 1000:.0f} mm, moved {slip * 1000:.1f} mm in the hand", disp, rise,
                 fingers)
+
+    def shake(self, offset: np.ndarray, shake) -> None:
+        """The wrist about `offset` (3,), metres: ``shake.amplitude`` along
+        world x, sinusoidal at ``shake.frequency`` for whole periods
+        covering ``shake.duration`` (:class:`cageloop.protocol.Shake`)."""
+        periods = max(1, round(shake.duration * shake.frequency))
+        seconds = periods / shake.frequency
+
+        def control(s):
+            phase = math.sin(2 * math.pi * periods * s)
+            self.set_wrist(offset + np.array([shake.amplitude * phase, 0.0, 0.0]))
+        self.step(seconds, control)
+        self.set_wrist(offset)
 
     def close_planned(self, pre: HandPose, wrapped: HandPose, seconds: float = 1.0) -> None:
         """Every joint linearly from the pre-grasp to the planned wrapped
@@ -744,11 +761,12 @@ class Trial:
                     self.set_finger(f, [cmd_p, d0 + coupled])
                 else:
                     p_stop, d_stop, t_stop = state[name]
-                    self.set_finger(f, [p_stop + SQUEEZE, min(dhi, d_stop + (travel - t_stop))])
+                    self.set_finger(f, [p_stop + squeeze, min(dhi, d_stop + (travel - t_stop))])
+        squeeze = math.degrees(self.protocol.squeeze)
         self.step(seconds, control)
-        # keep squeezing: every joint commanded SQUEEZE past where it stopped
+        # keep squeezing: every joint commanded `squeeze` past where it stopped
         for f in fingers:
-            self.set_finger(f, [a + SQUEEZE for a in self.finger_angles(f)])
+            self.set_finger(f, [a + squeeze for a in self.finger_angles(f)])
 
 
 def make_renderer(model, width: int, height: int):
@@ -780,44 +798,105 @@ def check_rendering() -> None:
 
 # ---------------------------------------------------------------- experiment
 
-def trial_motions(trials: int, seed: int) -> list:
-    """Per trial (angle degrees, shift (2,), perception error (dx, dy, yaw))."""
+def trial_motions(trials: int, seed: int, protocol: SimProtocol = SimProtocol(), stands: bool = False) -> list:
+    """Per trial (angle degrees, shift (2,) metres, perception error
+    (dx, dy metres, yaw radians, tilt axis radians, tilt radians)).
+
+    Angles are stratified over the turn; shifts uniform over the disc of
+    radius ``protocol.shift``; errors Gaussian with the σ of
+    ``protocol.perception``. Tilt is drawn from its own stream and only
+    for an object that `stands` (does not lie flat), so the other draws
+    are the same with and without it."""
     rng = np.random.default_rng(seed)
+    tilts = np.random.default_rng([seed, 1])
+    sigma = protocol.perception
     out = []
     for k in range(trials):
         angle = (k + rng.uniform()) * 360.0 / trials
-        r, a = SHIFT * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
-        noise = (rng.normal(0, POSE_NOISE), rng.normal(0, POSE_NOISE), rng.normal(0, YAW_NOISE))
-        out.append((angle, (r * math.cos(a), r * math.sin(a)), noise))
+        r, a = protocol.shift * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+        dx, dy, yaw = rng.normal(0, sigma.position), rng.normal(0, sigma.position), rng.normal(0, sigma.yaw)
+        axis, tilt = tilts.uniform(0, 2 * math.pi), tilts.normal(0, sigma.tilt)
+        out.append((angle, (r * math.cos(a), r * math.sin(a)), (dx, dy, yaw, axis, tilt if stands else 0.0)))
     return out
 
 
+def stands(obj: SimObject) -> bool:
+    """Whether the resting object stands rather than lies flat: its height
+    at least :data:`FLAT_RATIO` of its widest horizontal extent."""
+    extent = np.ptp(obj.mesh.bounds, axis=0)
+    return bool(extent[2] >= FLAT_RATIO * max(extent[0], extent[1]))
+
+
+def perceived_pose(true: np.ndarray, com: np.ndarray, error) -> np.ndarray:
+    """(4, 4) pose the hand believes the object has: `true` (4, 4) moved by
+    `error` (dx, dy metres, yaw radians about the vertical through the
+    centre of mass, tilt axis angle and tilt radians about that horizontal
+    axis through it); `com` (3,) in the object's frame."""
+    dx, dy, yaw, axis, tilt = (tuple(error) + (0.0, 0.0))[:5]
+    pivot = true[:3, :3] @ com + true[:3, 3]
+    horizontal = np.array([math.cos(axis), math.sin(axis), 0.0])
+    turn = trimesh.transformations.rotation_matrix(tilt, horizontal)[:3, :3] @ rot_z(math.degrees(yaw))
+    err = rigid(translation=pivot + [dx, dy, 0.0]) @ rigid(turn) @ rigid(translation=-pivot)
+    return err @ true
+
+
 def run_trial(obj: SimObject, hand: Gripper, cand: Candidate | None, reason: str = "", angle: float = 0.0,
-              shift=(0.0, 0.0), noise=(0.0, 0.0, 0.0), frames: str | None = None) -> TrialResult:
-    """One trial: turn the object by `angle` about the vertical through its
-    centre of mass and shift it; the hand executes `cand` (rest frame) as
-    perceived with error `noise` (dx, dy metres, yaw degrees). A `reason`
-    means the candidate cannot be executed (collision on approach); no
-    candidate at all is the failure "no grasp"."""
+              shift=(0.0, 0.0), noise=(0.0, 0.0, 0.0), frames: str | None = None,
+              protocol: SimProtocol = SimProtocol()) -> TrialResult:
+    """One trial: turn the object by `angle` (degrees) about the vertical
+    through its centre of mass and shift it (metres); the hand executes
+    `cand` (rest frame) as perceived with error `noise` (dx, dy metres, yaw
+    radians[, tilt axis, tilt radians]: :func:`perceived_pose`), under
+    `protocol`. A `reason` means the candidate cannot be executed
+    (collision on approach); no candidate at all is the failure "no
+    grasp"."""
     t0 = time.perf_counter()
     c = obj.body.com
     about = rigid(translation=[c[0], c[1], 0.0]) @ rigid(rot_z(angle)) @ rigid(translation=[-c[0], -c[1], 0.0])
     true = rigid(translation=[shift[0], shift[1], 0.0]) @ about
-    err = rigid(translation=[c[0] + shift[0] + noise[0], c[1] + shift[1] + noise[1], 0.0]) @ rigid(rot_z(noise[2])) \
-        @ rigid(translation=[-c[0] - shift[0], -c[1] - shift[1], 0.0])
-    perceived = err @ true
+    perceived = perceived_pose(true, c, noise)
     loop = cand.describe() if cand is not None else {}
     if cand is None or reason:
         failure = ("no grasp" if cand is None else "no feasible grasp" if reason.startswith("no feasible grasp")
                    else "collision on approach")
         return TrialResult(angle, tuple(shift), loop, False, failure, reason or "no grasp",
                            [0.0, 0.0, 0.0], 0.0, 0.0, 0, 0.0, time.perf_counter() - t0)
-    trial = Trial(obj, hand, true, cand.moved(perceived), frames=frames)
+    trial = Trial(obj, hand, true, cand.moved(perceived), frames=frames, protocol=protocol)
     ok, why, detail, disp, rise, fingers = trial.run()
     if trial.renderer is not None:
         trial.renderer.close()
     return TrialResult(angle, tuple(shift), loop, ok, why, detail, list(map(float, disp)),
                        float(np.linalg.norm(disp)), rise, fingers, float(trial.data.time), time.perf_counter() - t0)
+
+
+def _trial_job(args) -> TrialResult:
+    return run_trial(*args)
+
+
+def run_trials(obj: SimObject, hand: Gripper, cand: Candidate | None, reason: str, motions: list,
+               protocol: SimProtocol, workers: int = 1, frames: str | None = None, progress=None) -> list:
+    """TrialResults of `motions` (:func:`trial_motions`) in order, the first
+    rendered into `frames`; up to `workers` processes at once (forked, so
+    the prepared object is shared), the results the same as in one."""
+    jobs = [(obj, hand, cand, reason, angle, shift, noise, frames if k == 0 else None, protocol)
+            for k, (angle, shift, noise) in enumerate(motions)]
+    results = []
+    if workers <= 1 or len(jobs) <= 1 or cand is None or reason:
+        for job in jobs:
+            results.append(_trial_job(job))
+            if progress:
+                progress(len(results), len(jobs), results[-1])
+        return results
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context) as pool:
+        for result in pool.map(_trial_job, jobs):
+            results.append(result)
+            if progress:
+                progress(len(results), len(jobs), result)
+    return results
 
 
 def plan_candidates(obj: SimObject, hand: Gripper, method: str, seed: int = 0, plan_doc: dict | None = None,
@@ -864,7 +943,8 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
              gripper: str | Gripper = "bh8-282", plan_doc: dict | None = None, density: float = DENSITY,
              mass: float | None = None, frames: str | None = None, obj: SimObject | None = None,
              candidates: list | None = None, probes=(), stand=None, progress=None, up: str = "auto",
-             allow_infeasible: bool = False, **plan_options) -> SimResult:
+             allow_infeasible: bool = False, protocol: SimProtocol = SimProtocol(), workers: int = 1,
+             notify=None, **plan_options) -> SimResult:
     """Grasp-and-lift trials of one method on one object.
 
     Parameters
@@ -907,11 +987,23 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
         Execute a grasp the planner's interference check failed when no
         feasible one is left (default: the trials fail with the planner's
         reason). The surface baseline's grasps are executed feasible or not.
+    protocol : SimProtocol
+        Perception error, friction, shaking and the lift
+        (:mod:`cageloop.protocol`).
+    workers : int
+        Processes running trials at once (1: in this process).
+    notify : callable, optional
+        ``notify(text)`` when a long step starts (a convex decomposition
+        that is not cached).
     **plan_options
         Passed to :func:`cageloop.plan` when the method plans (not with
         ``plan_doc`` or ``"topdown"``), e.g. ``resolution``.
     """
     _check_simulate_options(method, trials, seed, plan_doc, plan_options)
+    if not isinstance(protocol, SimProtocol):
+        raise CageloopInputError(f"protocol must be a cageloop.protocol.SimProtocol, got {type(protocol).__name__}")
+    if not is_whole_number(workers, 1, 256):
+        raise CageloopInputError(f"workers must be a whole number from 1 to 256, got {workers!r}")
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     if frames is not None:
         if not Path(frames).is_dir():
@@ -920,7 +1012,7 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
     timings = {}
     t = time.perf_counter()
     if obj is None:
-        obj = prepare_object(source, size, density, mass, probes=probes, stand=stand, up=up)
+        obj = prepare_object(source, size, density, mass, probes=probes, stand=stand, up=up, notify=notify)
     timings["prepare"] = time.perf_counter() - t
     t = time.perf_counter()
     if candidates is None:
@@ -935,17 +1027,13 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
         inside = Decomposition(obj.body.parts).contains(cand.points, margin=-0.5 * hand.finger_radius)
         obj.fidelity["chosen_loop_points_inside_parts"] = int(inside.sum())
     t = time.perf_counter()
-    results = []
-    for k, (angle, shift, noise) in enumerate(trial_motions(trials, seed)):
-        results.append(run_trial(obj, hand, cand, reason, angle, shift, noise, frames if k == 0 else None))
-        if progress:
-            progress(k + 1, trials, results[-1])
+    motions = trial_motions(trials, seed, protocol, stands(obj))
+    results = run_trials(obj, hand, cand, reason, motions, protocol, workers, frames, progress)
     timings["simulate"] = time.perf_counter() - t
     settings = {"density": density if mass is None else None, "mass": round(obj.body.mass, 6),
-                "approach": APPROACH, "lift": LIFT, "hold": HOLD, "squeeze_deg": SQUEEZE, "shift": SHIFT,
-                "pose_noise": POSE_NOISE, "yaw_noise_deg": YAW_NOISE, "timestep": TIMESTEP,
+                "approach": APPROACH, "protocol": protocol.describe(), "object_stands": stands(obj),
                 "thresholds": {"approach_move": APPROACH_MOVE, "approach_turn_deg": APPROACH_TURN,
-                               "approach_lag": APPROACH_LAG, "approach_force": APPROACH_FORCE, "min_rise": MIN_RISE, "max_slip": MAX_SLIP}}
+                               "approach_lag": APPROACH_LAG, "approach_force": APPROACH_FORCE}}
     res = SimResult(obj, method, hand, results, seed, settings, timings)
     unchecked = cand is not None and not cand.feasible
     res.message = (f"{sum(r.success for r in results)} of {trials} trials held ({100 * res.success_rate:.0f}%) "
