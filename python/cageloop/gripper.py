@@ -48,6 +48,58 @@ class Finger:
 
 
 @dataclass(frozen=True)
+class Actuation:
+    """How strong the hand is, for the simulator (not the planner).
+
+    Attributes
+    ----------
+    hand_mass : float
+        kg, palm and fingers.
+    proximal_torque, distal_torque, spread_torque : float
+        N·m, the most each joint's motor applies while it moves or squeezes.
+    holding_torque : tuple of float or None
+        N·m (proximal, distal) a stopped finger joint withstands before it
+        gives way, for hands whose finger drives are not backdrivable (they
+        hold by their gearing, not their motor); None: a stopped joint
+        holds only with its motor torque.
+    source : str
+        Where the values come from.
+    """
+
+    hand_mass: float = 1.2
+    proximal_torque: float = 1.5
+    distal_torque: float = 0.8
+    spread_torque: float = 2.0
+    holding_torque: tuple | None = None
+    source: str = "cageloop's defaults: motor torques of a hand of the BH8-282's size"
+
+
+def make_actuation(data: dict | None) -> Actuation:
+    """Validated Actuation from a profile's ``[actuation]`` table (None or
+    {}: the defaults)."""
+    if not data:
+        return Actuation()
+    known = set(Actuation.__dataclass_fields__)
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise CageloopInputError(f"unknown [actuation] key(s) {', '.join(unknown)}: expected {', '.join(sorted(known))}")
+    values = {}
+    for key in ("hand_mass", "proximal_torque", "distal_torque", "spread_torque"):
+        if key in data:
+            _check_positive(key.replace("_", " "), data[key])
+            values[key] = float(data[key])
+    if data.get("holding_torque") is not None:
+        hold = data["holding_torque"]
+        if (not isinstance(hold, (list, tuple)) or len(hold) != 2
+                or not all(is_finite_number(v) and v > 0 for v in hold)):
+            raise CageloopInputError(f"holding_torque must be 2 positive numbers (proximal, distal) of N·m, got {hold!r}")
+        values["holding_torque"] = tuple(float(v) for v in hold)
+    if "source" in data:
+        values["source"] = str(data["source"])
+    return Actuation(**values)
+
+
+@dataclass(frozen=True)
 class Gripper:
     """A multi-finger hand as the planner sees it.
 
@@ -70,6 +122,8 @@ class Gripper:
         Distal flexion per unit proximal flexion beyond straight while the
         finger moves freely (BH8-282: about 1/3).
     finger_layout : tuple of Finger
+    actuation : Actuation
+        Motor and holding torques and the hand's mass (simulation only).
     """
 
     name: str
@@ -84,6 +138,7 @@ class Gripper:
     spread_limits: tuple = (0.0, 180.0)
     distal_coupling: float = 0.33
     finger_layout: tuple = field(default=())
+    actuation: Actuation = field(default_factory=Actuation)
 
     def with_overrides(self, finger_radius=None, finger_length=None) -> "Gripper":
         """A copy with r and/or h replaced (validated); links scale with h."""
@@ -150,7 +205,9 @@ def make_gripper(data: dict) -> Gripper:
         proximal_limits=_limits("proximal limits", data.get("proximal_limits", (0.0, 220.0))),
         distal_limits=_limits("distal limits", data.get("distal_limits", (0.0, 100.0))),
         spread_limits=_limits("spread limits", data.get("spread_limits", (0.0, 180.0))),
-        distal_coupling=float(data.get("distal_coupling", 0.0)), finger_layout=layout)
+        distal_coupling=float(data.get("distal_coupling", 0.0)), finger_layout=layout,
+        actuation=data["actuation"] if isinstance(data.get("actuation"), Actuation)
+        else make_actuation(data.get("actuation")))
 
 
 def _finger(entry: dict, i: int) -> Finger:
