@@ -20,7 +20,7 @@ from cageloop import sim  # noqa: E402
 from cageloop.decompose import Decomposition, mug_hole_probe, probe_points  # noqa: E402
 from cageloop.errors import CageloopInputError  # noqa: E402
 from cageloop.gripper import HandModel, load_gripper  # noqa: E402
-from cageloop.sim_scene import ObjectBody, scene_xml  # noqa: E402
+from cageloop.sim_scene import ObjectBody, scene_model  # noqa: E402
 
 HAND = load_gripper("bh8-282")
 
@@ -43,7 +43,7 @@ def test_mjcf_kinematics_match_finger_points():
     body = ObjectBody([(box.vertices, box.faces)], 0.1, np.zeros(3), np.eye(3) * 1e-4)
     rot = trimesh.transformations.rotation_matrix(0.7, [1, 2, 3])[:3, :3]
     pos = np.array([0.3, 0.1, 0.5])
-    model = mujoco.MjModel.from_xml_string(scene_xml(body, [2, 0, 0.025], [1, 0, 0, 0], HAND, pos, rot))
+    model = scene_model(body, [2, 0, 0.025], [1, 0, 0, 0], HAND, pos, rot)
     data = mujoco.MjData(model)
     hm = HandModel(HAND)
     postures = [(0.0, [(0, 0)] * 3), (40.0, [(30, 60), (90, 10), (150, 90)]), (180.0, [(220, 100), (5, 0), (57, 76)])]

@@ -101,7 +101,7 @@ from .errors import CageloopInputError, check_seed, is_whole_number  # noqa: E40
 from .gripper import Gripper, HandModel, HandPose, load_gripper  # noqa: E402
 from .scene import (APPROACH, PATH_TOLERANCE, Scene, check_up, file_type_of, path_conflict,  # noqa: E402
                     rest_rotation, scene_conflict)
-from .sim_scene import ObjectBody, quat_to_rotation, rotation_to_quat, scene_xml, TIMESTEP  # noqa: E402
+from .sim_scene import ObjectBody, quat_to_rotation, rotation_to_quat, scene_model, scene_spec, TIMESTEP  # noqa: E402
 
 SCHEMA = "cageloop.sim/1"
 METHODS = ("cageloop", "surface", "topdown")
@@ -334,11 +334,15 @@ def prepare_object(source, size: float | None = None, density: float = DENSITY, 
                      None if stand is None else (float(stand[0]), float(stand[1])))
 
 
-def settle_object(body: ObjectBody, place: np.ndarray, seconds: float = 1.5, extra: str = "") -> tuple:
+def settle_object(body: ObjectBody, place: np.ndarray, seconds: float = 1.5, extra=None) -> tuple:
     """Let the placed object come to rest on the table: the extra rigid
-    motion (4×4, world) of its settling and a summary."""
-    xml = scene_xml(body, place[:3, 3], rotation_to_quat(place[:3, :3]), extra_world=extra)
-    model = mujoco.MjModel.from_xml_string(xml)
+    motion (4×4, world) of its settling and a summary. `extra`, when given,
+    is called with the scene's :class:`mujoco.MjSpec` before it compiles
+    (to add bodies or geoms to the world)."""
+    spec = scene_spec(body, place[:3, 3], rotation_to_quat(place[:3, :3]))
+    if extra is not None:
+        extra(spec)
+    model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     start = pose_of(data, "object")
@@ -527,9 +531,8 @@ class Trial:
         start = grasp.pose.copy()
         start[:3, 3] += APPROACH * grasp.pose[:3, 0]
         self.start = start
-        xml = scene_xml(obj.body, object_pose[:3, 3], rotation_to_quat(object_pose[:3, :3]), hand,
-                        start[:3, 3], start[:3, :3], fixture=obj.stand is not None)
-        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.model = scene_model(obj.body, object_pose[:3, 3], rotation_to_quat(object_pose[:3, :3]), hand,
+                                 start[:3, 3], start[:3, :3], fixture=obj.stand is not None)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.finger_geoms = {m.geom(f"{f.name}_g{k}").id for f in hand.finger_layout for k in range(len(hand.links))}

@@ -1,5 +1,14 @@
 """MuJoCo model of the hand, the object and the table (stage 11).
 
+The scene is assembled with MuJoCo's model-editing API, :class:`mujoco.MjSpec`,
+by builders that each add one part to a spec and return what they added:
+:func:`add_table`, :func:`add_object`, :func:`add_hand` and
+:func:`add_hand_actuators`. :func:`scene_spec` sets the options and lights and
+calls them; :func:`scene_model` compiles its spec. A caller can add more to
+the spec before compiling it (:func:`cageloop.sim.settle_object` takes such
+an addition), and ``scene_spec(...).to_xml()`` writes the scene as MJCF for
+inspection.
+
 The hand is generated from the gripper profile, with the kinematics of
 :class:`cageloop.gripper.HandModel` (the interference check's): for the same
 joint angles the MuJoCo bodies reproduce ``HandModel.finger_points``
@@ -29,18 +38,23 @@ single spread motor), and the arm's three slide servos (200 N). Contacts:
 the hand does not collide with itself; finger and palm geoms have
 ``condim=4`` (torsional friction) and friction 1.0 (rubber pads); the
 object's parts friction 0.8, the table 0.6 (MuJoCo takes the larger value
-of a pair). ``<option timestep="0.002" cone="elliptic" impratio="10"
-integrator="implicitfast"/>``.
+of a pair); every geom has ``solref`` :data:`SOLREF` and ``solimp``
+:data:`SOLIMP`. Options: timestep :data:`TIMESTEP` (0.002 s), elliptic
+friction cones, ``impratio`` 10, the ``implicitfast`` integrator.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .gripper import Gripper
+
+if TYPE_CHECKING:
+    import mujoco
 
 TIMESTEP = 0.002
 HAND_MASS = 1.2          # kg, BH8-282 (palm + fingers)
@@ -51,13 +65,13 @@ SPREAD_TORQUE = 2.0      # N·m
 PROXIMAL_KP, DISTAL_KP, SPREAD_KP = 8.0, 5.0, 10.0   # N·m/rad
 ARM_KP, ARM_KV, ARM_FORCE = 4000.0, 150.0, 200.0      # N/m, N·s/m, N
 FINGER_FRICTION, OBJECT_FRICTION, TABLE_FRICTION = 1.0, 0.8, 0.6
-SOLREF = "0.005 1"
-SOLIMP = "0.95 0.99 0.001"
+SOLREF = (0.005, 1.0)
+SOLIMP = (0.95, 0.99, 0.001)
 
-# collision bits: the hand (1) meets the object and the table (2), not itself
-HAND_BITS = 'contype="1" conaffinity="2"'
-OBJECT_BITS = 'contype="2" conaffinity="3"'
-TABLE_BITS = 'contype="2" conaffinity="1"'
+# collision bits (contype, conaffinity): the hand (1) meets the object and the table (2), not itself
+HAND_BITS = (1, 2)
+OBJECT_BITS = (2, 3)
+TABLE_BITS = (2, 1)
 
 
 @dataclass
@@ -73,10 +87,6 @@ class ObjectBody:
     com: np.ndarray
     inertia: np.ndarray
     friction: float = OBJECT_FRICTION
-
-
-def _f(values) -> str:
-    return " ".join(f"{float(v):.9g}" for v in np.ravel(values))
 
 
 def rotation_to_quat(r: np.ndarray) -> np.ndarray:
@@ -112,112 +122,145 @@ def spread_sense(finger) -> float:
     return 1.0 if finger.base[1] >= 0 else -1.0
 
 
-def hand_xml(g: Gripper, pos: np.ndarray, rot: np.ndarray) -> str:
-    """The hand body at world position `pos` with rotation `rot` (hand
-    frame → world), its slide joints along the world axes."""
-    r = g.finger_radius
+# The builders import mujoco when called: cageloop.sim imports it first, after
+# choosing the off-screen GL backend (MUJOCO_GL), which mujoco reads on import.
+
+def add_hand(spec: mujoco.MjSpec, g: Gripper, pos, rot) -> mujoco.MjsBody:
+    """Add the hand body at world position `pos` with rotation `rot` (hand
+    frame → world), its slide joints along the world axes; the hand body."""
+    import mujoco
+
     link_mass = LINK_MASS
     palm_mass = max(0.2, HAND_MASS - link_mass * len(g.links) * len(g.finger_layout))
-    axes = np.asarray(rot)  # row i = world axis i in the hand frame (R^T e_i)
-    out = [f'<body name="hand" pos="{_f(pos)}" quat="{_f(rotation_to_quat(rot))}" gravcomp="1">']
+    contact = dict(contype=HAND_BITS[0], conaffinity=HAND_BITS[1], condim=4,
+                   friction=[FINGER_FRICTION, 0.02, 0.001])
+    axes = np.asarray(rot, float)  # row i = world axis i in the hand frame (R^T e_i)
+    hand = spec.worldbody.add_body(name="hand", pos=np.asarray(pos, float), quat=rotation_to_quat(axes), gravcomp=1)
     for name, axis in zip("xyz", axes):
-        out.append(f'<joint name="arm_{name}" type="slide" axis="{_f(axis)}" damping="5"/>')
-    out.append(f'<geom name="palm" type="cylinder" fromto="0 0 0 {g.palm_thickness:.9g} 0 0" '
-               f'size="{g.palm_radius:.9g}" mass="{palm_mass:.6g}" {HAND_BITS} condim="4" '
-               f'friction="{FINGER_FRICTION} 0.02 0.001" rgba="0.35 0.35 0.4 1"/>')
-    out.append('<site name="palm_site" pos="0 0 0" size="0.004"/>')
+        hand.add_joint(name=f"arm_{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis, damping=5)
+    hand.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_CYLINDER, fromto=[0, 0, 0, g.palm_thickness, 0, 0],
+                  size=[g.palm_radius, 0, 0], mass=palm_mass, rgba=[0.35, 0.35, 0.4, 1], **contact)
+    hand.add_site(name="palm_site", pos=[0, 0, 0]).size[0] = 0.004
     plo, phi = (math.radians(a) for a in g.proximal_limits)
     dlo, dhi = (math.radians(a) for a in g.distal_limits)
     slo, shi = (math.radians(a) / 2 for a in g.spread_limits)
     for finger in g.finger_layout:
         side = finger_side(finger)
-        closing = []
-        base = f'pos="0 {finger.base[0]:.9g} {finger.base[1]:.9g}"'
+        parent, base = hand, [0, finger.base[0], finger.base[1]]
         if finger.spreads:
-            out.append(f'<body name="{finger.name}_spread" {base} gravcomp="1">')
-            out.append(f'<joint name="{finger.name}_spread" type="hinge" axis="{spread_sense(finger):g} 0 0" '
-                       f'range="{slo:.9g} {shi:.9g}" damping="0.5" armature="0.005"/>')
-            out.append('<inertial pos="0 0 0" mass="0.01" diaginertia="1e-6 1e-6 1e-6"/>')
-            base = 'pos="0 0 0"'
-            closing.append("</body>")
+            parent = hand.add_body(name=f"{finger.name}_spread", pos=base, gravcomp=1, mass=0.01, ipos=[0, 0, 0],
+                                   inertia=[1e-6, 1e-6, 1e-6], explicitinertial=True)
+            parent.add_joint(name=f"{finger.name}_spread", type=mujoco.mjtJoint.mjJNT_HINGE,
+                             axis=[spread_sense(finger), 0, 0], range=[slo, shi], damping=0.5, armature=0.005)
+            base = [0, 0, 0]
         for k, length in enumerate(g.links):
             lo, hi = (plo, phi) if k == 0 else (dlo, dhi)
-            out.append(f'<body name="{finger.name}_link{k}" {base} gravcomp="1">')
-            out.append(f'<joint name="{finger.name}_j{k}" type="hinge" axis="0 0 {side:g}" '
-                       f'range="{lo:.9g} {hi:.9g}" damping="0.2" armature="0.002"/>')
-            out.append(f'<geom name="{finger.name}_g{k}" type="capsule" fromto="0 0 0 0 {side * length:.9g} 0" '
-                       f'size="{r:.9g}" mass="{link_mass:.6g}" {HAND_BITS} condim="4" '
-                       f'friction="{FINGER_FRICTION} 0.02 0.001" rgba="0.75 0.6 0.2 1"/>')
-            out.append(f'<site name="{finger.name}_j{k}" pos="0 0 0" size="0.003"/>')
-            base = f'pos="0 {side * length:.9g} 0"'
-            closing.append("</body>")
-        out.append(f'<site name="{finger.name}_tip" {base} size="0.003"/>')
-        out.extend(reversed(closing))
-    out.append("</body>")
-    return "\n".join(out)
+            parent = parent.add_body(name=f"{finger.name}_link{k}", pos=base, gravcomp=1)
+            parent.add_joint(name=f"{finger.name}_j{k}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, side],
+                             range=[lo, hi], damping=0.2, armature=0.002)
+            parent.add_geom(name=f"{finger.name}_g{k}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                            fromto=[0, 0, 0, 0, side * length, 0], size=[g.finger_radius, 0, 0], mass=link_mass,
+                            rgba=[0.75, 0.6, 0.2, 1], **contact)
+            parent.add_site(name=f"{finger.name}_j{k}", pos=[0, 0, 0]).size[0] = 0.003
+            base = [0, side * length, 0]
+        parent.add_site(name=f"{finger.name}_tip", pos=base).size[0] = 0.003
+    return hand
 
 
-def actuator_xml(g: Gripper) -> str:
-    out = []
-    for name in "xyz":
-        out.append(f'<position name="arm_{name}" joint="arm_{name}" kp="{ARM_KP}" kv="{ARM_KV}" '
-                   f'forcerange="{-ARM_FORCE} {ARM_FORCE}"/>')
+def add_hand_actuators(spec: mujoco.MjSpec, g: Gripper) -> list:
+    """Add the position servos of the hand added by :func:`add_hand`: the
+    arm's three slides, then per finger its spread and its joints; the
+    actuators, in this order."""
+    import mujoco
+
+    def servo(joint: str, kp: float, kv: float, limit: float):
+        act = spec.add_actuator(name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                                forcerange=[-limit, limit])
+        act.set_to_position(kp=kp, kv=kv)
+        return act
+
+    out = [servo(f"arm_{name}", ARM_KP, ARM_KV, ARM_FORCE) for name in "xyz"]
     for finger in g.finger_layout:
         if finger.spreads:
-            out.append(f'<position name="{finger.name}_spread" joint="{finger.name}_spread" kp="{SPREAD_KP}" '
-                       f'kv="0.3" forcerange="{-SPREAD_TORQUE} {SPREAD_TORQUE}"/>')
+            out.append(servo(f"{finger.name}_spread", SPREAD_KP, 0.3, SPREAD_TORQUE))
         for k in range(len(g.links)):
             kp, tau = (PROXIMAL_KP, PROXIMAL_TORQUE) if k == 0 else (DISTAL_KP, DISTAL_TORQUE)
-            out.append(f'<position name="{finger.name}_j{k}" joint="{finger.name}_j{k}" kp="{kp}" kv="0.05" '
-                       f'forcerange="{-tau} {tau}"/>')
-    return "\n".join(out)
+            out.append(servo(f"{finger.name}_j{k}", kp, 0.05, tau))
+    return out
 
 
-def object_xml(obj: ObjectBody, pos, quat) -> tuple:
-    """(asset XML, body XML) of the object as a free body."""
-    assets, geoms = [], []
-    for i, (v, f) in enumerate(obj.parts):
-        assets.append(f'<mesh name="part{i}" vertex="{_f(v)}" face="{" ".join(str(int(x)) for x in np.ravel(f))}" '
-                      f'inertia="shell"/>')
-        geoms.append(f'<geom name="object_part{i}" type="mesh" mesh="part{i}" {OBJECT_BITS} condim="4" '
-                     f'friction="{obj.friction} 0.02 0.001" rgba="0.3 0.55 0.8 1"/>')
+def add_object(spec: mujoco.MjSpec, obj: ObjectBody, pos, quat) -> mujoco.MjsBody:
+    """Add the object as a free body at `pos` with orientation `quat` (w, x,
+    y, z), its mass and inertia given, one mesh (shell inertia) and geom per
+    convex part; the object body."""
+    import mujoco
+
     i = obj.inertia
-    body = [f'<body name="object" pos="{_f(pos)}" quat="{_f(quat)}">', '<freejoint name="object"/>',
-            f'<inertial pos="{_f(obj.com)}" mass="{obj.mass:.9g}" '
-            f'fullinertia="{_f([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]])}"/>',
-            *geoms, "</body>"]
-    return "\n".join(assets), "\n".join(body)
+    body = spec.worldbody.add_body(name="object", pos=np.asarray(pos, float), quat=np.asarray(quat, float),
+                                   mass=obj.mass, ipos=np.asarray(obj.com, float),
+                                   fullinertia=[i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]],
+                                   explicitinertial=True)
+    body.add_freejoint(name="object")
+    for k, (v, f) in enumerate(obj.parts):
+        spec.add_mesh(name=f"part{k}", uservert=np.ravel(v).astype(float), userface=np.ravel(f).astype(int),
+                      inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
+        body.add_geom(name=f"object_part{k}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"part{k}",
+                      contype=OBJECT_BITS[0], conaffinity=OBJECT_BITS[1], condim=4,
+                      friction=[obj.friction, 0.02, 0.001], rgba=[0.3, 0.55, 0.8, 1])
+    return body
 
 
-def scene_xml(obj: ObjectBody, object_pos, object_quat, hand: Gripper | None = None, hand_pos=None,
-              hand_rot=None, table_z: float = 0.0, extra_world: str = "", fixture: bool = False) -> str:
-    """The whole MJCF document: table plane at `table_z`, the object, and the
-    hand when given; `fixture`: the object is welded in place (equality 0)
-    until the simulator releases it."""
-    assets, body = object_xml(obj, object_pos, object_quat)
-    hand_part = hand_xml(hand, hand_pos, hand_rot) if hand is not None else ""
-    actuators = f"<actuator>\n{actuator_xml(hand)}\n</actuator>" if hand is not None else ""
-    if fixture:  # the object held where it is until released (data.eq_active[0] = 0)
-        actuators += '\n<equality><weld name="fixture" body1="object" solref="0.01 1"/></equality>'
+def add_table(spec: mujoco.MjSpec, z: float = 0.0) -> mujoco.MjsGeom:
+    """Add the table, a checkered plane at height `z`; its geom."""
+    import mujoco
 
-    return f"""<mujoco model="cageloop">
-<compiler angle="radian" autolimits="true"/>
-<option timestep="{TIMESTEP}" cone="elliptic" impratio="10" integrator="implicitfast"/>
-<default><geom solref="{SOLREF}" solimp="{SOLIMP}"/></default>
-<visual><global offwidth="1280" offheight="960"/><quality shadowsize="2048"/></visual>
-<asset>
-<texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.7 0.7 0.68" width="256" height="256"/>
-<material name="grid" texture="grid" texrepeat="8 8"/>
-{assets}
-</asset>
-<worldbody>
-<light pos="0.4 -0.4 1.2" dir="-0.3 0.3 -1" diffuse="0.8 0.8 0.8" castshadow="true"/>
-<light pos="-0.5 0.5 1.0" dir="0.4 -0.4 -1" diffuse="0.3 0.3 0.3" castshadow="false"/>
-<geom name="table" type="plane" size="1 1 0.01" pos="0 0 {table_z:.9g}" material="grid" {TABLE_BITS} condim="3" friction="{TABLE_FRICTION} 0.005 0.0001"/>
-{body}
-{hand_part}
-{extra_world}
-</worldbody>
-{actuators}
-</mujoco>
-"""
+    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                     rgb1=[0.82, 0.82, 0.8], rgb2=[0.7, 0.7, 0.68], width=256, height=256)
+    material = spec.add_material(name="grid", texrepeat=[8, 8])
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+    return spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1, 1, 0.01],
+                                   pos=[0, 0, z], material="grid", contype=TABLE_BITS[0],
+                                   conaffinity=TABLE_BITS[1], condim=3, friction=[TABLE_FRICTION, 0.005, 0.0001])
+
+
+def scene_spec(obj: ObjectBody, object_pos, object_quat, hand: Gripper | None = None, hand_pos=None,
+               hand_rot=None, table_z: float = 0.0, fixture: bool = False) -> mujoco.MjSpec:
+    """The whole scene as an editable spec: table plane at `table_z`, the
+    object, and the hand with its servos when given; `fixture`: the object
+    is welded in place (equality 0) until the simulator releases it
+    (``data.eq_active[0] = 0``). More bodies or geoms can be added to the
+    spec before it compiles; ``scene_spec(...).to_xml()`` is its MJCF."""
+    import mujoco
+
+    spec = mujoco.MjSpec()
+    spec.modelname = "cageloop"
+    spec.compiler.degree = False  # angles in radians
+    spec.compiler.autolimits = True
+    spec.option.timestep = TIMESTEP
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.default.geom.solref = SOLREF  # every geom added below takes these
+    spec.default.geom.solimp[:3] = SOLIMP  # width and power keep MuJoCo's defaults
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = 1280, 960
+    spec.visual.quality.shadowsize = 2048
+    spec.worldbody.add_light(pos=[0.4, -0.4, 1.2], dir=[-0.3, 0.3, -1], diffuse=[0.8, 0.8, 0.8], castshadow=True)
+    spec.worldbody.add_light(pos=[-0.5, 0.5, 1.0], dir=[0.4, -0.4, -1], diffuse=[0.3, 0.3, 0.3], castshadow=False)
+    add_table(spec, table_z)
+    add_object(spec, obj, object_pos, object_quat)
+    if hand is not None:
+        add_hand(spec, hand, hand_pos, hand_rot)
+        add_hand_actuators(spec, hand)
+    if fixture:  # the object welded to the world at its pose in qpos0
+        weld = spec.add_equality(name="fixture", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                                 name1="object", solref=[0.01, 1])
+        data = np.zeros(len(weld.data))  # anchor 0, relative pose 0 (taken from qpos0)
+        data[10] = 1.0                   # torque scale (an equality's default data are a connect's)
+        weld.data = data
+    return spec
+
+
+def scene_model(obj: ObjectBody, object_pos, object_quat, hand: Gripper | None = None, hand_pos=None,
+                hand_rot=None, table_z: float = 0.0, fixture: bool = False) -> mujoco.MjModel:
+    """:func:`scene_spec`, compiled."""
+    return scene_spec(obj, object_pos, object_quat, hand, hand_pos, hand_rot, table_z, fixture).compile()
