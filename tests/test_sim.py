@@ -20,7 +20,7 @@ from cageloop import sim  # noqa: E402
 from cageloop.decompose import Decomposition, mug_hole_probe, probe_points  # noqa: E402
 from cageloop.errors import CageloopInputError  # noqa: E402
 from cageloop.gripper import HandModel, load_gripper  # noqa: E402
-from cageloop.sim_scene import ObjectBody, scene_model  # noqa: E402
+from cageloop.sim_scene import ObjectBody, scene_model, scene_spec  # noqa: E402
 
 HAND = load_gripper("bh8-282")
 
@@ -59,6 +59,28 @@ def test_mjcf_kinematics_match_finger_points():
             got = np.array([data.site(f"{f.name}_j0").xpos, data.site(f"{f.name}_j1").xpos,
                             data.site(f"{f.name}_tip").xpos])
             np.testing.assert_allclose(got, want, atol=1e-9)
+
+
+def test_scene_spec_composes_and_the_fixture_holds_the_object_in_the_air():
+    """A box 0.3 m above the table: welded by the fixture it stays put; with
+    the weld released it falls onto a geom added to the spec after
+    scene_spec built it; the spec's MJCF dump loads as the same scene."""
+    import mujoco
+    import trimesh
+
+    box = trimesh.creation.box([0.05] * 3)
+    body = ObjectBody([(box.vertices, box.faces)], 0.1, np.zeros(3), np.eye(3) * 1e-4)
+    spec = scene_spec(body, [0, 0, 0.3], [1, 0, 0, 0], HAND, np.array([0.5, 0, 0.3]), np.eye(3), fixture=True)
+    spec.worldbody.add_geom(name="shelf", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1, 0.1, 0.01], pos=[0, 0, 0.15])
+    model = spec.compile()
+    dump = mujoco.MjModel.from_xml_string(spec.to_xml())
+    assert (dump.nbody, dump.ngeom, dump.njnt, dump.nu, dump.neq) == (model.nbody, model.ngeom, model.njnt, model.nu, 1)
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data, nstep=250)
+    assert abs(data.body("object").xpos[2] - 0.3) < 1e-3
+    data.eq_active[0] = 0
+    mujoco.mj_step(model, data, nstep=500)
+    assert abs(data.body("object").xpos[2] - (0.16 + 0.025)) < 2e-3  # resting on the shelf
 
 
 def test_mug_decomposition_keeps_the_handle_hole_open(mug):
