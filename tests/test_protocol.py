@@ -91,3 +91,104 @@ def test_bad_protocol_options_end_with_one_line(args, words, tmp_path):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], run.stderr
     assert not out.exists()
+
+
+# ---------------------------------------------------------------- in MuJoCo
+
+@pytest.fixture(scope="module")
+def box():
+    pytest.importorskip("mujoco", reason="MuJoCo is not installed")
+    pytest.importorskip("coacd", reason="CoACD is not installed")
+    import trimesh
+
+    from cageloop import sim
+
+    return sim.prepare_object(trimesh.creation.box([0.04, 0.06, 0.20]), up="z", mass=0.2)  # taller than the fingers reach
+
+
+def _topdown_trial(box, protocol):
+    from cageloop import sim
+    from cageloop.gripper import load_gripper
+
+    hand = load_gripper("bh8-282")
+    cand = sim.topdown_candidate(box, hand)
+    trial = sim.Trial(box, hand, np.eye(4), cand, protocol=protocol)
+    return trial, trial.run()
+
+
+@pytest.mark.parametrize("mu", [1.0, 0.2])
+def test_the_hand_s_contacts_use_the_protocol_s_friction(box, mu):
+    trial, (ok, why, *_rest) = _topdown_trial(box, SimProtocol(friction=mu))
+    hand = trial.hand_geoms
+    pairs = [c for c in trial.data.contact[:trial.data.ncon] if {int(c.geom1), int(c.geom2)} & hand]
+    assert pairs, why
+    assert all(c.friction[0] == pytest.approx(mu) for c in pairs)
+
+
+def test_a_shaking_trial_moves_and_turns_the_wrist_and_ends_still(box):
+    from cageloop import sim
+
+    protocol = SimProtocol(shake=SHAKE)
+    trial, _ = _topdown_trial(box, protocol)
+    assert trial.model.joint("arm_turn").id >= 0
+    seen = {"x": [], "turn": []}
+    original = trial.step
+
+    def watching(seconds, control=None, watch=False):
+        def spy(s):
+            control(s)
+            seen["x"].append(float(trial.data.ctrl[trial.act["arm_x"]]))
+            seen["turn"].append(float(trial.data.ctrl[trial.act["arm_turn"]]))
+        original(seconds, spy if control is not None else None, watch)
+
+    trial.step = watching
+    trial.shake(np.zeros(3), SHAKE)
+    assert max(seen["x"]) == pytest.approx(SHAKE.amplitude, rel=0.01)
+    assert min(seen["x"]) == pytest.approx(-SHAKE.amplitude, rel=0.01)
+    assert max(seen["turn"]) == pytest.approx(SHAKE.angle, rel=0.01)
+    assert trial.data.ctrl[trial.act["arm_turn"]] == 0.0
+    plain = sim.Trial(box, trial.hand, np.eye(4), trial.grasp, protocol=SimProtocol())
+    with pytest.raises(KeyError):
+        plain.model.joint("arm_turn")
+
+
+def test_held_finger_joints_give_way_only_past_the_profile_s_holding_torque(box):
+    trial, (ok, why, *_rest) = _topdown_trial(box, SimProtocol())
+    hold = trial.hand.actuation.holding_torque
+    assert hold is not None
+    for f in trial.hand.finger_layout:
+        for k in range(len(trial.hand.links)):
+            i = trial.act[f"{f.name}_j{k}"]
+            assert list(trial.model.actuator_forcerange[i]) == pytest.approx([-hold[k], hold[k]])
+    assert ok, why
+
+
+def test_the_result_states_the_protocol_mass_and_interval(tmp_path):
+    pytest.importorskip("mujoco", reason="MuJoCo is not installed")
+    pytest.importorskip("coacd", reason="CoACD is not installed")
+    import json
+
+    out = tmp_path / "sim.json"
+    run = subprocess.run([sys.executable, "-m", "cageloop", "simulate", "mug", "--method", "topdown", "--trials", "4",
+                          "--perception", "1", "--friction", "0.5", "--shake", "--jobs", "2", "--quiet",
+                          "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    doc = json.loads(out.read_text())
+    proto = doc["settings"]["protocol"]
+    assert proto["levels"] == {"perception": 1, "friction": 1, "shake": True}
+    assert proto["perception"]["position"] == 0.005 and proto["friction"] == 0.5
+    assert doc["object"]["mass"] > 0
+    lo, hi = wilson_interval(doc["successes"], len(doc["trials"]))
+    assert doc["success_interval"] == [pytest.approx(lo, abs=1e-6), pytest.approx(hi, abs=1e-6)]
+    serial = subprocess.run([sys.executable, "-m", "cageloop", "simulate", "mug", "--method", "topdown", "--trials",
+                             "4", "--perception", "1", "--friction", "0.5", "--shake", "--quiet"],
+                            capture_output=True, text=True, timeout=600)
+    strip = lambda d: [{k: v for k, v in t.items() if k != "wall_seconds"} for t in d["trials"]]
+    assert strip(json.loads(serial.stdout)) == strip(doc)  # 2 processes give the trials of 1
+
+
+def test_a_friction_grasp_that_holds_at_mu_1_drops_the_box_when_slippery(box):
+    _, (held, why, *_rest) = _topdown_trial(box, SimProtocol(friction=1.0))
+    assert held, why
+    _, (held, why, *_rest) = _topdown_trial(box, SimProtocol(friction=0.02))
+    assert not held and why in ("dropped during lift", "slipped in the hand")

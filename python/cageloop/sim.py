@@ -118,6 +118,8 @@ APPROACH_FORCE = 25.0    # N: the hand pressing harder on a fixture-held object 
 #                          clearance tolerance for the open hand)
 TABLE_MARGIN = 0.002     # m: hand samples below table + margin hit the table
 FLAT_RATIO = 1.0 / 3.0   # an object lower than this fraction of its widest horizontal extent lies flat
+SHAKE_TURN = (0.0, 1.0, 0.0)  # world axis the wrist turns about while shaking (it moves along x)
+HOLD_GAIN = 10.0         # a held joint's stiffness over its servo's: gearing that does not backdrive
 
 
 @dataclass
@@ -532,7 +534,8 @@ class Trial:
         start[:3, 3] += APPROACH * grasp.pose[:3, 0]
         self.start = start
         self.model = scene_model(obj.body, object_pose[:3, 3], rotation_to_quat(object_pose[:3, :3]), hand,
-                                 start[:3, 3], start[:3, :3], fixture=obj.stand is not None)
+                                 start[:3, 3], start[:3, :3], fixture=obj.stand is not None,
+                                 friction=protocol.friction, turn_axis=None if protocol.shake is None else SHAKE_TURN)
         self.model.opt.timestep = protocol.timestep
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -558,6 +561,10 @@ class Trial:
     def set_wrist(self, offset: np.ndarray) -> None:
         for i, name in enumerate("xyz"):
             self.data.ctrl[self.act[f"arm_{name}"]] = offset[i]
+
+    def set_turn(self, angle: float) -> None:
+        """The wrist's turn about :data:`SHAKE_TURN`, radians (shaking protocols only)."""
+        self.data.ctrl[self.act["arm_turn"]] = angle
 
     def set_hand(self, pose: HandPose) -> None:
         for f, ang in zip(self.hand.finger_layout, pose.fingers):
@@ -717,8 +724,10 @@ class Trial:
         def control(s):
             phase = math.sin(2 * math.pi * periods * s)
             self.set_wrist(offset + np.array([shake.amplitude * phase, 0.0, 0.0]))
+            self.set_turn(shake.angle * phase)
         self.step(seconds, control)
         self.set_wrist(offset)
+        self.set_turn(0.0)
 
     def close_planned(self, pre: HandPose, wrapped: HandPose, seconds: float = 1.0) -> None:
         """Every joint linearly from the pre-grasp to the planned wrapped
@@ -770,6 +779,25 @@ class Trial:
         # keep squeezing: every joint commanded `squeeze` past where it stopped
         for f in fingers:
             self.set_finger(f, [a + squeeze for a in self.finger_angles(f)])
+        if g.actuation.holding_torque is not None:
+            self.hold_fingers()
+
+    def hold_fingers(self) -> None:
+        """Stopped finger joints of a hand whose drives do not backdrive:
+        each keeps pressing with its motor torque and gives way only past
+        ``actuation.holding_torque`` (the gearing holds, not the motor), as
+        a stiff servo (:data:`HOLD_GAIN` × its gain) preloaded by the motor
+        torque."""
+        act = self.hand.actuation
+        m = self.model
+        for f in self.hand.finger_layout:
+            for k, angle in enumerate(self.finger_angles(f)):
+                i = self.act[f"{f.name}_j{k}"]
+                motor = act.proximal_torque if k == 0 else act.distal_torque
+                kp = float(m.actuator_gainprm[i, 0]) * HOLD_GAIN
+                m.actuator_gainprm[i, 0], m.actuator_biasprm[i, 1] = kp, -kp
+                m.actuator_forcerange[i] = [-act.holding_torque[min(k, 1)], act.holding_torque[min(k, 1)]]
+                self.data.ctrl[i] = math.radians(angle) + motor / kp
 
 
 def make_renderer(model, width: int, height: int):

@@ -31,14 +31,16 @@ sin θ·(−1, 0, 0), as in ``HandModel.finger_points``. Each link is a capsule
 of ``finger_radius``; sites ``<F>_j<k>`` mark the joints and ``<F>_tip``
 the fingertip.
 
-Actuators: position servos on every finger joint with torque limits of a
-BH8-282 (proximal 1.5 N·m, distal 0.8 N·m: about 12–15 N at the fingertip),
-one servo per spreading finger (driven with the same command: the BH8's
-single spread motor), and the arm's three slide servos (200 N). Contacts:
-the hand does not collide with itself; finger and palm geoms have
-``condim=4`` (torsional friction) and friction 1.0 (rubber pads); the
-object's parts friction 0.8, the table 0.6 (MuJoCo takes the larger value
-of a pair); every geom has ``solref`` :data:`SOLREF` and ``solimp``
+Actuators: position servos on every finger joint with the motor torque
+limits of the profile's ``[actuation]`` (BH8-282: proximal 1.5 N·m, distal
+0.8 N·m, about 12–15 N at the fingertip), one servo per spreading finger
+(driven with the same command: the BH8's single spread motor), the arm's
+three slide servos (200 N) and, for a shaking protocol, a turn servo
+(``arm_turn``). Contacts: the hand does not collide with itself; finger and
+palm geoms have ``condim=4`` (torsional friction), priority 1 and the
+protocol's friction (1.0 by default: rubber pads), so a hand contact uses
+the hand's value; the object's parts friction 0.8 and the table 0.6 meet
+with MuJoCo's larger-of-the-pair rule; every geom has ``solref`` :data:`SOLREF` and ``solimp``
 :data:`SOLIMP`. Options: timestep :data:`TIMESTEP` (0.002 s), elliptic
 friction cones, ``impratio`` 10, the ``implicitfast`` integrator.
 """
@@ -57,13 +59,10 @@ if TYPE_CHECKING:
     import mujoco
 
 TIMESTEP = 0.002
-HAND_MASS = 1.2          # kg, BH8-282 (palm + fingers)
 LINK_MASS = 0.06         # kg per finger link
-PROXIMAL_TORQUE = 1.5    # N·m
-DISTAL_TORQUE = 0.8      # N·m
-SPREAD_TORQUE = 2.0      # N·m
 PROXIMAL_KP, DISTAL_KP, SPREAD_KP = 8.0, 5.0, 10.0   # N·m/rad
 ARM_KP, ARM_KV, ARM_FORCE = 4000.0, 150.0, 200.0      # N/m, N·s/m, N
+TURN_KP, TURN_KV, TURN_TORQUE = 400.0, 20.0, 60.0     # N·m/rad, N·m·s/rad, N·m: the wrist's turn servo
 FINGER_FRICTION, OBJECT_FRICTION, TABLE_FRICTION = 1.0, 0.8, 0.6
 SOLREF = (0.005, 1.0)
 SOLIMP = (0.95, 0.99, 0.001)
@@ -125,19 +124,27 @@ def spread_sense(finger) -> float:
 # The builders import mujoco when called: cageloop.sim imports it first, after
 # choosing the off-screen GL backend (MUJOCO_GL), which mujoco reads on import.
 
-def add_hand(spec: mujoco.MjSpec, g: Gripper, pos, rot) -> mujoco.MjsBody:
+def add_hand(spec: mujoco.MjSpec, g: Gripper, pos, rot, friction: float = FINGER_FRICTION,
+             turn_axis=None) -> mujoco.MjsBody:
     """Add the hand body at world position `pos` with rotation `rot` (hand
-    frame → world), its slide joints along the world axes; the hand body."""
+    frame → world), its slide joints along the world axes and, with a world
+    `turn_axis` (3,), a hinge ``arm_turn`` about it through the palm face's
+    centre; the hand body. Its geoms have friction coefficient `friction`
+    and priority 1, so their contacts with the object and the table use
+    that value whatever the other geom's."""
     import mujoco
 
     link_mass = LINK_MASS
-    palm_mass = max(0.2, HAND_MASS - link_mass * len(g.links) * len(g.finger_layout))
-    contact = dict(contype=HAND_BITS[0], conaffinity=HAND_BITS[1], condim=4,
-                   friction=[FINGER_FRICTION, 0.02, 0.001])
+    palm_mass = max(0.2, g.actuation.hand_mass - link_mass * len(g.links) * len(g.finger_layout))
+    contact = dict(contype=HAND_BITS[0], conaffinity=HAND_BITS[1], condim=4, priority=1,
+                   friction=[friction, 0.02, 0.001])
     axes = np.asarray(rot, float)  # row i = world axis i in the hand frame (R^T e_i)
     hand = spec.worldbody.add_body(name="hand", pos=np.asarray(pos, float), quat=rotation_to_quat(axes), gravcomp=1)
     for name, axis in zip("xyz", axes):
         hand.add_joint(name=f"arm_{name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis, damping=5)
+    if turn_axis is not None:
+        hand.add_joint(name="arm_turn", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axes @ np.asarray(turn_axis, float),
+                       damping=1)
     hand.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_CYLINDER, fromto=[0, 0, 0, g.palm_thickness, 0, 0],
                   size=[g.palm_radius, 0, 0], mass=palm_mass, rgba=[0.35, 0.35, 0.4, 1], **contact)
     hand.add_site(name="palm_site", pos=[0, 0, 0]).size[0] = 0.004
@@ -167,9 +174,10 @@ def add_hand(spec: mujoco.MjSpec, g: Gripper, pos, rot) -> mujoco.MjsBody:
     return hand
 
 
-def add_hand_actuators(spec: mujoco.MjSpec, g: Gripper) -> list:
+def add_hand_actuators(spec: mujoco.MjSpec, g: Gripper, turn: bool = False) -> list:
     """Add the position servos of the hand added by :func:`add_hand`: the
-    arm's three slides, then per finger its spread and its joints; the
+    arm's three slides (and its turn, with `turn`), then per finger its
+    spread and its joints, with the motor torques of ``g.actuation``; the
     actuators, in this order."""
     import mujoco
 
@@ -179,12 +187,15 @@ def add_hand_actuators(spec: mujoco.MjSpec, g: Gripper) -> list:
         act.set_to_position(kp=kp, kv=kv)
         return act
 
+    act = g.actuation
     out = [servo(f"arm_{name}", ARM_KP, ARM_KV, ARM_FORCE) for name in "xyz"]
+    if turn:
+        out.append(servo("arm_turn", TURN_KP, TURN_KV, TURN_TORQUE))
     for finger in g.finger_layout:
         if finger.spreads:
-            out.append(servo(f"{finger.name}_spread", SPREAD_KP, 0.3, SPREAD_TORQUE))
+            out.append(servo(f"{finger.name}_spread", SPREAD_KP, 0.3, act.spread_torque))
         for k in range(len(g.links)):
-            kp, tau = (PROXIMAL_KP, PROXIMAL_TORQUE) if k == 0 else (DISTAL_KP, DISTAL_TORQUE)
+            kp, tau = (PROXIMAL_KP, act.proximal_torque) if k == 0 else (DISTAL_KP, act.distal_torque)
             out.append(servo(f"{finger.name}_j{k}", kp, 0.05, tau))
     return out
 
@@ -224,9 +235,12 @@ def add_table(spec: mujoco.MjSpec, z: float = 0.0) -> mujoco.MjsGeom:
 
 
 def scene_spec(obj: ObjectBody, object_pos, object_quat, hand: Gripper | None = None, hand_pos=None,
-               hand_rot=None, table_z: float = 0.0, fixture: bool = False) -> mujoco.MjSpec:
+               hand_rot=None, table_z: float = 0.0, fixture: bool = False, friction: float = FINGER_FRICTION,
+               turn_axis=None) -> mujoco.MjSpec:
     """The whole scene as an editable spec: table plane at `table_z`, the
-    object, and the hand with its servos when given; `fixture`: the object
+    object, and the hand with its servos when given (its geoms' `friction`,
+    and a wrist hinge about the world `turn_axis` when given:
+    :func:`add_hand`); `fixture`: the object
     is welded in place (equality 0) until the simulator releases it
     (``data.eq_active[0] = 0``). More bodies or geoms can be added to the
     spec before it compiles; ``scene_spec(...).to_xml()`` is its MJCF."""
@@ -249,8 +263,8 @@ def scene_spec(obj: ObjectBody, object_pos, object_quat, hand: Gripper | None = 
     add_table(spec, table_z)
     add_object(spec, obj, object_pos, object_quat)
     if hand is not None:
-        add_hand(spec, hand, hand_pos, hand_rot)
-        add_hand_actuators(spec, hand)
+        add_hand(spec, hand, hand_pos, hand_rot, friction, turn_axis)
+        add_hand_actuators(spec, hand, turn_axis is not None)
     if fixture:  # the object welded to the world at its pose in qpos0
         weld = spec.add_equality(name="fixture", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
                                  name1="object", solref=[0.01, 1])
@@ -261,6 +275,8 @@ def scene_spec(obj: ObjectBody, object_pos, object_quat, hand: Gripper | None = 
 
 
 def scene_model(obj: ObjectBody, object_pos, object_quat, hand: Gripper | None = None, hand_pos=None,
-                hand_rot=None, table_z: float = 0.0, fixture: bool = False) -> mujoco.MjModel:
+                hand_rot=None, table_z: float = 0.0, fixture: bool = False, friction: float = FINGER_FRICTION,
+                turn_axis=None) -> mujoco.MjModel:
     """:func:`scene_spec`, compiled."""
-    return scene_spec(obj, object_pos, object_quat, hand, hand_pos, hand_rot, table_z, fixture).compile()
+    return scene_spec(obj, object_pos, object_quat, hand, hand_pos, hand_rot, table_z, fixture, friction,
+                      turn_axis).compile()
