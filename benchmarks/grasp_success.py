@@ -160,7 +160,7 @@ def run(names, trials, seed, methods, noise=NOISE_LEVEL, clearance=None):
 
 
 def table(rows, methods, trials, noise=NOISE_LEVEL, clearance=None) -> str:
-    head = {"cageloop": "cageloop", "surface": "surface loops", "topdown": "top-down",
+    head = {"cageloop": "cageloop", "surface": "surface loops", "topdown": "top-down", "antipodal": "antipodal",
             SCAN_METHOD: "cageloop from a 2-view scan", NOISE_METHOD: f"cageloop from a cloud, noise {noise:g}"}
     timed = "cageloop" in methods  # the timing columns are those of cageloop on the mesh
     lines = [f"Grasp success over {trials} trials per object and method (MuJoCo, BH8-282 model)", "",

@@ -146,8 +146,9 @@ def add_simulate_command(sub) -> None:
     p = sub.add_parser("simulate", help="grasp and lift the object in MuJoCo, trials with the object turned")
     p.add_argument("input", help="mesh file or a bundled shape: torus, sphere, mug")
     p.add_argument("--plan", help="a 'cageloop plan' JSON for INPUT (same --size) to execute instead of planning")
-    p.add_argument("--method", default="cageloop", choices=["cageloop", "surface", "topdown"],
-                   help="cageloop loops (default), surface-shell loops, or a top-down power grasp")
+    p.add_argument("--method", default="cageloop", choices=["cageloop", "surface", "topdown", "antipodal"],
+                   help="cageloop loops (default), surface-shell loops, a top-down power grasp, or an antipodal "
+                        "friction grasp")
     p.add_argument("--trials", type=int, default=10, help="trials, the object turned each time (default 10)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the turns and shifts (default 0)")
     p.add_argument("--size", type=float, metavar="M",

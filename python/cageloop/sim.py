@@ -108,7 +108,8 @@ from .protocol import SimProtocol, wilson_interval  # noqa: E402
 from .sim_scene import ObjectBody, quat_to_rotation, rotation_to_quat, scene_model, scene_spec, TIMESTEP  # noqa: E402
 
 SCHEMA = "cageloop.sim/1"
-METHODS = ("cageloop", "surface", "topdown")
+METHODS = ("cageloop", "surface", "topdown", "antipodal")
+ANTIPODAL_FRICTION = 0.5  # μ the antipodal planner assumes: it does not know the protocol's
 DENSITY = 600.0          # kg/m³ (wood, filled plastic): the object's default density
 APPROACH_MOVE = 0.005    # m: the object pushed farther on approach is a collision
 APPROACH_TURN = 5.0      # degrees
@@ -546,6 +547,7 @@ class Trial:
         self.act = {m.actuator(i).name: i for i in range(m.nu)}
         self.joints = {f.name: [m.joint(f"{f.name}_j{k}") for k in range(len(hand.links))] for f in hand.finger_layout}
         self.frames = frames
+        self.held = set()  # (finger name, joint index) held by the gearing
         self.renderer = None
         self.frame_count = 0
         self.frame_size = frame_size
@@ -572,10 +574,17 @@ class Trial:
             if f.spreads:
                 self.data.ctrl[self.act[f"{f.name}_spread"]] = math.radians(pose.spread) / 2
 
+    def set_joint(self, finger, k: int, angle: float) -> None:
+        """Command one finger joint (degrees, clipped to its limits) unless
+        it is held (:meth:`hold_joint`)."""
+        if (finger.name, k) in self.held:
+            return
+        lo, hi = self.hand.proximal_limits if k == 0 else self.hand.distal_limits
+        self.data.ctrl[self.act[f"{finger.name}_j{k}"]] = math.radians(float(np.clip(angle, lo, hi)))
+
     def set_finger(self, finger, angles) -> None:
         for k, a in enumerate(angles):
-            lo, hi = self.hand.proximal_limits if k == 0 else self.hand.distal_limits
-            self.data.ctrl[self.act[f"{finger.name}_j{k}"]] = math.radians(float(np.clip(a, lo, hi)))
+            self.set_joint(finger, k, a)
 
     def wrist_offset(self) -> np.ndarray:
         return np.array([self.data.joint(f"arm_{n}").qpos[0] for n in "xyz"])
@@ -768,36 +777,48 @@ class Trial:
                     actual = self.finger_angles(f)[0]
                     if self.link_touches(f, 0) or cmd_p - actual > 8.0 or cmd_p >= phi:
                         state[name] = (actual, self.finger_angles(f)[1], travel)
+                        if holds:  # the TorqueSwitch: the stopped proximal link is held by its gearing
+                            self.hold_joint(f, 0)
                 if state[name] is None:
                     coupled = g.distal_coupling * max(0.0, cmd_p - max(90.0, p0))
                     self.set_finger(f, [cmd_p, d0 + coupled])
                 else:
                     p_stop, d_stop, t_stop = state[name]
-                    self.set_finger(f, [p_stop + squeeze, min(dhi, d_stop + (travel - t_stop))])
+                    distal = min(dhi, d_stop + (travel - t_stop))
+                    if holds:
+                        self.set_joint(f, 1, distal)
+                    else:
+                        self.set_finger(f, [p_stop + squeeze, distal])
         squeeze = math.degrees(self.protocol.squeeze)
+        holds = g.actuation.holding_torque is not None
         self.step(seconds, control)
         # keep squeezing: every joint commanded `squeeze` past where it stopped
         for f in fingers:
             self.set_finger(f, [a + squeeze for a in self.finger_angles(f)])
-        if g.actuation.holding_torque is not None:
-            self.hold_fingers()
+        if holds:
+            for f in fingers:
+                for k in range(len(g.links)):
+                    self.hold_joint(f, k)
 
-    def hold_fingers(self) -> None:
-        """Stopped finger joints of a hand whose drives do not backdrive:
-        each keeps pressing with its motor torque and gives way only past
+    def hold_joint(self, finger, k: int) -> None:
+        """A stopped joint of a hand whose finger drives do not backdrive: it
+        keeps pressing with its motor torque and gives way only past
         ``actuation.holding_torque`` (the gearing holds, not the motor), as
         a stiff servo (:data:`HOLD_GAIN` × its gain) preloaded by the motor
-        torque."""
+        torque. Once per joint and trial."""
+        if (finger.name, k) in self.held:
+            return
+        self.held.add((finger.name, k))
         act = self.hand.actuation
         m = self.model
-        for f in self.hand.finger_layout:
-            for k, angle in enumerate(self.finger_angles(f)):
-                i = self.act[f"{f.name}_j{k}"]
-                motor = act.proximal_torque if k == 0 else act.distal_torque
-                kp = float(m.actuator_gainprm[i, 0]) * HOLD_GAIN
-                m.actuator_gainprm[i, 0], m.actuator_biasprm[i, 1] = kp, -kp
-                m.actuator_forcerange[i] = [-act.holding_torque[min(k, 1)], act.holding_torque[min(k, 1)]]
-                self.data.ctrl[i] = math.radians(angle) + motor / kp
+        i = self.act[f"{finger.name}_j{k}"]
+        angle = self.finger_angles(finger)[k]
+        motor = act.proximal_torque if k == 0 else act.distal_torque
+        kp = float(m.actuator_gainprm[i, 0]) * HOLD_GAIN
+        m.actuator_gainprm[i, 0], m.actuator_biasprm[i, 1] = kp, -kp
+        hold = act.holding_torque[min(k, 1)]
+        m.actuator_forcerange[i] = [-hold, hold]
+        self.data.ctrl[i] = math.radians(angle) + motor / kp
 
 
 def make_renderer(model, width: int, height: int):
@@ -936,6 +957,10 @@ def plan_candidates(obj: SimObject, hand: Gripper, method: str, seed: int = 0, p
     (JSON, input frame) or by planning the resting object."""
     if method == "topdown":
         return [topdown_candidate(obj, hand)]
+    if method == "antipodal":
+        from .antipodal import antipodal_grasps
+
+        return antipodal_grasps(obj.mesh, hand, friction=ANTIPODAL_FRICTION, seed=seed, table=0.0)
     if plan_doc is not None:
         check_plan_object(plan_doc, obj)
         in_file = plan_doc.get("frame", "world") == "file"
@@ -982,9 +1007,11 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
     ----------
     source : str, path or trimesh.Trimesh
         The object (as for :func:`cageloop.plan`).
-    method : {"cageloop", "surface", "topdown"}
-        The planner: cageloop's loops, the surface-shell loop baseline, or
-        the top-down power grasp at the centre of mass.
+    method : {"cageloop", "surface", "topdown", "antipodal"}
+        The planner: cageloop's loops, the surface-shell loop baseline, the
+        top-down power grasp at the centre of mass, or the antipodal
+        friction grasp (:mod:`cageloop.antipodal`, planned for μ =
+        :data:`ANTIPODAL_FRICTION`).
     trials : int
         Trials, the object turned by a new angle each time.
     seed : int
@@ -1052,7 +1079,7 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
     model = HandModel(hand)
     cand, reason = (choose(model, obj, candidates, allow_infeasible or method == "surface") if candidates
                     else (None, "the planner found no grasp"))
-    if cand is not None and cand.points is not None:
+    if cand is not None and cand.points is not None and method in ("cageloop", "surface"):
         from .decompose import Decomposition
 
         inside = Decomposition(obj.body.parts).contains(cand.points, margin=-0.5 * hand.finger_radius)
