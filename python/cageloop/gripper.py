@@ -19,7 +19,17 @@ plane pointing away from the palm centre along ±y (fully open, the
 pre-grasp of §V-B in which the spread hand moves to o); 90 = straight out of
 the palm towards the object (−x); beyond 90 the finger curls behind the
 object. Distal flexion is relative to the proximal link. Spread turns the
-flexion plane of the spreading fingers about the x axis, in opposite senses.
+flexion plane of the spreading fingers about the x axis, in opposite senses,
+each by half the spread.
+
+A profile's optional ``[joints]`` table names these joints as the hand's own
+controller does (its URDF joint names), for the plan's
+``sensor_msgs/JointState``-shaped targets (:meth:`Gripper.joint_state`): keys
+``spread``, ``<finger>_proximal``, ``<finger>_distal``; a value is the name,
+or a table ``{name, sign, scale, offset}`` for a joint whose zero or sense
+differs: angle (radians) = sign × scale × radians(cageloop's degrees) +
+offset. Its optional ``tcp_offset`` [x, y, z] (metres, hand frame) places the
+tool centre point whose pose the plan reports (:mod:`cageloop.ros`).
 """
 
 from __future__ import annotations
@@ -74,6 +84,107 @@ class Actuation:
     source: str = "cageloop's defaults: motor torques of a hand of the BH8-282's size"
 
 
+@dataclass(frozen=True)
+class Joint:
+    """One of cageloop's joints (``key``: ``spread``, ``F1_proximal``,
+    ``F1_distal``, …) under the hand's own ``name``, and how its angle maps:
+    radians = sign × scale × radians(cageloop's degrees) + offset."""
+
+    key: str
+    name: str
+    sign: int = 1
+    scale: float = 1.0
+    offset: float = 0.0
+
+    def position(self, degrees: float) -> float:
+        """The hand's angle (radians) for cageloop's angle `degrees`."""
+        return self.sign * self.scale * math.radians(float(degrees)) + self.offset
+
+    def to_dict(self) -> dict:
+        return {"joint": self.key, "name": self.name, "sign": self.sign, "scale": self.scale, "offset": self.offset}
+
+
+JOINT_FIELDS = ("name", "sign", "scale", "offset")
+#: Farthest the tool centre point may lie from the hand frame's origin, metres:
+#: a profile's tcp_offset beyond it is taken for another unit.
+MAX_TCP_OFFSET = 1.0
+
+
+def joint_keys(layout) -> list:
+    """cageloop's joints of a finger layout, in the order of the joint
+    targets: ``spread`` (when a finger spreads), then each finger's
+    ``<name>_proximal`` and ``<name>_distal``."""
+    keys = ["spread"] if any(f.spreads for f in layout) else []
+    for f in layout:
+        keys += [f"{f.name}_proximal", f"{f.name}_distal"]
+    return keys
+
+
+def make_joints(data, layout) -> tuple:
+    """Validated :class:`Joint` for every joint of `layout` from a profile's
+    ``[joints]`` table (None or {}: every joint under its cageloop key,
+    sign 1, scale 1, offset 0)."""
+    if isinstance(data, (list, tuple)) and data and all(isinstance(j, Joint) for j in data):
+        return tuple(data)  # a Gripper's own joints (with_overrides)
+    if data is not None and not isinstance(data, dict) and data != ():
+        raise CageloopInputError("joints must be a table: cageloop joint = \"hand's joint name\" "
+                                 "or {name, sign, scale, offset}")
+    data = data if isinstance(data, dict) else {}
+    keys = joint_keys(layout)
+    unknown = [k for k in data if k not in keys]
+    if unknown:
+        raise CageloopInputError(f"unknown [joints] key(s) {', '.join(map(str, unknown))}: this hand's joints are "
+                                 f"{', '.join(keys)}")
+    out = [_joint(key, data.get(key)) for key in keys]
+    names = [j.name for j in out]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise CageloopInputError(f"[joints] names {', '.join(twice)} for more than one joint")
+    return tuple(out)
+
+
+def _joint(key: str, value) -> Joint:
+    if value is None:
+        return Joint(key, key)
+    if isinstance(value, str):
+        value = {"name": value}
+    if not isinstance(value, dict):
+        raise CageloopInputError(f"[joints] {key} must be a joint name or a table {{name, sign, scale, offset}}, "
+                                 f"got {value!r}")
+    unknown = sorted(set(value) - set(JOINT_FIELDS))
+    if unknown:
+        raise CageloopInputError(f"unknown [joints] {key} field(s) {', '.join(unknown)}: "
+                                 f"expected {', '.join(JOINT_FIELDS)}")
+    name = value.get("name", key)
+    if not isinstance(name, str) or not name.strip() or name != name.strip():
+        raise CageloopInputError(f"[joints] {key}: name must be a joint name without surrounding spaces, got {name!r}")
+    sign = value.get("sign", 1)
+    if isinstance(sign, bool) or sign not in (1, -1):
+        raise CageloopInputError(f"[joints] {key}: sign must be 1 or -1, got {sign!r}")
+    scale = value.get("scale", 1.0)
+    if not (is_finite_number(scale) and scale > 0):
+        raise CageloopInputError(f"[joints] {key}: scale must be a positive number, got {scale!r}")
+    offset = value.get("offset", 0.0)
+    if not is_finite_number(offset):
+        raise CageloopInputError(f"[joints] {key}: offset must be a finite number of radians, got {offset!r}")
+    return Joint(key, name, int(sign), float(scale), float(offset))
+
+
+def make_tcp_offset(value) -> tuple:
+    """Validated ``tcp_offset``: 3 finite numbers (x, y, z), metres in the
+    hand frame, at most :data:`MAX_TCP_OFFSET` from its origin (None: 0)."""
+    if value is None:
+        return (0.0, 0.0, 0.0)
+    ok = isinstance(value, (list, tuple)) and len(value) == 3 and all(is_finite_number(v) for v in value)
+    if not ok:
+        raise CageloopInputError(f"tcp_offset must be 3 numbers [x, y, z] of metres in the hand frame, got {value!r}")
+    out = tuple(float(v) for v in value)
+    if math.hypot(*out) > MAX_TCP_OFFSET:
+        raise CageloopInputError(f"tcp_offset {list(out)} lies {math.hypot(*out):.3g} m from the hand frame, more "
+                                 f"than {MAX_TCP_OFFSET:g} m: give metres")
+    return out
+
+
 def make_actuation(data: dict | None) -> Actuation:
     """Validated Actuation from a profile's ``[actuation]`` table (None or
     {}: the defaults)."""
@@ -124,6 +235,12 @@ class Gripper:
     finger_layout : tuple of Finger
     actuation : Actuation
         Motor and holding torques and the hand's mass (simulation only).
+    joints : tuple of Joint
+        Every joint (:func:`joint_keys`) under the hand's own name, with
+        its sign, scale and offset (the profile's ``[joints]``).
+    tcp_offset : tuple of float
+        (x, y, z), metres in the hand frame: the tool centre point whose
+        pose the plan reports (the profile's ``tcp_offset``; default 0).
     """
 
     name: str
@@ -139,6 +256,19 @@ class Gripper:
     distal_coupling: float = 0.33
     finger_layout: tuple = field(default=())
     actuation: Actuation = field(default_factory=Actuation)
+    joints: tuple = field(default=())
+    tcp_offset: tuple = (0.0, 0.0, 0.0)
+
+    def joint_state(self, pose: "HandPose") -> dict:
+        """The joint angles of `pose` as a ``sensor_msgs/JointState``:
+        ``{"name": [...], "position": [...]}``, the hand's own names
+        (:attr:`joints`) and radians, mapped by each joint's sign, scale
+        and offset."""
+        angles = {"spread": pose.spread}
+        for finger, (proximal, distal) in zip(self.finger_layout, pose.fingers):
+            angles[f"{finger.name}_proximal"], angles[f"{finger.name}_distal"] = proximal, distal
+        joints = self.joints or make_joints(None, self.finger_layout)
+        return {"name": [j.name for j in joints], "position": [round(j.position(angles[j.key]), 9) for j in joints]}
 
     def with_overrides(self, finger_radius=None, finger_length=None) -> "Gripper":
         """A copy with r and/or h replaced (validated); links scale with h."""
@@ -207,7 +337,8 @@ def make_gripper(data: dict) -> Gripper:
         spread_limits=_limits("spread limits", data.get("spread_limits", (0.0, 180.0))),
         distal_coupling=float(data.get("distal_coupling", 0.0)), finger_layout=layout,
         actuation=data["actuation"] if isinstance(data.get("actuation"), Actuation)
-        else make_actuation(data.get("actuation")))
+        else make_actuation(data.get("actuation")),
+        joints=make_joints(data.get("joints"), layout), tcp_offset=make_tcp_offset(data.get("tcp_offset")))
 
 
 def _finger(entry: dict, i: int) -> Finger:
