@@ -83,7 +83,7 @@ def check_batch(run, inputs):
     assert set(run["plans"]) == {"torus.json", "sphere.json", f"{box}.json"}
     for text in run["plans"].values():
         doc = json.loads(text)
-        assert doc["schema"] == "cageloop.plan/2" and doc["loops"] and "timings" not in doc
+        assert doc["schema"] == "cageloop.plan/3" and doc["loops"] and "timings" not in doc
     rows = run["rows"]
     assert list(rows) == sorted(rows, key=lambda i: rows[i]["source"])  # the order of gather: by source
     assert {i: rows[i]["status"] for i in rows} == {"torus": "ok", "sphere": "ok", box: "ok", broken: "failed"}

@@ -32,7 +32,7 @@ def test_plan_writes_the_contracted_json(tmp_path):
     out = tmp_path / "plan.json"
     assert main(["plan", "torus", *FAST, "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
-    assert doc["schema"] == "cageloop.plan/2"
+    assert doc["schema"] == "cageloop.plan/3"
     assert doc["object"]["scale"] == 1.0
     assert doc["gripper"]["finger_radius"] == 0.0125 and doc["gripper"]["finger_length"] == 0.13
     assert 1 <= len(doc["loops"]) <= 10

@@ -100,6 +100,9 @@ def add_plan_command(sub) -> None:
     p.add_argument("--frame", default="world", choices=["world", "file"],
                    help="report loops and poses in the world frame (default: the file's frame turned so that up "
                         "is +z, object.transform) or in the file's own (scaled) frame")
+    p.add_argument("--frame-id", metavar="NAME",
+                   help="the name of that frame in the headers of the stamped poses (ROS frame_id; default "
+                        "'world', or 'object_file' with --frame file)")
     p.add_argument("--out", metavar="FILE", help="write the JSON here instead of standard output")
     p.add_argument("--png", metavar="FILE", help="also draw the plan: a figure (three views) in this PNG file")
     p.add_argument("--html", metavar="FILE", help="also draw the plan: a self-contained interactive page in this HTML file")
@@ -261,7 +264,7 @@ def run_plan(args) -> int:
                   gravity=args.gravity, weights=args.weights, margins=args.margins, min_margin=args.min_margin,
                   table_height=args.table_height, scan_clearance=args.scan_clearance,
                   clearance=args.clearance, up=args.up, fixture=args.fixture, obstacles=args.obstacle,
-                  progress=not args.quiet)
+                  frame_id=args.frame_id, progress=not args.quiet)
     text = result.to_json(frame=args.frame)
     if args.out is not None:
         write_atomically(args.out, text)

@@ -94,7 +94,16 @@ def _umask() -> int:
 
 
 def compact_json(text: str) -> str:
-    """Put innermost lists of numbers (points, bounds) on one line."""
+    """Put innermost lists of numbers (points, bounds) or of names without
+    spaces (joint names), and the {x, y, z}, {x, y, z, w} and {frame_id}
+    objects of the stamped poses on one line."""
     number = r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?"
     pattern = re.compile(r"\[\s*(" + number + r"(?:,\s*" + number + r")*)\s*\]")
-    return pattern.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text)
+    text = pattern.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text)
+    item = lambda key: rf'"{key}":\s*{number}'  # noqa: E731
+    xyz = re.compile(r"\{\s*(" + r",\s*".join(item(k) for k in "xyz") + r"(?:,\s*" + item("w") + r")?)\s*\}")
+    text = xyz.sub(lambda m: "{" + ", ".join(x.strip() for x in m.group(1).split(",")) + "}", text)
+    name = r'"[^"\s,\\]*"'
+    names = re.compile(r"\[\s*(" + name + r"(?:,\s*" + name + r")*)\s*\]")
+    text = names.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text)
+    return re.sub(r'\{\s*("frame_id":\s*' + name + r")\s*\}", r"{\1}", text)

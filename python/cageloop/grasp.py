@@ -52,7 +52,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from . import _core
+from . import _core, ros
 from .gripper import Gripper, HandModel, HandPose
 from .offset import OffsetField
 from .scene import APPROACH, Scene, path_conflict, pregrasp_pose, scene_conflict
@@ -109,7 +109,30 @@ class Grasp:
     turn: float = 0.0
     checks: dict = field(default_factory=dict)
 
-    def to_dict(self, hand: Gripper) -> dict:
+    def tcp_pose(self, hand: Gripper) -> np.ndarray:
+        """(4, 4): the pose of the hand's tool centre point, ``pose``
+        translated by the profile's ``tcp_offset`` (:func:`cageloop.ros.tcp_pose`)."""
+        return ros.tcp_pose(self.pose, hand.tcp_offset)
+
+    def pose_stamped(self, hand: Gripper, frame_id: str = "world") -> dict:
+        """``geometry_msgs/PoseStamped`` of the TCP at the grasp (the
+        plan's frame, named `frame_id`)."""
+        return ros.pose_stamped(self.pose, frame_id, hand.tcp_offset)
+
+    def pregrasp_pose_stamped(self, hand: Gripper, frame_id: str = "world") -> dict:
+        """``geometry_msgs/PoseStamped`` of the TCP where the open hand
+        starts its straight approach, :data:`cageloop.scene.APPROACH` back."""
+        return ros.pose_stamped(pregrasp_pose(self.pose), frame_id, hand.tcp_offset)
+
+    def joint_state(self, hand: Gripper) -> dict:
+        """``{"pregrasp": JointState, "wrapped": JointState}``: the open and
+        the wrapped hand's joint targets, the hand's joint names and radians
+        (:meth:`cageloop.gripper.Gripper.joint_state`)."""
+        return {"pregrasp": hand.joint_state(self.pregrasp), "wrapped": hand.joint_state(self.wrapped)}
+
+    def to_dict(self, hand: Gripper, frame_id: str = "world") -> dict:
+        """The grasp for the plan's JSON; `frame_id` names the frame of its
+        poses in the stamped ones."""
         r = lambda a: np.round(np.asarray(a, float), 7).tolist()
         return {
             "origin": r(self.origin), "dir1": r(self.dir1), "dir2": r(self.dir2), "normal": r(self.normal),
@@ -121,6 +144,11 @@ class Grasp:
             "standoff": round(float(self.standoff), 7), "turn": round(float(self.turn), 4),
             "pregrasp_pose": r(pregrasp_pose(self.pose)),
             "approach": {"direction": r(-self.pose[:3, 0]), "distance": APPROACH},
+            "tcp_offset": [float(v) for v in hand.tcp_offset],
+            "pose_stamped": self.pose_stamped(hand, frame_id),
+            "pregrasp_pose_stamped": self.pregrasp_pose_stamped(hand, frame_id),
+            "approach_vector": ros.vector3(-self.pose[:3, 0]), "approach_distance": APPROACH,
+            "joint_state": self.joint_state(hand),
         }
 
 

@@ -7,6 +7,8 @@ metres, works the same)::
     p = cageloop.plan("torus", gripper="bh8-282", seed=0)
     print(p.message)        # one line: loops found, feasible, the best's length
     p.loops[0].points       # (k, 3) metres, the best loop (the first point not repeated)
+    p.loops[0].grasp.pose_stamped(p.gripper)   # its hand's pose, geometry_msgs/PoseStamped-shaped
+    p.loops[0].grasp.joint_state(p.gripper)    # its joint targets, sensor_msgs/JointState-shaped
     p.to_json()             # the CLI's JSON document
 
 Its module's helpers import by name (``from cageloop.plan import
@@ -37,6 +39,7 @@ from .offset import OffsetField, fit_surface_offset
 from .outside import solid_centroid
 from .progress import Progress
 from .ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS, loop_terms, parse_gravity, parse_weights, score
+from .ros import OBJECT_FRAME, restamp, transform_matrix, transform_stamped
 from .sampling import BasePoints
 from .sampling import base_points as choose_base_points
 from .space import GraspingSpace, build_grasping_space, level_surface
@@ -44,7 +47,7 @@ from .grasp import SCENE_TURNS
 from .scene import APPROACH, UP_AXES, Scene, check_up, file_type_of, load_obstacles, rest_rotation
 from .verify import ObjectClearance, measure_clearances, verify_loops
 
-SCHEMA = "cageloop.plan/2"
+SCHEMA = "cageloop.plan/3"
 SURFACE_SAMPLES = 20000
 GRASPING_SPACES = ("embedding", "surface")
 #: the surface-loop baseline: loops at this fraction of r from the surface,
@@ -121,6 +124,7 @@ class PlanOptions:
     up: str = "auto"
     fixture: float | None = None
     obstacles: tuple = ()
+    frame_id: str | None = None
 
     def to_dict(self) -> dict:
         d = {k: int(getattr(self, k)) for k in ("resolution", "base_points", "seed", "max_loops", "rbf_centres")}
@@ -135,6 +139,7 @@ class PlanOptions:
         d["up"] = self.up
         d["fixture"] = None if self.fixture is None else float(self.fixture)
         d["obstacles"] = [o if isinstance(o, str) else "<mesh>" for o in self.obstacles]
+        d["frame_id"] = self.frame_id
         return d
 
     def validate(self) -> None:
@@ -166,6 +171,7 @@ class PlanOptions:
                 raise CageloopInputError("give the table's height or the fixture's, not both")
             if self.up == "none":
                 raise CageloopInputError("a fixture holds the object above a table: not with up 'none' (no table)")
+        check_frame_id(self.frame_id)
         self.obstacles = tuple(self.obstacles or ())
         for o in self.obstacles:
             if not isinstance(o, (str, os.PathLike, trimesh.Trimesh)):
@@ -236,16 +242,22 @@ class Plan:
     placement: "Placement | None" = None
 
     def to_dict(self, timings: bool = True) -> dict:
-        """The JSON document as a dict (schema ``cageloop.plan/2``)."""
+        """The JSON document as a dict (schema ``cageloop.plan/3``), in the
+        world frame, named ``options.frame_id`` (default ``"world"``) in
+        the stamped poses."""
+        frame_id = self.options.frame_id or DEFAULT_FRAME_IDS["world"]
+        placement = self.placement or Placement()
         doc = {
             "schema": SCHEMA,
             "frame": "world",
+            "frame_id": frame_id,
+            "object_transform_stamped": transform_stamped(placement.transform, frame_id, OBJECT_FRAME),
             "input": {"source": self.object.source, "kind": self.object.kind},
             "object": {
                 "scale": _num(self.object.scale),
-                "transform": _round((self.placement or Placement()).transform),
+                "transform": _round(placement.transform),
                 "up": self.options.up,
-                "pose": (self.placement or Placement()).how,
+                "pose": placement.how,
                 "bounds": _round(self.object.bounds),
                 "watertight": bool(self.object.watertight),
                 **({"cloud": {k: _num(v) if isinstance(v, float) else v for k, v in self.object.cloud_info.items()}}
@@ -256,6 +268,8 @@ class Plan:
                 "finger_radius": self.gripper.finger_radius,
                 "finger_length": self.gripper.finger_length,
                 "fingers": self.gripper.fingers,
+                "tcp_offset": [float(v) for v in self.gripper.tcp_offset],
+                "joints": [j.to_dict() for j in self.gripper.joints],
             },
             "options": self.options.to_dict(),
             "scene": scene_dict(self.placement.scene if self.placement else Scene()),
@@ -272,7 +286,7 @@ class Plan:
             "counts": {k: int(v) for k, v in self.counts.items()},
             "message": self.message,
             "warnings": list(self.warnings),
-            "loops": [_loop_dict(l, self.gripper) for l in self.loops],
+            "loops": [_loop_dict(l, self.gripper, frame_id) for l in self.loops],
         }
         if timings:
             doc["timings"] = {k: round(v, 4) for k, v in self.timings.items()}
@@ -287,27 +301,80 @@ class Plan:
     def to_json(self, timings: bool = True, frame: str = "world") -> str:
         """Exactly the CLI's JSON output (points on one line each); `frame`
         ``"file"`` gives the loops and poses in the input's scaled frame
-        (:func:`document_in_frame`)."""
-        return compact_json(json.dumps(document_in_frame(self.to_dict(timings), frame), indent=1) + "\n")
+        (:func:`document_in_frame`). Either frame is named
+        ``options.frame_id`` when given, else as :data:`DEFAULT_FRAME_IDS` says."""
+        doc = document_in_frame(self.to_dict(timings), frame, self.options.frame_id)
+        return compact_json(json.dumps(doc, indent=1) + "\n")
 
 
 FRAMES = ("world", "file")
+#: The name (``frame_id``) of each frame in the stamped poses when none is
+#: given: the input's scaled frame is not the object's own frame
+#: (``object``, whose transform the plan gives) but the frame the file's
+#: coordinates are in.
+DEFAULT_FRAME_IDS = {"world": "world", "file": "object_file"}
+#: Schemas whose documents the readers (``cageloop view``, ``simulate
+#: --plan``, :func:`document_in_frame`) take.
+READABLE_SCHEMAS = ("cageloop.plan/1", "cageloop.plan/2", SCHEMA)
 
 
-def document_in_frame(doc: dict, frame: str) -> dict:
+def check_frame_id(frame_id) -> None:
+    """Refuse a frame name tf2 would not take: empty, with spaces or
+    control characters, starting with '/', or the object's own frame's
+    name (:data:`cageloop.ros.OBJECT_FRAME`). None: the default name."""
+    if frame_id is None:
+        return
+    if (not isinstance(frame_id, str) or not frame_id or not frame_id.isprintable()
+            or any(c.isspace() for c in frame_id)):
+        raise CageloopInputError(f"frame-id must be a frame name without spaces, got {frame_id!r}")
+    if frame_id.startswith("/"):
+        raise CageloopInputError(f"frame-id must not start with '/' (tf2 refuses such names), got {frame_id!r}")
+    if frame_id == OBJECT_FRAME:
+        raise CageloopInputError(f"frame-id '{OBJECT_FRAME}' names the object's own frame "
+                                 "(object_transform_stamped.child_frame_id): give the frame the poses are in")
+
+
+def document_in_frame(doc: dict, frame: str, frame_id: str | None = None) -> dict:
     """The plan document `doc` with its loops, base points, grasp poses and
     support plane in `frame`: ``"world"`` (the frame ``object.transform``
     maps the input's scaled frame to) or ``"file"`` (the input's scaled
     frame); ``frame`` records which. ``object.bounds`` and the obstacles'
-    bounds stay the world's (axis-aligned there)."""
+    bounds stay the world's (axis-aligned there). The stamped poses
+    (schema ``cageloop.plan/3``) are recomputed in that frame and headed
+    `frame_id`; None: the document's own ``frame_id`` when it is in
+    `frame` already, else :data:`DEFAULT_FRAME_IDS` of `frame`."""
     if frame not in FRAMES:
         raise CageloopInputError(f"frame must be one of {', '.join(FRAMES)}, got {frame!r}")
+    check_frame_id(frame_id)
     now = doc.get("frame", "world")
     if now == frame:
-        return dict(doc, frame=frame)
-    transform = np.asarray(doc["object"]["transform"], float)
-    move = transform if frame == "world" else np.linalg.inv(transform)
-    return dict(moved_document(doc, move), frame=frame)
+        out = dict(doc, frame=frame)
+    else:
+        transform = np.asarray(doc["object"]["transform"], float)
+        move = transform if frame == "world" else np.linalg.inv(transform)
+        out = dict(moved_document(doc, move), frame=frame)
+        if "object_transform_stamped" in out:  # exactly, not through its rounded quaternion
+            stamped = out["object_transform_stamped"]
+            out["object_transform_stamped"] = transform_stamped(transform if frame == "world" else np.eye(4),
+                                                                stamped["header"]["frame_id"], OBJECT_FRAME)
+    if "frame_id" not in doc:  # an older schema: no stamped poses to name
+        return out
+    name = frame_id or (doc["frame_id"] if now == frame else DEFAULT_FRAME_IDS[frame])
+    return out if name == out["frame_id"] and now == frame else renamed_document(out, name)
+
+
+def renamed_document(doc: dict, frame_id: str) -> dict:
+    """A copy of the plan document (schema ``cageloop.plan/3``) whose
+    stamped poses and object transform are headed `frame_id`."""
+    out = json.loads(json.dumps(doc))
+    out["frame_id"] = frame_id
+    out["object_transform_stamped"]["header"]["frame_id"] = frame_id
+    for loop in out["loops"]:
+        g = loop.get("grasp")
+        if g and "pose_stamped" in g:
+            for key in ("pose_stamped", "pregrasp_pose_stamped"):
+                g[key]["header"]["frame_id"] = frame_id
+    return out
 
 
 def moved_document(doc: dict, move: np.ndarray) -> dict:
@@ -336,6 +403,11 @@ def moved_document(doc: dict, move: np.ndarray) -> dict:
                 g[key] = vector(g[key])
             g["pose"], g["pregrasp_pose"] = pose(g["pose"]), pose(g["pregrasp_pose"])
             g["approach"]["direction"] = vector(g["approach"]["direction"])
+            restamp(g, out.get("frame_id", ""))
+    stamped = out.get("object_transform_stamped")
+    if stamped is not None:
+        out["object_transform_stamped"] = transform_stamped(move @ transform_matrix(stamped),
+                                                            stamped["header"]["frame_id"], stamped["child_frame_id"])
     return out
 
 
@@ -357,7 +429,7 @@ def _round(a) -> list:
     return np.round(np.asarray(a, dtype=float), 7).tolist()
 
 
-def _loop_dict(loop, hand: Gripper) -> dict:
+def _loop_dict(loop, hand: Gripper, frame_id: str = "world") -> dict:
     out = {
         "points": _round(loop.points),
         "length": _num(loop.length),
@@ -382,7 +454,7 @@ def _loop_dict(loop, hand: Gripper) -> dict:
         out["score"] = _num(loop.score)
         out["score_terms"] = {k: _num(v) for k, v in loop.score_terms.items()}
         out["margin"] = None if np.isnan(loop.margin) else _num(loop.margin)
-        out["grasp"] = loop.grasp.to_dict(hand)
+        out["grasp"] = loop.grasp.to_dict(hand, frame_id)
     return out
 
 
@@ -404,7 +476,8 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
          gravity=(0.0, 0.0, -1.0), weights=None, grasping_space: str = "embedding",
          margins: bool = False, min_margin: float | None = None, table_height: float | None = None,
          scan_clearance: float | None = None, clearance: float | None = None, up: str = "auto",
-         fixture: float | None = None, obstacles=(), progress: bool = False) -> Plan:
+         fixture: float | None = None, obstacles=(), frame_id: str | None = None,
+         progress: bool = False) -> Plan:
     """Plan caging loops for an object and a gripper.
 
     Parameters
@@ -510,6 +583,13 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         Meshes in the input's frame and units (scaled and turned with the
         object) that the hand must keep clear of, on its approach and when
         wrapped, as of the table (:class:`cageloop.scene.Scene`).
+    frame_id : str, optional
+        The name of the frame the poses are reported in, for the headers
+        of the stamped poses and the object's transform (``frame_id`` in
+        the JSON; :mod:`cageloop.ros`): the world frame's name in
+        :meth:`Plan.to_dict` and ``to_json()``, the file frame's in
+        ``to_json(frame="file")``. None (default): ``"world"`` and
+        ``"object_file"`` (:data:`DEFAULT_FRAME_IDS`).
     progress : bool
         Show progress on stderr.
 
@@ -520,7 +600,7 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
     options = PlanOptions(resolution, base_points, seed, max_loops, rbf_centres, gravity,
                           weights if weights is not None else dict(DEFAULT_WEIGHTS),
                           bool(margins) or min_margin is not None, min_margin, table_height, scan_clearance,
-                          clearance, up, fixture, tuple(obstacles or ()))
+                          clearance, up, fixture, tuple(obstacles or ()), frame_id)
     options.validate()
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     hand = hand.with_overrides(finger_radius, finger_length)

@@ -423,8 +423,13 @@ def check_plan_object(doc: dict, obj: SimObject) -> None:
 
 def candidates_from_json(doc: dict, hand: Gripper, transform: np.ndarray, method: str = "cageloop") -> list:
     """Candidates from a ``cageloop plan`` JSON document (input frame)."""
+    from .plan import READABLE_SCHEMAS
+
     if not isinstance(doc, dict) or not isinstance(doc.get("loops"), list):
         raise CageloopInputError("the plan JSON has no 'loops' list (is it the output of 'cageloop plan'?)")
+    if doc.get("schema", READABLE_SCHEMAS[-1]) not in READABLE_SCHEMAS:  # a hand-written plan may give none
+        raise CageloopInputError(f"the plan JSON's schema is {doc['schema']!r}, "
+                                 f"not one of {', '.join(READABLE_SCHEMAS)}")
     name = (doc.get("gripper") or {}).get("name")
     if name is not None and name != hand.name:
         raise CageloopInputError(f"the plan was made for gripper '{name}', not '{hand.name}'")

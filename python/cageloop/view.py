@@ -1,7 +1,7 @@
 """``cageloop view PLAN.json --png FILE --html FILE``: the pictures of a
 saved plan.
 
-The JSON (schema ``cageloop.plan/2``) holds the loops, their grasps (pose
+The JSON (schema ``cageloop.plan/3``) holds the loops, their grasps (pose
 and joint angles), the base points and what is needed to rebuild the rest:
 the input path (``input.source``) and its scale (``object.scale``), the
 gripper (name, r, h) and the options (seed, resolution, RBF centres). The
@@ -24,9 +24,10 @@ import numpy as np
 
 from .errors import CageloopInputError
 
-SCHEMA = "cageloop.plan/2"
-#: Older plans (no ``object.transform``: the input's frame) are drawn too.
-SCHEMAS = ("cageloop.plan/1", SCHEMA)
+SCHEMA = "cageloop.plan/3"
+#: Older plans are drawn too: /2 (no stamped poses, which the pictures do
+#: not use) and /1 (no ``object.transform``: the input's frame).
+SCHEMAS = ("cageloop.plan/1", "cageloop.plan/2", SCHEMA)
 
 
 def add_view_command(sub) -> None:
@@ -79,7 +80,8 @@ def read_plan(path: str) -> dict:
     if not isinstance(doc, dict):
         raise CageloopInputError(f"invalid plan '{path}': the JSON holds a {type(doc).__name__}, not a plan object")
     if doc.get("schema") not in SCHEMAS:
-        raise CageloopInputError(f"invalid plan '{path}': schema is {doc.get('schema')!r}, expected {SCHEMA!r}")
+        raise CageloopInputError(f"invalid plan '{path}': schema is {doc.get('schema')!r}, "
+                                 f"expected one of {', '.join(SCHEMAS)}")
     check_document(doc, path)
     if doc.get("frame", "world") != "world":
         from .plan import document_in_frame
