@@ -163,6 +163,22 @@ def test_on_a_table_the_fingers_close_on_the_object_above_it():
     assert min(_lowest_closed_finger(model, c, tree) for c in free) < HAND.finger_radius
 
 
+def test_a_ring_lying_flat_is_grasped_across_its_outer_rim():
+    """A ring lying flat (tube radius 6 mm round a 30 mm circle): only rays
+    kept level reach the far rim at the same height, so its grasp comes
+    from the level rays of :func:`contact_pairs`; width 2 (30 + 6) mm. On
+    a table no finger reaches under 12 mm of height; held up on a fixture
+    (no table), the fingers close on the rim."""
+    ring = trimesh.creation.torus(0.03, 0.006, major_sections=64, minor_sections=24)
+    ring.apply_translation([0.0, 0.0, 0.006])
+    assert antipodal_grasps(ring, HAND, seed=0, table=0.0) == []
+    grasps = antipodal_grasps(ring, HAND, seed=0, table=None)
+    assert grasps
+    p1, p2 = grasps[0].points
+    assert np.linalg.norm(p1 - p2) == pytest.approx(0.072, abs=0.001)
+    assert abs(p1[2] - p2[2]) < 0.002 and math.degrees(grasps[0].score) < math.degrees(math.atan(0.5))
+
+
 def test_reach_model_is_the_hand_models_kinematics():
     model = HandModel(HAND)
     prox, dist = np.array([0.0, 45.0, 90.0, 130.0]), np.array([0.0, 10.0, 0.0, 60.0])

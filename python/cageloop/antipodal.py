@@ -2,8 +2,11 @@
 
 Contact pairs. ``samples`` points are sampled on the surface
 (``trimesh.sample.sample_surface`` with the seed), each with its face's
-outward normal n1. From just inside each point p1 a ray is cast along −n1
-(all rays in one ``mesh.ray.intersects_location`` call); the opposite
+outward normal n1. From just inside each point p1 a ray is cast along −n1,
+and a second one along −n1 made perpendicular to ``up`` when that lies in
+p1's friction cone (the grasp axis of a hand coming from above; on a ring
+lying flat only such rays reach the far rim at the same height), all rays
+in one ``mesh.ray.intersects_location`` call; the opposite
 contact p2, with its face's normal n2, is the ray's last exit from the
 object, and p1 is kept only if a ray from it along +n1 meets nothing
 (``far="outermost"``, the default: the points fingers closing from
@@ -78,23 +81,39 @@ def hand_span(hand: Gripper) -> float:
 
 
 def contact_pairs(mesh: trimesh.Trimesh, samples: int, seed: int, far: str = "outermost",
-                  inset: float = 1e-6) -> tuple:
+                  inset: float = 1e-6, up=None, cone: float = math.pi / 2) -> tuple:
     """Surface points and their opposite contacts: (p1 (n, 3), n1 (n, 3), p2
-    (n, 3), n2 (n, 3)) metres and unit outward face normals, for the n of
-    `samples` points whose ray along −n1 (from `inset` m inside p1) leaves
-    the mesh. p2 is the ray's last exit (``far="outermost"``: where a
+    (n, 3), n2 (n, 3)) metres and unit outward face normals. From each of
+    `samples` points a ray goes into the object along −n1 and, with `up`
+    (3,), another along −n1 made perpendicular to `up` when that is within
+    `cone` radians of −n1 (the axis of a hand approaching from `up`: on a
+    flat object, a ring lying on a table, the only rays that reach the far
+    rim level). p2 is the ray's last exit (``far="outermost"``: where a
     finger coming from outside meets the far side; then p1 must be
-    outermost too, its ray along +n1 hitting nothing) or its first
-    (``"first"``).
-    All rays are cast in one ``intersects_location`` call."""
+    outermost too, the reversed ray from it hitting nothing) or its first
+    (``"first"``). All rays are cast in one ``intersects_location`` call."""
     p1, faces = trimesh.sample.sample_surface(mesh, samples, seed=seed)
     n1 = mesh.face_normals[faces]
-    n = len(p1)
-    origins = np.vstack([p1 - inset * n1, p1 + inset * n1])
-    directions = np.vstack([-n1, n1])
+    dirs = [-n1]
+    index = [np.arange(len(p1))]
+    if up is not None:
+        u = np.asarray(up, float) / np.linalg.norm(up)
+        level = -n1 + np.outer(np.einsum("ij,j->i", n1, u), u)
+        norm = np.linalg.norm(level, axis=1)
+        ok = norm > 1e-9
+        level[ok] /= norm[ok, None]
+        ok &= np.einsum("ij,ij->i", level, -n1) >= math.cos(cone)
+        dirs.append(level[ok])
+        index.append(np.flatnonzero(ok))
+    src = np.concatenate(index)
+    d = np.vstack(dirs)
+    p, nrm, face = p1[src], n1[src], faces[src]
+    n = len(p)
+    origins = np.vstack([p - inset * nrm, p + inset * nrm])
+    directions = np.vstack([d, -d])
     locations, ray, tri = mesh.ray.intersects_location(origins, directions, multiple_hits=True)
     t = np.einsum("ij,ij->i", locations - origins[ray], directions[ray])
-    ok = (t > inset) & (tri != faces[ray % n])
+    ok = (t > inset) & (tri != face[ray % n])
     locations, ray, tri, t = locations[ok], ray[ok], tri[ok], t[ok]
     blocked = np.zeros(n, bool)
     blocked[ray[ray >= n] - n] = far == "outermost"
@@ -105,7 +124,7 @@ def contact_pairs(mesh: trimesh.Trimesh, samples: int, seed: int, far: str = "ou
     hit = order[first]
     keep = ~blocked[ray]
     ray, hit = ray[keep], hit[keep]
-    return p1[ray], n1[ray], locations[hit], mesh.face_normals[tri[hit]]
+    return p[ray], nrm[ray], locations[hit], mesh.face_normals[tri[hit]]
 
 
 def cone_angles(p1: np.ndarray, n1: np.ndarray, p2: np.ndarray, n2: np.ndarray) -> np.ndarray:
@@ -128,13 +147,13 @@ def axis_offsets(p1: np.ndarray, p2: np.ndarray, centre: np.ndarray) -> np.ndarr
 
 
 def ranked_pairs(mesh: trimesh.Trimesh, hand: Gripper, friction: float, samples: int, seed: int,
-                 merge: float, far: str = "outermost") -> tuple:
+                 merge: float, far: str = "outermost", up=None) -> tuple:
     """Force-closure pairs, best first, near-duplicates dropped: (p1 (k, 3),
-    n1 (k, 3), p2 (k, 3), n2 (k, 3), quality (k,) radians); `far` as for
-    :func:`contact_pairs`."""
+    n1 (k, 3), p2 (k, 3), n2 (k, 3), quality (k,) radians); `far` and `up`
+    as for :func:`contact_pairs`."""
     if far not in ("first", "outermost"):
         raise ValueError(f"far must be 'first' or 'outermost', got {far!r}")
-    p1, n1, p2, n2 = contact_pairs(mesh, samples, seed, far)
+    p1, n1, p2, n2 = contact_pairs(mesh, samples, seed, far, up=up, cone=math.atan(friction))
     width = np.linalg.norm(p2 - p1, axis=1)
     quality = cone_angles(p1, n1, p2, n2).max(axis=1) if len(p1) else np.zeros(0)
     keep = (width > 2 * hand.finger_radius) & (width < hand_span(hand)) & (quality <= math.atan(friction))
@@ -355,7 +374,7 @@ def antipodal_grasps(mesh: trimesh.Trimesh, hand: Gripper, friction: float = 0.5
                          f"'{hand.name}' has {len(hand.links)} links")
     model = HandModel(hand)
     pregrasp = open_hand(hand)
-    p1s, _, p2s, _, quality = ranked_pairs(mesh, hand, friction, samples, seed, merge, far)
+    p1s, _, p2s, _, quality = ranked_pairs(mesh, hand, friction, samples, seed, merge, far, up)
     if not len(p1s):
         return []
     surface = np.vstack([trimesh.sample.sample_surface(mesh, 20000, seed=seed)[0], mesh.vertices])
