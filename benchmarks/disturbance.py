@@ -135,10 +135,13 @@ def measure(subjects, methods, trials, seed, jobs, timestep=None) -> list:
                       "mass": obj.body.mass, "fixture": subject.stand is not None, "method": method,
                       "grasp": cand.describe() if cand is not None and not reason else None, "reason": reason,
                       "plan_s": time.perf_counter() - t1, "cells": {}}
+            done = {}  # protocol -> results: the sweeps share the moderate protocol
             for sweep, label, protocol in PROTOCOLS:
                 protocol = protocol if timestep is None else replace(protocol, timestep=timestep)
-                motions = sim.trial_motions(trials, seed, protocol, sim.stands(obj))
-                results = sim.run_trials(obj, hand, cand, reason, motions, protocol, jobs)
+                if protocol not in done:
+                    motions = sim.trial_motions(trials, seed, protocol, sim.stands(obj))
+                    done[protocol] = sim.run_trials(obj, hand, cand, reason, motions, protocol, jobs)
+                results = done[protocol]
                 fails = {}
                 for r in results:
                     if not r.success:
