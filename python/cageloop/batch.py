@@ -38,7 +38,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from .errors import CageloopInputError, is_whole_number
-from .files import write_atomically
+from .files import write_atomically, write_stdout
 from .gripper import Gripper, builtin_names, load_gripper
 from .load import _check_size
 from .plan import SCHEMA, PlanOptions, plan
@@ -674,5 +674,5 @@ def run_batch_command(args) -> int:
     options = BatchOptions(args.gripper, args.size, args.resolution, args.base_points, args.seed,
                            args.max_loops, args.address, args.workers, args.resume, args.backend, args.up)
     rows = run_batch(args.inputs, args.out, options, progress=not args.quiet)
-    sys.stdout.write(summary_table(rows, args.out))
+    write_stdout(summary_table(rows, args.out))
     return 0

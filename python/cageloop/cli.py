@@ -20,7 +20,7 @@ from pathlib import Path
 from . import __version__
 from .batch import add_batch_command
 from .errors import CageloopInputError
-from .files import check_outputs, check_picture_targets, write_atomically
+from .files import check_outputs, check_picture_targets, write_atomically, write_stdout
 from .gripper import builtin_names
 from .view import add_view_command
 
@@ -232,7 +232,7 @@ def add_simulate_command(sub) -> None:
         if args.out is not None:
             write_atomically(args.out, text)
         else:
-            sys.stdout.write(text)
+            write_stdout(text)
         if not args.quiet:
             print(f"cageloop: {result.message}", file=sys.stderr)
         return 0
@@ -270,7 +270,7 @@ def run_plan(args) -> int:
     if args.out is not None:
         write_atomically(args.out, text)
     else:
-        sys.stdout.write(text)
+        write_stdout(text)
     if args.png or args.html:
         from .viz import scene_from_plan, write_pictures
 

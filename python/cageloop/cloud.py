@@ -87,6 +87,14 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components, mini
 from scipy.spatial import cKDTree
 
 from .errors import CageloopInputError
+from .files import check_input_file
+
+#: The most points (or PLY vertices) a cloud file may declare: 20 M points are
+#: 480 MB of float64 coordinates before normals, neighbourhoods and the grid.
+MAX_POINTS = 20_000_000
+#: LZF expands at most about 88-fold (a 3-byte back reference copies up to
+#: 264 bytes); a header claiming more is not a PCL file.
+LZF_MAX_RATIO = 90
 from .files import write_atomically
 
 #: Point-cloud file types: extension -> format name.
@@ -197,10 +205,7 @@ def write_cloud(path, cloud: Cloud, binary: bool = True) -> None:
 def _read_bytes(path: Path, name: str, limit: int = -1) -> bytes:
     """The file's bytes (the first ``limit`` only, if given); raises
     CageloopInputError when it is missing, a directory, unreadable or empty."""
-    if not path.exists():
-        raise CageloopInputError(f"cannot read '{name}': no such file")
-    if path.is_dir():
-        raise CageloopInputError(f"cannot read '{name}': is a directory")
+    check_input_file(path, name)
     try:
         with open(path, "rb") as handle:
             data = handle.read(limit)
@@ -248,6 +253,9 @@ def _ply_header(data: bytes, name: str):
         if words[0] == "format" and len(words) >= 2:
             fmt = words[1]
         elif words[0] == "element" and len(words) == 3 and words[2].isdigit():
+            if words[1] == "vertex" and int(words[2]) > MAX_POINTS:
+                raise bad(f"it declares {int(words[2]):,} vertices, more than the {MAX_POINTS:,} cageloop reads "
+                          "(decimate it first)")
             elements.append(_PlyElement(words[1], int(words[2]), []))
         elif words[0] == "property" and elements:
             if len(words) == 5 and words[1] == "list" and words[2] in _PLY_TYPES and words[3] in _PLY_TYPES:
@@ -523,6 +531,8 @@ def _pcd_layout(header: dict, bad) -> tuple:
         raise bad("FIELDS, SIZE, TYPE and COUNT differ in length")
     if npts < 0 or min(count, default=1) < 1:
         raise bad("POINTS or COUNT is negative")
+    if npts > MAX_POINTS:
+        raise bad(f"it declares {npts:,} points, more than the {MAX_POINTS:,} cageloop reads (decimate it first)")
     dtypes = []
     for f, s, k, c in zip(fields, size, kind, count):
         code = {"F": "f", "I": "i", "U": "u"}.get(k.upper())
@@ -572,6 +582,8 @@ def _pcd_compressed(body: bytes, dtypes: list, npts: int, bad) -> dict:
     if len(body) < 8:
         raise bad("binary_compressed DATA has no sizes")
     packed, unpacked = (int(v) for v in np.frombuffer(body, "<u4", count=2))
+    if unpacked > LZF_MAX_RATIO * packed + 64:  # checked before anything is allocated
+        raise bad(f"binary_compressed DATA claims {unpacked:,} bytes from {packed:,}: more than LZF can expand to")
     expected = sum(np.dtype(t).itemsize * c for _, t, c in dtypes) * npts
     if unpacked != expected:
         raise bad(f"binary_compressed DATA unpacks to {unpacked} bytes, not the {expected} of {npts} points")

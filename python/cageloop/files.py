@@ -4,18 +4,77 @@ from __future__ import annotations
 
 import os
 import re
+import stat
+import sys
 import tempfile
 from pathlib import Path
 
 from .errors import CageloopInputError
 
 
+#: How other formats than meshes and clouds begin, to name what a wrong file is.
+FOREIGN_SIGNATURES = ((b"\x1f\x8b", "a gzip archive"), (b"PK\x03\x04", "a zip archive"),
+                      (b"\x89PNG", "a PNG image"), (b"\xff\xd8\xff", "a JPEG image"), (b"%PDF", "a PDF document"),
+                      (b"\x7fELF", "a program (ELF)"), (b"BZh", "a bzip2 archive"), (b"\xfd7zXZ", "an xz archive"))
+
+
+def check_input_file(path, name: str) -> None:
+    """Raise CageloopInputError (one line) unless `path` is a readable,
+    non-empty regular file: a FIFO or a device would block or never end, a
+    symbolic link is followed (a broken or looping one is named so)."""
+    path = Path(path)
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        broken = " (a broken symbolic link)" if path.is_symlink() else ""
+        raise CageloopInputError(f"cannot read '{name}': no such file{broken}") from None
+    except OSError as exc:
+        raise CageloopInputError(f"cannot read '{name}': {(exc.strerror or str(exc)).lower()}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise CageloopInputError(f"cannot read '{name}': is a directory")
+    if not stat.S_ISREG(info.st_mode):
+        kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(info.st_mode) else "a device" if
+                stat.S_ISCHR(info.st_mode) or stat.S_ISBLK(info.st_mode) else "a socket" if
+                stat.S_ISSOCK(info.st_mode) else "not a regular file")
+        raise CageloopInputError(f"cannot read '{name}': it is {kind}, not a regular file")
+    if info.st_size == 0:
+        raise CageloopInputError(f"cannot read '{name}': the file is empty")
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(8)
+    except OSError as exc:
+        raise CageloopInputError(f"cannot read '{name}': {(exc.strerror or str(exc)).lower()}") from None
+    for magic, what in FOREIGN_SIGNATURES:
+        if head.startswith(magic):
+            raise CageloopInputError(f"cannot read '{name}': it is {what}, not a mesh or a point cloud")
+
+
+def write_stdout(text: str) -> None:
+    """Write `text` to standard output; a closed or failing stdout (a full
+    disk, /dev/full) is a CageloopInputError, a reader that left
+    (BrokenPipeError) is passed on for the exit code 141."""
+    if sys.stdout is None:
+        raise CageloopInputError("cannot write to standard output: it is closed (use --out FILE)")
+    try:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise CageloopInputError(f"cannot write to standard output: {exc.strerror or exc} (use --out FILE)") from None
+
+
 def write_target_check(path: str) -> None:
-    """Fail early, before any work, when `path` cannot be written."""
-    target = Path(path)
+    """Fail early, before any work, when `path` cannot be written: its
+    folder is missing or read-only, or it names a directory, a device or a
+    FIFO (an output is a regular file; a symbolic link is followed and its
+    target written)."""
+    target = Path(os.path.realpath(path))
     folder = target.parent if str(target.parent) else Path(".")
     if target.is_dir():
         raise CageloopInputError(f"cannot write '{path}': it is a directory")
+    if target.exists() and not target.is_file():
+        raise CageloopInputError(f"cannot write '{path}': it is a device or a FIFO, not a regular file")
     if not folder.is_dir():
         raise CageloopInputError(f"cannot write '{path}': folder '{folder}' does not exist")
     if not os.access(folder, os.W_OK):
@@ -65,14 +124,20 @@ def _same_file(a, b) -> bool:
 
 def write_atomically(path: str, text: str | bytes) -> None:
     """Write `text` (str, or bytes such as a PNG) to `path` via a temporary
-    file in the same folder."""
-    target = Path(path)
+    file in the same folder; a symbolic link is followed (its target is
+    replaced, the link kept), a device or FIFO refused."""
+    target = Path(os.path.realpath(path))
     if target.is_dir():
         raise CageloopInputError(f"cannot write '{path}': it is a directory")
+    if target.exists() and not target.is_file():
+        raise CageloopInputError(f"cannot write '{path}': it is a device or a FIFO, not a regular file")
     folder = target.parent if str(target.parent) else Path(".")
     if not folder.is_dir():
         raise CageloopInputError(f"cannot write '{path}': folder '{folder}' does not exist")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise CageloopInputError(f"cannot write '{path}': {exc.strerror or exc}") from None
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode of a new file
         with os.fdopen(fd, "wb" if isinstance(text, bytes) else "w") as out:

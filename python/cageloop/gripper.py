@@ -366,9 +366,15 @@ def load_gripper(name_or_path) -> Gripper:
     path = PROFILE_DIR / f"{name_or_path}.toml"
     if not path.is_file():
         path = Path(name_or_path)
-        if path.suffix.lower() not in (".toml", ".json") or not path.is_file():
+        if path.suffix.lower() in (".toml", ".json"):
+            from .files import check_input_file
+
+            check_input_file(path, f"gripper profile {name_or_path}")
+        elif not path.is_file():
             raise CageloopInputError(
                 f"unknown gripper '{name_or_path}': use one of {', '.join(builtin_names())} or a .toml/.json profile")
+        else:
+            raise CageloopInputError(f"gripper profile '{name_or_path}' must be a .toml or .json file")
     try:
         text = path.read_text()
         data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)

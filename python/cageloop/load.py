@@ -20,6 +20,7 @@ import numpy as np
 import trimesh
 
 from .errors import CageloopInputError, check_seed, is_whole_number
+from .files import check_input_file
 
 #: Mesh file types read by load_mesh: extension -> trimesh file type.
 MESH_TYPES = {".obj": "obj", ".ply": "ply", ".stl": "stl", ".off": "off",
@@ -124,15 +125,14 @@ def _read(source, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 def _check_file(path: Path, name: str) -> str:
     """Trimesh file type of ``path``; raise if missing, unreadable, empty or unsupported."""
-    if not os.path.exists(path):
+    if not os.path.lexists(path):
         hint = ""
         if not path.suffix:  # a word, as the bundled shapes' names are
             from .shapes import DEFAULT_OBJECTS
 
             hint = f" (the bundled shapes are {', '.join(DEFAULT_OBJECTS)})"
         raise CageloopInputError(f"cannot read '{name}': no such file{hint}")
-    if os.path.isdir(path):
-        raise CageloopInputError(f"cannot read '{name}': is a directory")
+    check_input_file(path, name)
     ext = path.suffix.lower()
     if ext in CLOUD_TYPES:
         raise CageloopInputError(
@@ -156,8 +156,18 @@ def _check_file(path: Path, name: str) -> str:
 SIGNATURES = {"ply": b"ply", "glb": b"glTF"}
 
 
+#: Mesh formats that are text only: binary bytes in them mean another file.
+TEXT_TYPES = ("obj", "off")
+
+
 def _check_signature(path: Path, name: str, file_type: str) -> None:
-    """Raise unless a file of a type with a signature starts with it."""
+    """Raise unless a file of a type with a signature starts with it, and
+    unless a text-only format's first 64 kB are text (no NUL bytes)."""
+    if file_type in TEXT_TYPES:
+        with open(path, "rb") as handle:
+            if b"\0" in handle.read(65536):
+                raise CageloopInputError(f"cannot read '{name}': not a valid {file_type.upper()} file "
+                                         "(it holds binary data, and the format is text)")
     magic = SIGNATURES.get(file_type)
     if magic is None:
         return
