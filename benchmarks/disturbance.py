@@ -174,10 +174,26 @@ def small_holed(r) -> bool:
     return (r["genus"] or 0) >= 1 and r["nominal_size"] == SMALL
 
 
-def tables(records, methods, trials, command: str) -> str:
+def provenance() -> str:
+    """'commit abc1234 (with uncommitted changes), 2026-12-24'."""
+    import datetime
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True, text=True,
+                                timeout=10).stdout.strip() or "unknown"
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit, dirty = "unknown", ""
+    return f"commit {commit}{' (with uncommitted changes)' if dirty else ''}, {datetime.date.today().isoformat()}"
+
+
+def tables(records, methods, trials, command: str, measured: str = "") -> str:
     objects = sorted({r["object"] for r in records})
     lines = ["# Grasp success under disturbance", "",
-             f"Command: `{command}`. {library_versions()}.", "",
+             f"Measured at {measured or provenance()} with {library_versions()}. Command: `{command}`.", "",
              f"{len(objects)} objects, {trials} trials per object, method and protocol; each cell is the success "
              "rate over all trials of the objects in it with its 95% Wilson interval. Protocols "
              "(cageloop.protocol): moderate = perception level 2 (σ 10 mm, 10°), μ = 0.5, shaking on; each sweep "
@@ -248,8 +264,21 @@ def main(argv=None) -> int:
     ap.add_argument("--timestep", type=float, help="physics step of every protocol, seconds (default: the "
                     "protocol's, 0.002)")
     ap.add_argument("--out", type=Path, help="folder for disturbance.md, disturbance.json and the PNG curves")
+    ap.add_argument("--from-json", type=Path, metavar="FILE",
+                    help="redraw the tables and curves from a disturbance.json written before (no simulation)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
+    if args.from_json:
+        saved = json.loads(args.from_json.read_text())
+        records, methods = saved["records"], saved["methods"]
+        text = tables(records, methods, saved["trials"], saved["command"], saved["measured"])
+        print(text)
+        if args.out:
+            args.out.mkdir(parents=True, exist_ok=True)
+            (args.out / "disturbance.md").write_text(text)
+            for path in curves(records, methods, args.out):
+                print(f"wrote {path}", file=sys.stderr)
+        return 0
     subjects = []
     if "own" in args.objects:
         subjects += [s for s in own_subjects() if not args.quick or s.name == "mug"]
@@ -257,14 +286,17 @@ def main(argv=None) -> int:
         found = dataset_subjects(args.seed)
         subjects += found[:2] if args.quick else found
     records = measure(subjects, args.methods, args.trials, args.seed, args.jobs, args.timestep)
-    command = "python benchmarks/disturbance.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    text = tables(records, args.methods, args.trials, command.strip())
+    command = ("python benchmarks/disturbance.py " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
+    measured = provenance()
+    text = tables(records, args.methods, args.trials, command, measured)
     print(text)
     print(f"total {time.perf_counter() - t0:.0f} s")
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "disturbance.md").write_text(text)
-        (args.out / "disturbance.json").write_text(json.dumps(records, indent=1, default=str) + "\n")
+        saved = {"command": command, "measured": measured, "trials": args.trials, "methods": args.methods,
+                 "seconds": round(time.perf_counter() - t0), "records": records}
+        (args.out / "disturbance.json").write_text(json.dumps(saved, indent=1, default=str) + "\n")
         for path in curves(records, args.methods, args.out):
             print(f"wrote {path}", file=sys.stderr)
     return 0

@@ -63,7 +63,7 @@ there). A fitted surface that errs outward by δ narrows the grasping space
 as a finger δ thicker does, so this is the accuracy a cloud's fit needs to
 keep that loop. The last column is the same loop's ``margin`` as
 ``cageloop plan --margins`` measures it (the loop kept in place, f fitted
-again at r + 1 … 6 mm: :func:`cageloop.plan.measure_margins`), and the
+again at r + 1 … 6 mm: :func:`cageloop.pipeline.measure_margins`), and the
 part that loop wraps: the width and length (mm) of the mesh's section in
 the loop's plane inside the loop (a torus meridian wraps the tube: 40 × 40).
 
@@ -810,7 +810,7 @@ def draw_slack(kept: np.ndarray, seeds: int, path: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from cageloop.plan import SLACK_PER_NOISE
+    from cageloop.pipeline import SLACK_PER_NOISE
 
     sigmas, slacks = 1000 * np.array(SLACK_SIGMAS), 1000 * np.array(SLACKS)
     fig, ax = plt.subplots(figsize=(5.2, 3.6))
@@ -843,7 +843,7 @@ def loop_params(check_from_resampled: bool):
     if not check_from_resampled:
         return contextlib.nullcontext()
     params = functools.partial(LoopParams, check_from_resampled=True)
-    return mock.patch.object(importlib.import_module("cageloop.plan"), "LoopParams", params)
+    return mock.patch.object(importlib.import_module("cageloop.pipeline"), "LoopParams", params)
 
 
 def free_space(on: bool):

@@ -104,7 +104,7 @@ def test_check_from_resampled_reaches_every_plan_of_the_benchmark(noise_bench, m
         seen.append(params.check_from_resampled)
         return real(space, bases, finger_length, params, **kw)
 
-    monkeypatch.setattr(noise_bench.importlib.import_module("cageloop.plan"), "find_loops", recording)
+    monkeypatch.setattr(noise_bench.importlib.import_module("cageloop.pipeline"), "find_loops", recording)
     assert noise_bench.main(["--check-from-resampled", "--seed-spread", "--models", "torus", "--seeds", "0"]) == 0
     assert seen == [True]
     assert noise_bench.main(["--seed-spread", "--models", "torus", "--seeds", "0"]) == 0

@@ -317,7 +317,7 @@ def test_a_hole_the_noise_closed_is_named_in_the_no_loop_message():
     noise may be why, with the slack it closes. If a better fit ever keeps
     this hole, take a narrower one: the message is what is tested."""
     import cageloop
-    from cageloop.plan import SLACK_PER_NOISE
+    from cageloop.pipeline import SLACK_PER_NOISE
 
     mesh, points = slack_torus_cloud(0.0025, 0.003)
     assert cageloop.plan(mesh).loops
@@ -361,7 +361,7 @@ def test_a_hand_posed_from_a_tucano_cloud_stays_within_tolerance_of_the_true_mes
     import cageloop
     from cageloop.gripper import HandModel
     from cageloop.grasp import ObjectDistance, wrapped_penetration
-    from cageloop.plan import rank_and_configure
+    from cageloop.pipeline import rank_and_configure
     from conftest import model_path
 
     mesh = load_mesh(model_path("tucano.obj"), size=0.25).mesh

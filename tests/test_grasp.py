@@ -193,7 +193,7 @@ def test_a_hand_stands_back_only_as_far_as_its_palm_needs():
     same grasp with the hand at o is infeasible for the palm alone, and
     stood back by the reported stand-off its palm holds no mesh point."""
     from cageloop.grasp import configure_standing_off
-    from cageloop.plan import grasp_checks
+    from cageloop.pipeline import grasp_checks
 
     plan = planned("yoga.obj", 0.25)
     stood = [l for l in plan.loops if l.grasp.feasible and l.grasp.standoff > 0]
@@ -228,7 +228,7 @@ def test_the_guess_is_uncertain_only_far_from_the_cloud_s_samples():
     sphere; the cap 0.1 m off; meshes have no guesses."""
     from cageloop.cloud import Cloud
     from cageloop.load import load_surface
-    from cageloop.plan import GUESS_GROWTH, GUESS_MAX_FRACTION, guess_uncertainty
+    from cageloop.pipeline import GUESS_GROWTH, GUESS_MAX_FRACTION, guess_uncertainty
     from cageloop.shapes import sphere
 
     obj = load_surface(Cloud(trimesh.sample.sample_surface(sphere(0.03), 5000, seed=0)[0]))

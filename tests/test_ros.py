@@ -239,7 +239,7 @@ def test_a_profile_without_joints_uses_cageloop_names(tmp_path):
 def test_older_plans_are_still_read(mug_plan, tmp_path):
     """A cageloop.plan/2 document (no stamped fields) converts between the
     frames without them; the viewer takes /1, /2 and /3."""
-    from cageloop.plan import READABLE_SCHEMAS, document_in_frame
+    from cageloop.pipeline import READABLE_SCHEMAS, document_in_frame
     from cageloop.view import SCHEMAS
 
     assert set(READABLE_SCHEMAS) == set(SCHEMAS) == {"cageloop.plan/1", "cageloop.plan/2", "cageloop.plan/3"}

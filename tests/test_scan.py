@@ -212,7 +212,7 @@ def test_a_scans_loops_keep_the_extra_clearance_and_a_mesh_ignores_it(tmp_path):
     given = cageloop.plan(mesh, scan_clearance=0.003)
     assert given.offset.r == r and any("scan-clearance applies to scans" in w for w in given.warnings)
     # margins are growths beyond r + δ, in steps of the finger's r
-    from cageloop.plan import MARGIN_STEPS
+    from cageloop.pipeline import MARGIN_STEPS
     measured = cageloop.plan(cloud, margins=True, max_loops=3)
     steps = [0.0] + [k * r for k in MARGIN_STEPS]
     assert measured.loops and all(min(abs(l.margin - g) for g in steps) < 1e-12 for l in measured.loops)
@@ -296,7 +296,7 @@ def test_loops_through_the_table_a_scan_saw_get_no_grasp():
     """Planned from the scan of a mug on a table, loops that pass under it,
     through the table top, are refused (each finger along them would be in
     the table) and the best loop, which has a grasp, stays above it."""
-    from cageloop.plan import TABLE_TOLERANCE
+    from cageloop.pipeline import TABLE_TOLERANCE
     from cageloop.shapes import mug
 
     scan = scan_mesh(mug(), views=2, seed=0, table=0.0)
@@ -315,7 +315,7 @@ def test_a_table_height_refuses_loops_through_the_table_under_a_mesh():
     height is recorded in the plan's options."""
     import json
 
-    from cageloop.plan import TABLE_TOLERANCE
+    from cageloop.pipeline import TABLE_TOLERANCE
     from cageloop.shapes import mug
 
     bottom = float(mug().bounds[0, 2])
@@ -380,7 +380,7 @@ def test_hands_that_reach_their_loop_come_before_hands_that_meet_the_object_on_t
     size, 2.3 mm) closes the scanned handle's passage, 2 mm narrower than
     the true one: the plan says so and is made at r alone; the same
     clearance asked for by name is kept, and no loop is left."""
-    from cageloop.plan import extra_scan_clearance, reachable
+    from cageloop.pipeline import extra_scan_clearance, reachable
     from cageloop.shapes import kettle
 
     cloud = scan_mesh(kettle(), views=2, seed=0, table=0.0).to_cloud()
@@ -488,7 +488,7 @@ def test_loops_that_close_when_the_object_grows_are_dropped_as_marginal():
     finger: its loops through the hole survive 1 mm of growth (the fit's
     hole reads a little wide, a voxel of tightening tolerance) and none
     survives 4 mm, which closes the hole; meshes are not filtered."""
-    from cageloop.plan import drop_marginal
+    from cageloop.pipeline import drop_marginal
 
     r = 0.0125
     mesh = torus(0.05, 0.05 - (r + 0.0015))
@@ -649,7 +649,7 @@ def test_a_hand_that_cannot_close_from_the_loops_centre_approaches_turned():
     closes round it, within r/2 of the true mesh."""
     from cageloop.grasp import ObjectDistance, configure, wrapped_penetration
     from cageloop.gripper import HandModel
-    from cageloop.plan import grasp_checks
+    from cageloop.pipeline import grasp_checks
     from conftest import mean_distance
 
     mesh = load_mesh(model_path("kitten.obj"), size=0.20).mesh

@@ -301,7 +301,7 @@ def test_a_grasp_with_a_finger_that_cannot_flex_gives_way_to_one_whose_fingers_a
     import cageloop
     from cageloop import shapes
     from cageloop.grasp import configure
-    from cageloop.plan import grasp_checks
+    from cageloop.pipeline import grasp_checks
 
     obj = sim.prepare_object(shapes.pliers(), 0.25, mass=0.3, name="big-pliers", stand=(0.02, 0.25))
     plan = cageloop.plan(obj.mesh.copy(), gripper=HAND, seed=0, up="z", table_height=0.0)  # the simulated table

@@ -204,7 +204,7 @@ def fertility_plan_loop_changes(check_from_resampled: bool) -> list:
 
     mesh = load_mesh(model_path("fertility.obj"), size=0.20).mesh
     params = functools.partial(LoopParams, check_from_resampled=check_from_resampled)
-    with mock.patch.object(importlib.import_module("cageloop.plan"), "LoopParams", params):
+    with mock.patch.object(importlib.import_module("cageloop.pipeline"), "LoopParams", params):
         plan = cageloop.plan(mesh, seed=3, gravity=(0, -1, 0))
     # a repaired loop was tightened in the field corrected by the exact
     # distance (cageloop.verify.repair), so it is no fixed point of this one

@@ -2,11 +2,37 @@
 
 Plan cage grasps for a multi-finger hand around an object it has never seen:
 ``cageloop.plan(mesh_or_path, gripper="bh8-282", size=0.2)``.
+
+The public names load their modules on first use (PEP 562), so that the
+command line starts without importing trimesh and scipy.
 """
 
 from .errors import CageloopInputError
-from .gripper import Gripper, load_gripper
-from .plan import Plan, plan
 
-__all__ = ["plan", "Plan", "Gripper", "load_gripper", "CageloopInputError"]
+#: public name -> (module, attribute)
+_PUBLIC = {
+    "plan": ("pipeline", "plan"),
+    "Plan": ("pipeline", "Plan"),
+    "PlanOptions": ("pipeline", "PlanOptions"),
+    "Gripper": ("gripper", "Gripper"),
+    "load_gripper": ("gripper", "load_gripper"),
+    "SimProtocol": ("protocol", "SimProtocol"),
+}
+
+__all__ = [*_PUBLIC, "CageloopInputError"]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    if name not in _PUBLIC:
+        raise AttributeError(f"module 'cageloop' has no attribute {name!r}")
+    import importlib
+
+    module, attribute = _PUBLIC[name]
+    value = getattr(importlib.import_module(f".{module}", __name__), attribute)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list:
+    return sorted(set(globals()) | set(_PUBLIC))

@@ -40,10 +40,9 @@ from pathlib import Path
 from .errors import CageloopInputError, is_whole_number
 from .files import write_atomically, write_stdout
 from .gripper import Gripper, builtin_names, load_gripper
-from .load import _check_size
-from .plan import SCHEMA, PlanOptions, plan
-from .ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
-from .shapes import DEFAULT_OBJECTS
+
+# The planner (and trimesh, scipy) load when a batch runs, not when the CLI
+# builds its parser: `cageloop --help` stays quick.
 
 #: What a folder or a glob contributes: the files ``cageloop plan`` reads.
 OBJECT_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".pcd", ".xyz", ".npy")
@@ -96,12 +95,16 @@ class BatchOptions:
     up: str = "auto"
 
     def plan_options(self) -> PlanOptions:
-        """The :class:`cageloop.plan.PlanOptions` every plan records."""
+        """The :class:`cageloop.pipeline.PlanOptions` every plan records."""
+        from .pipeline import PlanOptions
+
         return PlanOptions(self.resolution, self.base_points, self.seed, self.max_loops, up=self.up)
 
     def validate(self) -> Gripper:
         """Raise CageloopInputError for a bad option, before any work; return the gripper."""
         self.plan_options().validate()
+        from .load import _check_size
+
         _check_size(self.size)
         if self.workers is not None and not is_whole_number(self.workers, 1, MAX_WORKERS):
             raise CageloopInputError(f"workers must be a whole number from 1 to {MAX_WORKERS}, got {self.workers!r}")
@@ -173,6 +176,8 @@ def gather(inputs) -> list:
 
 def _expand(given: str, base: Path) -> list:
     """Sources of one input relative to folder `base`: absolute paths or a shape's name."""
+    from .shapes import DEFAULT_OBJECTS
+
     path = base / Path(given).expanduser()
     if path.is_dir():
         found = [str(f) for f in sorted(path.iterdir()) if _is_object_file(f)]
@@ -221,6 +226,8 @@ def job_id(source: str) -> str:
     (characters other than letters, digits, ``.``, ``_``, ``-`` as ``_``)
     and 8 hex digits of a hash of its absolute path, so that two
     ``mug.obj`` in different folders do not clash."""
+    from .shapes import DEFAULT_OBJECTS
+
     if source in DEFAULT_OBJECTS:
         return source
     stem = re.sub(r"[^A-Za-z0-9._-]", "_", Path(source).stem) or "object"
@@ -244,6 +251,9 @@ def finished_plan(folder: Path, job: Job, options: BatchOptions, hand: Gripper) 
 
 
 def _same_plan(doc: dict, job: Job, options: BatchOptions, hand: Gripper) -> bool:
+    from .pipeline import SCHEMA
+    from .ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
+
     expected = options.plan_options().to_dict()
     recorded = dict(doc["options"])
     # a very noisy cloud's plan records the weights it switched to (plan.is_very_noisy)
@@ -305,6 +315,8 @@ def init_worker(threads: int, quiet_output: bool) -> None:
 def plan_one(source: str, kwargs: dict) -> Outcome:
     """Plan one object; any exception becomes the outcome's one-line error
     (bad input: its message; anything else: its type and message)."""
+    from .pipeline import plan
+
     start = time.perf_counter()
     try:
         text = plan(source, **kwargs).to_json(timings=False)

@@ -255,7 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run_plan(args) -> int:
-    from .plan import plan  # heavy imports only when needed
+    from .pipeline import plan  # heavy imports only when needed
 
     check_outputs({"--out": args.out, "--png": args.png, "--html": args.html}, inputs=(args.input,))
     check_picture_targets(args.png, args.html)

@@ -1151,7 +1151,7 @@ def stray_points(points: np.ndarray, k: int = STRAY_NEIGHBOURS, z: float = STRAY
     neighbourhoods are one-sided (4% of an evenly sampled square, all
     within five samples of its edge; none inside): the planner runs it only
     on clouds noisy enough for strays to matter
-    (:data:`cageloop.plan.NOISE_WARNING_FRACTION`).
+    (:data:`cageloop.pipeline.NOISE_WARNING_FRACTION`).
 
     Why: on a cloud with Gaussian noise of half r (0.03 of the size of the
     benchmark models), plane projection leaves a few percent of the points

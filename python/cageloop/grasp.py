@@ -40,7 +40,7 @@ Distances are to the exact mesh when the object is a mesh (trimesh), else
 to the nearest cloud sample. Where a cloud's known surface is the fit's
 guess far from any sensor data, the wrapped fingers (closing and their
 check) keep off that guess grown by its ``uncertainty``
-(:class:`ObjectDistance`, :func:`cageloop.plan.guess_uncertainty`).
+(:class:`ObjectDistance`, :func:`cageloop.pipeline.guess_uncertainty`).
 """
 
 from __future__ import annotations
@@ -170,7 +170,7 @@ class ObjectDistance:
 
     ``uncertainty`` (n,) metres, or None (all 0): how far outside each
     sample the true surface may lie (the fit's guesses where no sensor saw
-    the object, :func:`cageloop.plan.guess_uncertainty`). Asked for the
+    the object, :func:`cageloop.pipeline.guess_uncertainty`). Asked for the
     distance to the surface so grown (``grown=True``), each sample counts
     as a ball of that radius (among its 8 nearest samples to a point)."""
 

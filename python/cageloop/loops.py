@@ -91,7 +91,7 @@ class Loop:
     violation: float = 0.0        # metres: farthest vertex outside G_r after the last tightening
     reach: float = float("nan")   # metres: closest approach to the object's samples, set by the planner
     unseen: bool = False          # wraps only what no sensor saw (reach > UNSEEN_REACH·r), set by the planner
-    margin: float = float("nan")  # metres the object may grow and the loop still cage it (cageloop.plan.measure_margins)
+    margin: float = float("nan")  # metres the object may grow and the loop still cage it (cageloop.pipeline.measure_margins)
     probe: dict | None = None     # what the stability probe measured (probe_stability), before the slide
     rope: dict | None = None      # the rope test's verdict (rope_test): holds, length, reason
     clearance: float = float("nan")  # metres: distance to the object itself (cageloop.verify.verify_loops)

@@ -103,7 +103,7 @@ class OffsetField:
         Linear polynomial [c0, c1, c2, c3].
     r : float
         The offset, metres: the finger sweep radius (plus a scan's extra
-        clearance or a given one, :func:`cageloop.plan.extra_clearance`).
+        clearance or a given one, :func:`cageloop.pipeline.extra_clearance`).
     accuracy : dict
         Residuals on held-out samples, metres: ``surface_median``,
         ``surface_p95`` (|f| on the surface) and ``offset_median``,

@@ -32,10 +32,10 @@ Default weights: centre 1, tilt 1, length 0.5, stability 0.5, support 1;
 raising a weight makes its criterion decide more of the order. Feasible
 grasps are listed before infeasible ones whatever their score, and among
 those the ones whose open hand reaches the loop before those that meet the
-object on the way in (:func:`cageloop.plan.reachable`).
+object on the way in (:func:`cageloop.pipeline.reachable`).
 
 On clouds the planner calls very noisy (noise above
-:func:`cageloop.plan.noisy_above`, the clouds it warns about) the default
+:func:`cageloop.pipeline.noisy_above`, the clouds it warns about) the default
 support weight is :data:`NOISY_CLOUD_WEIGHTS`' 3: there the fit's roughness
 can hold a loop that few base points find and the true surface does not
 (measured in ``benchmarks/noise.py`` at noise 0.03–0.07: every loop with

@@ -430,7 +430,7 @@ def check_plan_object(doc: dict, obj: SimObject) -> None:
 
 def candidates_from_json(doc: dict, hand: Gripper, transform: np.ndarray, method: str = "cageloop") -> list:
     """Candidates from a ``cageloop plan`` JSON document (input frame)."""
-    from .plan import READABLE_SCHEMAS
+    from .pipeline import READABLE_SCHEMAS
 
     if not isinstance(doc, dict) or not isinstance(doc.get("loops"), list):
         raise CageloopInputError("the plan JSON has no 'loops' list (is it the output of 'cageloop plan'?)")
@@ -971,7 +971,7 @@ def plan_candidates(obj: SimObject, hand: Gripper, method: str, seed: int = 0, p
         in_file = plan_doc.get("frame", "world") == "file"
         to_rest = obj.rest if in_file else obj.rest @ np.linalg.inv(plan_transform(plan_doc))
         return candidates_from_json(plan_doc, hand, to_rest, method)
-    from .plan import plan
+    from .pipeline import plan
 
     # the rest frame is z-up with the table top at z = 0: the planner gets the same scene
     plan_options = {"up": "z", **({} if "fixture" in plan_options else {"table_height": 0.0}), **plan_options}
@@ -993,7 +993,7 @@ def _check_simulate_options(method, trials, seed, plan_doc, plan_options: dict) 
     if plan_doc is not None and not isinstance(plan_doc, dict):
         raise CageloopInputError(f"plan_doc must be the plan's JSON document as a dict (json.load of the file), "
                                  f"got {type(plan_doc).__name__}")
-    from .plan import plan
+    from .pipeline import plan
 
     unknown = sorted(set(plan_options) - set(inspect.signature(plan).parameters))
     if unknown:

@@ -84,7 +84,7 @@ def read_plan(path: str) -> dict:
                                  f"expected one of {', '.join(SCHEMAS)}")
     check_document(doc, path)
     if doc.get("frame", "world") != "world":
-        from .plan import document_in_frame
+        from .pipeline import document_in_frame
 
         recorded_rotation(doc, path)  # checked before it is used
         doc = document_in_frame(doc, "world")
@@ -192,7 +192,7 @@ def rebuild_object(doc: dict, plan_path: str):
     the recorded factor, with the planner's samples (same count and seed).
     Raises when its bounds differ from the recorded ones (file changed)."""
     from .load import load_surface
-    from .plan import SURFACE_SAMPLES, noisy_above
+    from .pipeline import SURFACE_SAMPLES, noisy_above
 
     source = resolve_source(doc["input"]["source"], plan_path)
     seed, scale = doc["options"]["seed"], float(doc["object"]["scale"])
@@ -214,9 +214,9 @@ def rebuild_object(doc: dict, plan_path: str):
 
 def placed(surface, doc: dict, path: str):
     """The reloaded object turned and put on its table as the planner did
-    (:func:`cageloop.plan.place` with the recorded options); the turn is
+    (:func:`cageloop.pipeline.place` with the recorded options); the turn is
     checked against the recorded ``object.transform``."""
-    from .plan import PlanOptions, place
+    from .pipeline import PlanOptions, place
 
     o = doc["options"]
     if "up" not in o:  # a plan from before --up: the input's frame as it is
@@ -246,8 +246,8 @@ def recorded_rotation(doc: dict, path: str) -> np.ndarray:
 
 def recorded_table(doc: dict):
     """The table the plan was given (``options.table_height`` against its
-    gravity), as :meth:`cageloop.plan.PlanOptions.table` makes it, or None."""
-    from .plan import PlanOptions
+    gravity), as :meth:`cageloop.pipeline.PlanOptions.table` makes it, or None."""
+    from .pipeline import PlanOptions
 
     o = doc["options"]
     if o.get("table_height") is None:
@@ -282,7 +282,7 @@ def field_offset(doc: dict) -> float:
     if space == "embedding":
         return r
     if space == "surface":
-        from .plan import SURFACE_OFFSET_FRACTION
+        from .pipeline import SURFACE_OFFSET_FRACTION
 
         return r * SURFACE_OFFSET_FRACTION
     raise CageloopInputError(f"invalid plan: unknown grasping_space {space!r}")

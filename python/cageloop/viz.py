@@ -12,7 +12,7 @@ inline, nothing fetched when it is viewed) in which each item is a legend
 entry that a click shows or hides.
 
 Both draw a :class:`Scene`, the geometry to show in metres in the scaled
-input frame, made from a :class:`cageloop.plan.Plan` by
+input frame, made from a :class:`cageloop.pipeline.Plan` by
 :func:`scene_from_plan` or from a saved plan by :mod:`cageloop.view`.
 """
 
@@ -116,7 +116,7 @@ class Scene:
         Finger radius and length, metres.
     level : float or None
         Offset of the drawn surface (f = level), metres: r, more for a
-        scan or with ``clearance`` (:func:`cageloop.plan.extra_clearance`),
+        scan or with ``clearance`` (:func:`cageloop.pipeline.extra_clearance`),
         or less for a surface-loop baseline plan; None means r.
     support : (4,) float or None
         The table top the object stands on (unit normal against gravity,
@@ -331,7 +331,7 @@ def arrow_mesh(tail: np.ndarray, tip: np.ndarray, radius: float, sides: int = 12
 
 
 def scene_from_plan(plan, title: str | None = None) -> Scene:
-    """The Scene of a :class:`cageloop.plan.Plan`: loops, grasps and base
+    """The Scene of a :class:`cageloop.pipeline.Plan`: loops, grasps and base
     points as its JSON records them (:func:`scene_loops`), S_r by marching
     cubes of its grid of f."""
     obj, space = plan.object, plan.space

@@ -11,8 +11,9 @@ metres, works the same)::
     p.loops[0].grasp.joint_state(p.gripper)    # its joint targets, sensor_msgs/JointState-shaped
     p.to_json()             # the CLI's JSON document
 
-Its module's helpers import by name (``from cageloop.plan import
-reachable``): the package's ``cageloop.plan`` is this function.
+The package exports :func:`plan` as ``cageloop.plan`` (the module is
+``cageloop.pipeline``, so no module shadows the function); its helpers
+import by name (``from cageloop.pipeline import reachable``).
 """
 
 from __future__ import annotations
