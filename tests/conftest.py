@@ -20,7 +20,7 @@ _PLANS: dict = {}
 
 
 def cached_plan(source, **options):
-    """cageloop.plan(source, **options), computed once per test session (the
+    """cageloop.plan(source, **options), computed once per pytest run (the
     same call is deterministic, so sharing it between tests is safe)."""
     import cageloop
 
