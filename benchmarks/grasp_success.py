@@ -209,10 +209,10 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="also write every trial's record here")
     ap.add_argument("--check-from-resampled", action="store_true",
-                    help="plan with LoopParams.check_from_resampled (off by default; see docs/noise.md)")
+                    help="plan with LoopParams.check_from_resampled (off by default; see docs/results/noise.md)")
     ap.add_argument("--free-space", action="store_true",
                     help="fit every scan with cageloop.load.FREE_SPACE on (by default only scans that record "
-                         "their table, which these do; see docs/noise.md)")
+                         "their table, which these do; see docs/results/noise.md)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     if not 0.0 < args.noise < 1.0:

@@ -183,13 +183,13 @@ def parse_args(argv=None) -> argparse.Namespace:
                         "ranked after the others")
     p.add_argument("--clearance", type=float, metavar="M",
                    help="plan every run, the clean mesh's too, with cageloop plan --clearance M (metres): the "
-                        "loops keep r + M from the fit (docs/noise.md, \"A clearance for every input\")")
+                        "loops keep r + M from the fit (docs/results/noise.md, \"A clearance for every input\")")
     p.add_argument("--free-space", action="store_true",
                    help="fit every scan with cageloop.load.FREE_SPACE (bounds of f where the cameras saw empty "
-                        "space; by default only scans that record their table, and these have none: docs/noise.md)")
+                        "space; by default only scans that record their table, and these have none: docs/results/noise.md)")
     p.add_argument("--check-from-resampled", action="store_true",
                    help="plan with LoopParams.check_from_resampled (tightening's convergence check of each "
-                        "level taken from the loop as resampled for it; off by default, see docs/noise.md)")
+                        "level taken from the loop as resampled for it; off by default, see docs/results/noise.md)")
     p.add_argument("--rows", metavar="FILE",
                    help="also write every run's numbers (one row per model, input and seed, before the medians) "
                         "to this JSON file, to combine seed sets or count seeds")

@@ -171,7 +171,7 @@ def test_with_a_clearance_fertilitys_noisy_cloud_keeps_the_clean_meshs_best_loop
     """Fertility at 0.20 m, seed 2, the benchmark's cloud at noise 0.01 of
     the size: at r alone the clean mesh's best loop threads a passage with
     2–3 mm of slack, which the cloud's fit narrows, and the cloud's best
-    loop was another, 0.19 of the size away (docs/noise.md). With 4 mm of
+    loop was another, 0.19 of the size away (docs/results/noise.md). With 4 mm of
     clearance for both plans no loop needs that passage, and the cloud's
     best loop is within 0.05 of the size of the mesh's (the bound of
     benchmarks/noise.py). The cloud keeps 4 mm less a quarter of its

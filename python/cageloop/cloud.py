@@ -1149,7 +1149,7 @@ def stray_points(points: np.ndarray, k: int = STRAY_NEIGHBOURS, z: float = STRAY
     passes at z = 2 remove 3–14% of such a cloud and 90–100% of the points
     more than 8 mm off (Fertility, seed 0: 678 → 68; RMS distance from the
     true surface 3.5 → 2.8 mm), so fewer passages are closed:
-    ``benchmarks/noise.py`` at 0.03–0.07 (the README has the table).
+    ``benchmarks/noise.py`` at 0.03–0.07 (docs/results/noise.md has the table).
     """
     points = np.asarray(points, dtype=np.float64)
     keep = np.ones(len(points), dtype=bool)

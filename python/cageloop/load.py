@@ -396,8 +396,8 @@ SHADOW_COUNT = 500
 #: every scan, False for none. A scan without its support cannot tell the
 #: space under a resting object from space it saw through: the rays passing
 #: under a mug's rim would open the space under it, where the table is, and
-#: its best loop would pass under it (docs/grasp.md;
-#: docs/noise.md, "Free space seen by the cameras").
+#: its best loop would pass under it (docs/results/table1.md;
+#: docs/results/noise.md, "Free space seen by the cameras").
 FREE_SPACE: bool | None = None
 
 

@@ -112,8 +112,8 @@ class LoopParams:
     # a level's first convergence check against the loop as resampled for
     # that level, not the previous level's length (which can agree by chance
     # with a loop still jagged): ``check_from_resampled`` in
-    # rust/core/src/tighten.rs. Off, and why, in docs/noise.md
-    # ("Tightening's convergence check")
+    # rust/core/src/tighten.rs. Off, and why, in
+    # docs/results/noise.md ("Tightening's convergence check")
     check_from_resampled: bool = False
     # loops phase B leaves still moving at max_iterations are tightened on
     # from a coarser level: at 100³ a small circle on a sphere (contractible)
@@ -497,7 +497,7 @@ def probe_stability(space: GraspingSpace, loop: Loop, p: LoopParams, min_length:
     (probe 2, shift ±s) and ``half`` (±s/2); a probe that the verdict did
     not need is None. A loop near a threshold (one side 1–2% shorter at the
     girth shift, say) is a marginal one whose verdict can flip with the
-    seed or the noise (see docs/noise.md).
+    seed or the noise (see docs/results/noise.md).
     """
     n = plane_normal(loop.points)
     spacing = p.vertex_spacing_voxels * space.spacing

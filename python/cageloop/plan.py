@@ -544,7 +544,7 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         :data:`SCAN_CLEARANCE_FRACTION` of the object's size, and when no
         loop keeps it the scan is planned again at r alone, with a line in
         ``warnings`` (the kettle's scanned handle, 2 mm narrower than the
-        true one: docs/noise.md). A given value is kept whatever it leaves.
+        true one: docs/results/noise.md). A given value is kept whatever it leaves.
         Other inputs: none (a warning says so when it is given).
     clearance : float, optional
         Metres: keep the loops of any input (mesh, cloud or scan) this
@@ -557,8 +557,8 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         can take away (0.004, about a third of r, keeps the best loop of
         the models of ``benchmarks/noise.py`` within 0.05 of the size of
         the clean mesh's at noise up to 0.03 in 212 of 216 seed runs,
-        every median within: docs/noise.md, "A clearance for every
-        input"). Kept whatever it leaves. Give it or ``scan_clearance``,
+        every median within: docs/results/noise.md, "A clearance for
+        every input"). Kept whatever it leaves. Give it or ``scan_clearance``,
         not both. None (default): the paper's r (a scan's default
         clearance aside).
     up : str
@@ -781,8 +781,8 @@ def scan_clearance_fallback_warning(extra: float) -> str:
 #: passages it keeps (the Tweezers' loops with 4–6 mm of margin on the
 #: clean mesh have 0–3 mm in the fits of clouds with σ = 6 mm, 3.6 mm
 #: estimated). Measured with 4 mm on the six models of benchmarks/noise.py,
-#: seeds 0–17, noise 0.01 and 0.03 (docs/noise.md, "A clearance for every
-#: input"): 0 lost the Tweezers' best loop at 0.03 in 8 seeds of 9 on
+#: seeds 0–17, noise 0.01 and 0.03 (docs/results/noise.md, "A clearance for
+#: every input"): 0 lost the Tweezers' best loop at 0.03 in 8 seeds of 9 on
 #: seeds 0–8, 0.5 gave Fertility's passage back at 0.03 (1.3 mm of
 #: clearance left: its best loop out of the bound in 3 of seeds 0–5),
 #: 0.25 (2.7 mm left) kept every median within the bound.
@@ -811,8 +811,8 @@ def extra_scan_clearance(obj: Surface, given: float | None = None) -> float:
     true surface (seeds 0–8, 0.20 m), about a voxel, and one loop in nine
     seeds came 0.35 mm inside r − voxel. With 1% of the size (2 mm) every
     scan loop of six models over nine seeds keeps r − voxel (the closest
-    +0.98 mm); docs/noise.md, "The grid over all of S_r, and the scans'
-    extra clearance", says what it costs. When the default leaves no loop,
+    +0.98 mm); docs/results/noise.md, "Extra clearance and the grid over
+    all of S_r", says what it costs. When the default leaves no loop,
     :func:`plan` plans again at r alone (:func:`scan_clearance_fallback_warning`)."""
     if obj.viewpoints is None:
         return 0.0
@@ -978,8 +978,8 @@ def noise_warnings(obj: Surface, r: float) -> list:
     The tips it names: Kitten at 0.20 m with noise 0.03 of its size (5.2 mm
     estimated), seeds 9–17 of ``benchmarks/noise.py``: at an ear's tip the
     fit lies 6.8 mm inside the true surface, and three loops ranked third or
-    fourth come 0.4–1.7 mm inside r − voxel of the true mesh (docs/noise.md,
-    "Seeds 9–17")."""
+    fourth come 0.4–1.7 mm inside r − voxel of the true mesh
+    (docs/results/noise.md, "Default options")."""
     if not is_very_noisy(obj, r):
         return []
     noise = obj.cloud_info["noise"]
@@ -1218,7 +1218,7 @@ def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: floa
                f"{closing_slack(noise)} beside the finger")
     if info.get("shadow", 0):
         # measured on the pliers' two-view scans: without the shadow depth
-        # the passages under their handles open (docs/grasp.md)
+        # the passages under their handles open (docs/results/table1.md)
         why += (f"; {info['shadow']} points just behind what the cameras saw are taken as solid, so passages on "
                 "a side no camera saw stay closed: a view of that side may open them")
     plus = ""

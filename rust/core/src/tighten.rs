@@ -48,7 +48,7 @@ pub struct TightenParams {
     /// 0.31 m loop (seed 3) was called converged at 0.3165 m, jagged, and
     /// tightened again came back 3.5% shorter. Not the default yet: measured
     /// on the noise benchmark it trades one near-threshold cell for another
-    /// (docs/noise.md, "Tightening's convergence check")
+    /// (docs/results/noise.md, "Tightening's convergence check")
     pub check_from_resampled: bool,
 }
 
