@@ -50,6 +50,8 @@ PROTOCOLS = ([("perception", f"level {k}", MODERATE.with_levels(perception=k)) f
              + [("shaking", "off", MODERATE.with_levels(shake=False)), ("shaking", "on", MODERATE),
                 ("hardest", "P3, mu 0.2, shaking", HARDEST)])
 SIZES = (0.08, 0.15)
+FAILURES = ("no grasp", "no feasible grasp", "collision on approach", "no closure", "dropped during lift",
+            "slipped in the hand")
 SMALL = 0.08
 HAND = "bh8-282"
 
@@ -208,6 +210,16 @@ def tables(records, methods, trials, command: str, measured: str = "") -> str:
             lines.append(f"| {sweep}: {label} | " + " | ".join(rate_text(*pooled(records, m, cell, keep))
                                                               for m in methods) + " |")
         lines.append("")
+    lines += ["## Failures, moderate protocol (trials, all objects)", "",
+              "| method | " + " | ".join(FAILURES) + " |", "|---|" + "---|" * len(FAILURES)]
+    for m in methods:
+        counts = {}
+        for r in records:
+            if r["method"] == m:
+                for why, k in r["cells"]["shaking/on"]["failures"].items():
+                    counts[why] = counts.get(why, 0) + k
+        lines.append(f"| {m} | " + " | ".join(str(counts.get(f, 0)) for f in FAILURES) + " |")
+    lines.append("")
     lines += ["## Per object, moderate protocol", "",
               "| object | genus | size (m) | mass (kg) | fixture | " + " | ".join(methods) + " |",
               "|---|---|---|---|---|" + "---|" * len(methods)]
