@@ -31,7 +31,7 @@ def test_every_command_and_option_of_the_parser_is_on_the_page():
     page = cli_docs.render()
     parser = build_parser()
     commands = cli_docs._subcommands(parser)
-    assert [name for name, _, _ in commands] == ["plan", "view", "scan", "simulate", "batch"]
+    assert [name for name, _, _ in commands] == ["plan", "view", "scan", "simulate", "batch", "serve"]
     for name, sub, _ in commands:
         section = page.split(f"## cageloop {name}\n", 1)[1].split("\n## ", 1)[0]
         for action in sub._actions:

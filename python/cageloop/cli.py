@@ -1,7 +1,8 @@
 """Command line: ``cageloop plan INPUT [options]``, ``cageloop view
 PLAN.json`` (:mod:`cageloop.view`), ``cageloop scan MESH --out CLOUD``
-(:mod:`cageloop.scan`), ``cageloop simulate INPUT`` (:mod:`cageloop.sim`) and
-``cageloop batch INPUTS... --out DIR`` (:mod:`cageloop.batch`).
+(:mod:`cageloop.scan`), ``cageloop simulate INPUT`` (:mod:`cageloop.sim`),
+``cageloop batch INPUTS... --out DIR`` (:mod:`cageloop.batch`) and
+``cageloop serve`` (:mod:`cageloop.serve`).
 
 Exit status: 0 on success (also when no loop fits the hand: then ``loops``
 is empty and ``message`` says why), 2 with one line on stderr for bad input
@@ -22,6 +23,7 @@ from .batch import add_batch_command
 from .errors import CageloopInputError
 from .files import check_outputs, check_picture_targets, write_atomically, write_stdout
 from .gripper import builtin_names
+from .serve import add_serve_command
 from .view import add_view_command
 
 
@@ -243,6 +245,8 @@ def add_simulate_command(sub) -> None:
 COMMANDS.append(add_simulate_command)
 
 COMMANDS.append(add_batch_command)
+
+COMMANDS.append(add_serve_command)
 
 
 def build_parser() -> argparse.ArgumentParser:
