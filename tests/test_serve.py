@@ -180,9 +180,9 @@ def server(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def limited(tmp_path_factory):
-    """One worker, no queue, 1 MiB bodies, a 5 s timeout."""
+    """One worker, no queue, 1 MiB bodies, 1000 points, a 5 s timeout."""
     s = Server(tmp_path_factory.mktemp("serve-limited"), "--workers", "1", "--queue", "0",
-               "--max-request-mb", "1", "--timeout", "5")
+               "--max-request-mb", "1", "--max-points", "1000", "--timeout", "5")
     yield s
     s.stop()
 
@@ -330,6 +330,33 @@ def test_a_plan_of_the_mug_uploaded_as_an_obj_file(server, tmp_path):
 
 
 @needs_serve
+def test_a_plan_of_a_scanned_cloud_uploaded_as_a_ply_file(server, tmp_path):
+    from cageloop.cloud import write_cloud
+    from cageloop.scan import scan_mesh
+    from cageloop.shapes import default_object
+
+    path = tmp_path / "mug-scan.ply"
+    write_cloud(path, scan_mesh(default_object("mug"), views=2, stride=2, table=0.0).to_cloud())
+    status, _, doc = server.post_file(path.name, path.read_bytes(), {"resolution": "30"})
+    assert status == 200, doc
+    check_plan(doc)
+    assert doc["input"] == {"source": "mug-scan.ply", "kind": "cloud"}
+
+
+@needs_serve
+def test_the_python_client_of_docs_serve_md_runs(server, tmp_path):
+    """The page's client, pointed at the test's server, prints the best
+    grasp's PoseStamped and JointState contents."""
+    page = (ROOT / "docs" / "serve.md").read_text(encoding="utf-8")
+    code = re.search(r"^```python\n(.*?)^```", page, re.S | re.M).group(1)
+    assert "http://127.0.0.1:8000" in code and len(code.strip().splitlines()) <= 15
+    code = code.replace("http://127.0.0.1:8000", f"http://127.0.0.1:{server.port}")
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "'frame_id': 'base_link'" in done.stdout and "'position'" in done.stdout and "'name'" in done.stdout
+
+
+@needs_serve
 def test_a_plan_of_a_point_cloud_sent_as_json_arrays(server):
     import trimesh
     from cageloop.shapes import default_object
@@ -466,6 +493,21 @@ def test_a_body_over_the_size_limit_answers_413(limited):
     data = b"v 0 0 0\n" * 150_000
     status, _, answer = limited.post_file("big.obj", data)
     check_error(status, answer, 413)
+    check_serving(limited)
+
+
+@needs_serve
+def test_more_points_than_the_limit_answer_422(limited, tmp_path):
+    points = np.random.default_rng(0).normal(size=(1001, 3))
+    status, _, answer = limited.post_json({"points": points.tolist()})
+    check_error(status, answer, 422, "1001", "1000")
+    mesh = {"vertices": points.tolist(), "faces": [[0, 1, 2]]}
+    status, _, answer = limited.post_json({"mesh": mesh})
+    check_error(status, answer, 422, "1001", "1000")
+    np.save(tmp_path / "cloud.npy", points)
+    status, _, answer = limited.post_file("cloud.npy", (tmp_path / "cloud.npy").read_bytes())
+    check_error(status, answer, 422, "'cloud.npy'", "1001 points", "1000")
+    assert list(limited.tmp.iterdir()) == []
     check_serving(limited)
 
 
