@@ -147,14 +147,37 @@ def vm_rss(pid: int) -> int:
 
 
 def children(pid: int) -> list:
-    """The worker processes of the server (its children but multiprocessing's resource tracker)."""
-    path = Path(f"/proc/{pid}/task/{pid}/children")
+    """The worker processes of the server: its children (those of any of
+    its threads) but multiprocessing's resource tracker."""
     out = []
-    for child in (int(c) for c in path.read_text().split()):
-        command = Path(f"/proc/{child}/cmdline").read_bytes().replace(b"\0", b" ")
-        if b"resource_tracker" not in command:
-            out.append(child)
-    return out
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            pids = [int(c) for c in (task / "children").read_text().split()]
+        except FileNotFoundError:  # a thread that ended
+            continue
+        for child in pids:
+            try:
+                command = Path(f"/proc/{child}/cmdline").read_bytes()
+            except FileNotFoundError:
+                continue
+            if b"resource_tracker" not in command:
+                out.append(child)
+    return sorted(out)
+
+
+def wait_until_gone(pid: int) -> None:
+    """Until process `pid` has ended: a zombie whose threads have all
+    exited (until then the kernel does not report it to its parent)."""
+    end = time.monotonic() + 10
+    while time.monotonic() < end:
+        try:
+            tasks = list(Path(f"/proc/{pid}/task").iterdir())
+            if len(tasks) == 1 and (tasks[0] / "stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
+                return
+        except FileNotFoundError:
+            return
+        time.sleep(0.01)
+    raise AssertionError(f"process {pid} did not end")
 
 
 def multipart(name: str, data: bytes, fields: dict) -> tuple:
@@ -478,6 +501,26 @@ def test_a_bounded_load_of_small_plans(server):
     check_serving(server)
 
 
+@needs_serve
+def test_workers_killed_while_idle_are_replaced(server):
+    """The kernel's OOM killer, or an operator, ends the workers: the next
+    request waits for their replacements and is served."""
+    killed = children(server.process.pid)
+    assert len(killed) == 2
+    for pid in killed:
+        os.kill(pid, 9)
+        wait_until_gone(pid)
+    status, _, doc = server.post_json({"shape": "sphere", "options": TINY})
+    assert status == 200, doc
+    end = time.monotonic() + START_SECONDS
+    while server.get("/health")[1]["idle"] != 2:
+        assert time.monotonic() < end, "the killed workers were not replaced"
+        time.sleep(0.2)
+    assert not set(children(server.process.pid)) & set(killed)
+    assert "an idle worker had stopped" in server.text()
+    check_serving(server)
+
+
 # ---------------------------------------------------------------- the limited server
 
 
@@ -548,4 +591,28 @@ def test_a_full_queue_answers_503_and_a_plan_past_the_timeout_504(limited):
     assert status == 200, doc
     check_plan(doc, loops=False)
     assert "its worker was stopped" in limited.text()
+    check_serving(limited)
+
+
+@needs_serve
+def test_a_worker_that_dies_while_planning_answers_500_and_is_replaced(limited):
+    first = {}
+    thread = threading.Thread(target=lambda: first.update(answer=limited.post_json(
+        {"shape": "sphere", "options": {"resolution": 80}})))
+    thread.start()
+    end = time.monotonic() + 10
+    while limited.get("/health")[1]["busy"] != 1:
+        assert time.monotonic() < end, "the plan did not reach the worker"
+        time.sleep(0.05)
+    (worker,) = children(limited.process.pid)
+    os.kill(worker, 9)
+    thread.join(30)
+    status, _, answer = first["answer"]
+    check_error(status, answer, 500, "exit code -9", "replaced")
+    end = time.monotonic() + START_SECONDS
+    while limited.get("/health")[1]["idle"] != 1:
+        assert time.monotonic() < end, "no worker replaced the dead one"
+        time.sleep(0.2)
+    status, _, doc = limited.post_json({"shape": "sphere", "options": TINY})
+    assert status == 200, doc
     check_serving(limited)

@@ -602,6 +602,7 @@ class WorkerPool:
         self.busy = 0
         self.seconds = None  # a running mean of the plans' seconds, for Retry-After
         self.closing = False
+        self.tasks: set = set()  # the replacements under way
 
     def start(self) -> None:
         """Start the workers (blocking, all at once) and wait for their
@@ -636,27 +637,41 @@ class WorkerPool:
             raise worker
         return worker
 
+    def replace_later(self, worker: Worker) -> None:
+        """Stop `worker` and start another in its place, in the background."""
+        task = asyncio.ensure_future(self.replace(worker))
+        self.tasks.add(task)
+        task.add_done_callback(self.tasks.discard)
+
     async def replace(self, worker: Worker) -> None:
-        """Stop `worker` and start another in its place (in the background)."""
+        """Stop `worker` and start another in its place; while one does
+        not start, try again (1 s, 2 s, ... up to a minute apart)."""
         self.workers.discard(worker)
-        loop = asyncio.get_running_loop()
-        await loop.run_in_executor(self.calls, worker.stop)
-        delay = 1.0
-        while not self.closing:
-            try:
-                fresh = await self._started()
-            except Exception as exc:
-                self.log.error("cageloop serve: a replacement worker did not start (%s); trying again in %g s",
-                               " ".join(str(exc).split()), delay)
-                await asyncio.sleep(delay)
-                delay = min(60.0, 2 * delay)
-                continue
-            if self.closing:
-                fresh.stop()
-                return
-            self.workers.add(fresh)
-            self.idle.put_nowait(fresh)
+        if self.closing:
+            worker.stop()
             return
+        loop = asyncio.get_running_loop()
+        delay = 1.0
+        try:
+            await loop.run_in_executor(self.calls, worker.stop)
+            while not self.closing:
+                try:
+                    fresh = await self._started()
+                except Exception as exc:
+                    self.log.error("cageloop serve: a replacement worker did not start (%s); trying again in %g s",
+                                   " ".join(str(exc).split()), delay)
+                    await asyncio.sleep(delay)
+                    delay = min(60.0, 2 * delay)
+                    continue
+                if self.closing:
+                    fresh.stop()
+                    return
+                self.workers.add(fresh)
+                self.idle.put_nowait(fresh)
+                return
+        except Exception as exc:  # the pool closing under it
+            if not self.closing:
+                self.log.error("cageloop serve: replacing a worker failed: %s", one_line(exc))
 
     def admit(self) -> None:
         """Count a request in; PoolFull when ``workers + queue`` are in flight."""
@@ -681,25 +696,34 @@ class WorkerPool:
         """(status, text) of `job` on the next free worker, by `deadline`
         (event loop time): PlanTimeout past it, its worker replaced."""
         loop = asyncio.get_running_loop()
-        try:
-            worker = await asyncio.wait_for(self.idle.get(), max(0.0, deadline - loop.time()))
-        except asyncio.TimeoutError:
-            raise PlanTimeout(planning=False) from None
+        while True:
+            try:
+                worker = await asyncio.wait_for(self.idle.get(), max(0.0, deadline - loop.time()))
+            except asyncio.TimeoutError:
+                raise PlanTimeout(planning=False) from None
+            if worker.process.is_alive():
+                break
+            self.log.warning("cageloop serve: an idle worker had stopped (exit code %s): replacing it",
+                             worker.process.exitcode)
+            self.replace_later(worker)  # and the request waits for the next free one
         self.busy += 1
         call = loop.run_in_executor(self.calls, worker.call, job)
         try:
             status, text, seconds = await asyncio.wait_for(asyncio.shield(call), max(0.0, deadline - loop.time()))
-        except asyncio.TimeoutError:
-            asyncio.ensure_future(self.replace(worker))  # kills the process: its work stops, its answer is dropped
-            call.add_done_callback(lambda f: f.exception())  # the call ends with WorkerLost, not read
+        except (asyncio.TimeoutError, asyncio.CancelledError) as exc:  # past the deadline, or the server stopping
+            self.replace_later(worker)  # kills the process: its work stops, its answer is dropped
+            call.add_done_callback(lambda f: f.cancelled() or f.exception())  # ends with WorkerLost, unread
+            if isinstance(exc, asyncio.CancelledError):
+                raise
             raise PlanTimeout(planning=True) from None
-        except asyncio.CancelledError:  # the server is stopping
-            asyncio.ensure_future(self.replace(worker))
-            raise
         except WorkerLost:
+            worker.process.join(1)
             exitcode = worker.process.exitcode
-            asyncio.ensure_future(self.replace(worker))
+            self.replace_later(worker)
             raise WorkerLost(f"the worker stopped (exit code {exitcode}) and was replaced") from None
+        except Exception:  # the worker's state is unknown: a fresh one takes its place
+            self.replace_later(worker)
+            raise
         finally:
             self.busy -= 1
         self.idle.put_nowait(worker)
