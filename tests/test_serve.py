@@ -4,7 +4,7 @@ real HTTP requests from the standard library's client. Every answer is
 checked, every error is JSON with one line, the server answers /health
 after each, and its log holds no traceback. A bounded load test (40
 plans from 8 client threads) prints its latency percentiles and the
-server's memory before and after.
+server's memory at its start and end.
 
 The tests that start a server skip when FastAPI, uvicorn or
 python-multipart is missing (``pip install cageloop[serve]``)."""
@@ -95,7 +95,7 @@ class Server:
 
     def request(self, method: str, path: str, body: bytes | None = None, headers: dict | None = None,
                 timeout: float = 300, chunked: bool = False) -> tuple:
-        """(status, headers, body bytes) of one request on a new connection."""
+        """(status, headers, body bytes) of one request on a connection of its own."""
         conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=timeout)
         try:
             if chunked:
@@ -338,7 +338,6 @@ def test_a_plan_of_the_bundled_torus_is_the_plan_cageloop_makes(server):
 
 @needs_serve
 def test_a_plan_of_the_mug_uploaded_as_an_obj_file(server, tmp_path):
-    import trimesh  # noqa: F401 (the export's writer)
     from cageloop.shapes import default_object
 
     path = tmp_path / "mug.obj"
@@ -465,7 +464,7 @@ def test_other_bad_requests_answer_json_errors(server):
 def test_a_bounded_load_of_small_plans(server):
     """40 plans of the torus at resolution 30 from 8 client threads: every
     answer a plan, none an error; the latencies are printed, and the
-    server process's memory after them is within RSS_GROWTH_MIB of before,
+    server process's memory after them is within RSS_GROWTH_MIB of its start,
     and each worker's below WORKER_RSS_MIB."""
     body = {"shape": "torus", "options": SMALL}
     for _ in range(2):  # the first requests allocate what the server keeps (buffers, caches)

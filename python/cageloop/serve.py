@@ -67,7 +67,7 @@ WORKER_START_SECONDS = 300.0
 WARM_UP = dict(source="sphere", resolution=16, base_points=50, up="none")
 #: Form fields hold options, not data: each at most this many bytes.
 MAX_FORM_FIELD_BYTES = 64 * 1024
-#: Retry-After (seconds) before any plan has been timed.
+#: Retry-After (seconds) until a plan has been timed.
 DEFAULT_RETRY_SECONDS = 5
 
 #: The options of :func:`cageloop.plan` that a request may give, with the
@@ -218,7 +218,7 @@ def check_serve_modules() -> None:
 
 def listening_socket(host: str, port: int) -> socket.socket:
     """A socket bound to (host, port), so that the port is known (port 0)
-    before the server starts; CageloopInputError when it cannot bind."""
+    when the log names it; CageloopInputError when it cannot bind."""
     try:
         infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
     except socket.gaierror as exc:
@@ -249,7 +249,7 @@ def serve(options: ServeOptions) -> None:
     app = create_app(options, url=f"http://{f'[{host}]' if ':' in host else host}:{port}", pool=pool,
                      loopback=is_loopback(host))
     config = uvicorn.Config(app, log_level="info", timeout_graceful_shutdown=10,
-                            # a connection flood is refused (plain 503) before it reaches the pool
+                            # a connection flood is refused (plain 503) ahead of the pool
                             limit_concurrency=max(64, 4 * (options.workers + options.queue)))
     log.info("cageloop serve: starting %d worker process(es)", options.workers)
     try:
@@ -576,7 +576,7 @@ class Worker:
             raise WorkerLost() from None
 
     def stop(self) -> None:
-        """End the process now, whatever it is doing."""
+        """End the process at once, whatever it is doing."""
         if self.process.is_alive():
             self.process.kill()
         self.process.join(5)
@@ -779,7 +779,7 @@ def media_type(header: str | None) -> str:
 
 async def read_body(request, limit: int) -> bytes:
     """The request's body, counted as it arrives: ServeError 413 past `limit`
-    bytes (the client's Content-Length is checked before)."""
+    bytes (:func:`check_content_length` checks the client's Content-Length first)."""
     chunks, size = [], 0
     async for chunk in request.stream():
         size += len(chunk)
