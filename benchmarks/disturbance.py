@@ -14,7 +14,7 @@ The levels are :mod:`cageloop.protocol`'s, fixed before any measurement.
 Each cell is the success rate over all trials of all objects, with its
 95% Wilson interval. Objects: the project's own (Table I's, from
 ``benchmarks/grasp_success.py``) and the dataset benchmark's generated
-objects (``benchmarks/dataset.py``: the first of each family, genus 0–6, in
+objects (``benchmarks/dataset.py``: the first of each family, genus 0–2, in
 its seeded random orientation) at 0.08 m and 0.15 m; objects that lie flat
 on the table are presented on Table I's fixture for every method, so all
 methods face the same scene. Writes ``disturbance.md``, ``disturbance.json``
