@@ -51,7 +51,7 @@ PROTOCOLS = ([("perception", f"level {k}", MODERATE.with_levels(perception=k)) f
                 ("hardest", "P3, mu 0.2, shaking", HARDEST)])
 SIZES = (0.08, 0.15)
 FAILURES = ("no grasp", "no feasible grasp", "collision on approach", "no closure", "dropped during lift",
-            "slipped in the hand")
+            "slipped in the hand", "unstable simulation")
 SMALL = 0.08
 HAND = "bh8-282"
 

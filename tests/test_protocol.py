@@ -192,3 +192,16 @@ def test_a_friction_grasp_that_holds_at_mu_1_drops_the_box_when_slippery(box):
     assert held, why
     _, (held, why, *_rest) = _topdown_trial(box, SimProtocol(friction=0.02))
     assert not held and why in ("dropped during lift", "slipped in the hand")
+
+
+def test_a_trial_that_goes_numerically_unstable_is_not_judged_as_a_grasp(box):
+    from cageloop import sim
+    from cageloop.gripper import load_gripper
+
+    hand = load_gripper("bh8-282")
+    cand = sim.topdown_candidate(box, hand)
+    trial = sim.Trial(box, hand, np.eye(4), cand)
+    assert not trial.went_unstable()
+    trial.data.qfrc_applied[trial.model.joint("object").dofadr[0]] = 1e30  # a force no integrator survives
+    trial.step(0.01)
+    assert trial.went_unstable()

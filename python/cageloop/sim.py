@@ -599,6 +599,12 @@ class Trial:
                                                         for k in range(len(self.hand.links)))]
 
     # observations
+    def went_unstable(self) -> bool:
+        """Whether MuJoCo met a non-finite or huge acceleration, velocity or
+        position during the trial (it then resets the state and warns)."""
+        bad = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQPOS)
+        return any(self.data.warning[int(w)].number > 0 for w in bad)
+
     def object_pose(self) -> np.ndarray:
         return pose_of(self.data, "object")
 
@@ -920,6 +926,8 @@ def run_trial(obj: SimObject, hand: Gripper, cand: Candidate | None, reason: str
                            [0.0, 0.0, 0.0], 0.0, 0.0, 0, 0.0, time.perf_counter() - t0)
     trial = Trial(obj, hand, true, cand.moved(perceived), frames=frames, protocol=protocol)
     ok, why, detail, disp, rise, fingers = trial.run()
+    if trial.went_unstable():  # MuJoCo reset the state mid-trial: its outcome says nothing of the grasp
+        ok, why, detail = False, "unstable simulation", "MuJoCo's integration went unstable (its state was reset)"
     if trial.renderer is not None:
         trial.renderer.close()
     return TrialResult(angle, tuple(shift), loop, ok, why, detail, list(map(float, disp)),
