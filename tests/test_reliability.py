@@ -111,3 +111,20 @@ def test_a_closed_standard_output_ends_with_one_line():
 
 def test_a_missing_gripper_file_is_named_as_a_missing_file():
     one_line(cageloop("plan", "torus", "--gripper", "no/such/hand.toml", timeout=60), "no such file")
+
+
+def test_plans_are_byte_identical_across_runs_and_thread_counts(tmp_path):
+    """The same input, options and seed give the same JSON (timings aside)
+    with 1 and 2 Rust threads and across runs."""
+    import json
+
+    docs = []
+    for threads in ("1", "2", "2"):
+        out = tmp_path / f"plan-{threads}-{len(docs)}.json"
+        env = {**os.environ, "RAYON_NUM_THREADS": threads}
+        run = cageloop("plan", "mug", "--resolution", "40", "--seed", "3", "--out", str(out), env=env, timeout=600)
+        assert run.returncode == 0, run.stderr
+        doc = json.loads(out.read_text())
+        doc.pop("timings", None)
+        docs.append(json.dumps(doc, sort_keys=True))
+    assert docs[0] == docs[1] == docs[2]
