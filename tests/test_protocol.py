@@ -7,6 +7,7 @@ error, tilt only for standing objects, and the CLI's options."""
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -203,5 +204,7 @@ def test_a_trial_that_goes_numerically_unstable_is_not_judged_as_a_grasp(box):
     trial = sim.Trial(box, hand, np.eye(4), cand)
     assert not trial.went_unstable()
     trial.data.qfrc_applied[trial.model.joint("object").dofadr[0]] = 1e30  # a force no integrator survives
-    trial.step(0.01)
-    assert trial.went_unstable()
+    with sim.mujoco_warnings() as warnings:
+        trial.step(0.01)
+    assert trial.went_unstable() and "unstable" in warnings[0]
+    assert not Path("MUJOCO_LOG.TXT").exists()  # collected, not written into the working folder

@@ -78,6 +78,7 @@ import json
 import math
 import os
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -924,14 +925,30 @@ def run_trial(obj: SimObject, hand: Gripper, cand: Candidate | None, reason: str
                    else "collision on approach")
         return TrialResult(angle, tuple(shift), loop, False, failure, reason or "no grasp",
                            [0.0, 0.0, 0.0], 0.0, 0.0, 0, 0.0, time.perf_counter() - t0)
-    trial = Trial(obj, hand, true, cand.moved(perceived), frames=frames, protocol=protocol)
-    ok, why, detail, disp, rise, fingers = trial.run()
+    with mujoco_warnings() as warnings:
+        trial = Trial(obj, hand, true, cand.moved(perceived), frames=frames, protocol=protocol)
+        ok, why, detail, disp, rise, fingers = trial.run()
     if trial.went_unstable():  # MuJoCo reset the state mid-trial: its outcome says nothing of the grasp
-        ok, why, detail = False, "unstable simulation", "MuJoCo's integration went unstable (its state was reset)"
+        ok, why = False, "unstable simulation"
+        detail = f"MuJoCo's integration went unstable and its state was reset ({warnings[0] if warnings else ''})"
     if trial.renderer is not None:
         trial.renderer.close()
     return TrialResult(angle, tuple(shift), loop, ok, why, detail, list(map(float, disp)),
                        float(np.linalg.norm(disp)), rise, fingers, float(trial.data.time), time.perf_counter() - t0)
+
+
+@contextmanager
+def mujoco_warnings():
+    """Collect MuJoCo's warnings (list of str) instead of letting it print
+    them and write MUJOCO_LOG.TXT into the working folder; the previous
+    handler is restored after."""
+    seen = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(seen.append)
+    try:
+        yield seen
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 def _trial_job(args) -> TrialResult:
