@@ -323,7 +323,7 @@ def test_a_hole_the_noise_closed_is_named_in_the_no_loop_message():
     assert cageloop.plan(mesh).loops
     plan = cageloop.plan(Cloud(points))
     noise = plan.object.cloud_info["noise"]
-    assert plan.loops == [] and plan.warnings == []
+    assert plan.loops == [] and other_warnings(plan.warnings) == []
     assert 0.002 < noise < 0.0035
     assert f"may have closed passages that leave less than about {1000 * SLACK_PER_NOISE * noise:.1f} mm" \
         in plan.message
@@ -412,9 +412,9 @@ def test_only_noisy_clouds_are_warned_about():
     options = dict(resolution=30, base_points=100, max_loops=2)
     clean = plan(torus_cloud(20000, seed=1)[0], **options)
     noisy = plan(torus_cloud(20000, seed=1, noise=0.005)[0], **options)  # 0.4 r
-    assert clean.warnings == [] and clean.to_dict()["warnings"] == []
+    assert other_warnings(clean.warnings) == [] and clean.to_dict()["warnings"] == clean.warnings
     assert clean.object.cloud_info["noise"] < 0.0005
-    assert len(noisy.warnings) == 1 and "noisy" in noisy.warnings[0]
+    assert len(other_warnings(noisy.warnings)) == 1 and "noisy" in other_warnings(noisy.warnings)[0]
     assert noisy.object.cloud_info["noise"] > 0.25 * noisy.gripper.finger_radius
     assert noisy.to_dict()["warnings"] == noisy.warnings
     # the same clouds: only the noisy one had its stray points dropped before the fit
@@ -501,8 +501,9 @@ def test_the_command_line_prints_the_noise_warning(tmp_path, capsys):
     out = tmp_path / "plan.json"
     assert main(["plan", str(path), "--resolution", "30", "--base-points", "100", "--out", str(out)]) == 0
     warned = [line for line in capsys.readouterr().err.splitlines() if line.startswith("cageloop: warning: ")]
-    assert len(warned) == 1 and "the cloud is noisy" in warned[0]
-    assert json.loads(out.read_text())["warnings"] == [warned[0][len("cageloop: warning: "):]]
+    noise = other_warnings(warned)
+    assert len(noise) == 1 and "the cloud is noisy" in noise[0]
+    assert json.loads(out.read_text())["warnings"] == [w[len("cageloop: warning: "):] for w in warned]
 
 
 # ---------------------------------------------------------------- load_surface
@@ -555,7 +556,7 @@ def test_plan_on_a_cloud_file_through_the_cli(tmp_path):
     # how the cloud was read and fitted is on record
     read = doc["object"]["cloud"]
     assert read["points"] == 20000 and read["normals_from"] == "outside" and read["two_sided"] == 0
-    assert 0 < read["noise"] < 0.0005 and doc["warnings"] == []  # a clean cloud: the tube's sag only
+    assert 0 < read["noise"] < 0.0005 and other_warnings(doc["warnings"]) == []  # a clean cloud: the tube's sag only
     assert read["far_field"] == 300 and read["shadow"] == 0 and read["strays"] == 0
     offset = doc["offset"]
     assert offset["smoothing"] == pytest.approx(0.015 * 0.14, rel=0.01)  # λ = 0.015 × size
@@ -669,3 +670,21 @@ def test_bad_clouds_end_in_one_line_and_exit_2_on_the_command_line(tmp_path, cap
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def other_warnings(warnings: list) -> list:
+    """The warnings besides the one every cloud without normals or view
+    points gets (:func:`cageloop.pipeline.orientation_warnings`)."""
+    return [w for w in warnings if "no normals and no view points" not in w]
+
+
+def test_a_cloud_without_normals_or_view_points_is_warned_that_its_orientation_is_a_guess():
+    from cageloop import plan
+
+    points = torus_cloud(8000, seed=4)[0]
+    options = dict(resolution=30, base_points=100, max_loops=2, up="none")
+    bare = plan(points, **options)
+    assert bare.object.cloud_info["normals_from"] in ("outside", "propagation")
+    assert len(bare.warnings) - len(other_warnings(bare.warnings)) == 1
+    seen = plan(Cloud(points, viewpoints=np.array([[0.4, 0.0, 0.1], [-0.4, 0.0, 0.1]])), **options)
+    assert other_warnings(seen.warnings) == seen.warnings

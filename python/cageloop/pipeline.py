@@ -640,6 +640,7 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
                 _message(loops, search.stats, hand, obj, extra, dropped, options.clearance is not None),
                 grasping_space,
                 scale_warnings(obj, hand, size is not None) + noise_warnings(obj, hand.finger_radius) + option_warnings(obj, options)
+                + orientation_warnings(obj)
                 + placement.warnings + fallback, search.unstable, placement)
 
 
@@ -970,6 +971,20 @@ def option_warnings(obj: Surface, options: PlanOptions) -> list:
     if options.scan_clearance is not None and obj.viewpoints is None:
         return ["scan-clearance applies to scans (clouds that record their view points) only: ignored"]
     return []
+
+
+def orientation_warnings(obj: Surface) -> list:
+    """A warning when a cloud's normals were oriented with neither view
+    points nor normals from the input (``cloud_info["normals_from"]``
+    "outside" or "propagation", no ``viewpoints``): the sign of each normal is then a guess that the empty
+    space round the cloud checks (:mod:`cageloop.cloud`), and the plan can
+    differ from that of the same cloud with its view points."""
+    how = (obj.cloud_info or {}).get("normals_from")
+    if how not in ("outside", "propagation") or obj.viewpoints is not None:
+        return []
+    return ["the cloud has no normals and no view points: its normals' signs were guessed (propagated over the "
+            "points and checked against the empty space round the cloud); give the sensor positions (a PLY "
+            "viewpoint element or PCD VIEWPOINT) or normals for a scan's plan"]
 
 
 def noise_warnings(obj: Surface, r: float) -> list:
