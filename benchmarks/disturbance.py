@@ -40,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import dataset  # noqa: E402  (benchmarks/dataset.py, beside this script)
 import grasp_success  # noqa: E402
 from noise import library_versions  # noqa: E402
+from provenance import commit  # noqa: E402
 
 BASE = SimProtocol()
 MODERATE = BASE.with_levels(perception=2, friction=1, shake=True)
@@ -130,18 +131,18 @@ def measure(subjects, methods, trials, seed, jobs, timestep=None) -> list:
                 cands, planned = [], f"planning failed: {exc}"
             else:
                 planned = ""
-            cand, reason = (sim.choose(model, obj, cands, method == "surface") if cands
-                            else (None, planned or "the planner found no grasp"))
+            cand, reason = sim.pick_grasp(model, obj, cands, method, none_reason=planned or "the planner found no grasp")
             record = {"object": subject.name, "genus": subject.genus, "nominal_size": subject.size,
                       "size": float(np.ptp(obj.mesh.bounds, 0).max()),
                       "mass": obj.body.mass, "fixture": subject.stand is not None, "method": method,
                       "grasp": cand.describe() if cand is not None and not reason else None, "reason": reason,
                       "plan_s": time.perf_counter() - t1, "cells": {}}
             done = {}  # protocol -> results: the sweeps share the moderate protocol
+            standing = sim.stands(obj)
             for sweep, label, protocol in PROTOCOLS:
                 protocol = protocol if timestep is None else replace(protocol, timestep=timestep)
                 if protocol not in done:
-                    motions = sim.trial_motions(trials, seed, protocol, sim.stands(obj))
+                    motions = sim.trial_motions(trials, seed, protocol, standing)
                     done[protocol] = sim.run_trials(obj, hand, cand, reason, motions, protocol, jobs)
                 results = done[protocol]
                 fails = {}
@@ -179,17 +180,8 @@ def small_holed(r) -> bool:
 def provenance() -> str:
     """'commit abc1234 (with uncommitted changes), 2026-12-24'."""
     import datetime
-    import subprocess
 
-    here = Path(__file__).resolve().parent
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True, text=True,
-                                timeout=10).stdout.strip() or "unknown"
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        commit, dirty = "unknown", ""
-    return f"commit {commit}{' (with uncommitted changes)' if dirty else ''}, {datetime.date.today().isoformat()}"
+    return f"commit {commit()}, {datetime.date.today().isoformat()}"
 
 
 def tables(records, methods, trials, command: str, measured: str = "") -> str:

@@ -33,6 +33,8 @@ from datetime import date
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from provenance import commit  # benchmarks/provenance.py, beside this script
+
 ROOT = Path(__file__).resolve().parents[1]
 START_SECONDS = 300
 LIBRARIES = ("numpy", "fastapi", "starlette", "uvicorn", "python-multipart")
@@ -133,17 +135,6 @@ def library_versions() -> str:
         except PackageNotFoundError:
             out.append(f"{name} (not installed)")
     return ", ".join(out)
-
-
-def commit() -> str:
-    try:
-        done = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, timeout=10)
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-        return done.stdout.strip() + (" (with uncommitted changes)" if dirty else "") or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def main(argv=None) -> int:

@@ -204,15 +204,14 @@ def write_cloud(path, cloud: Cloud, binary: bool = True) -> None:
 
 def _read_bytes(path: Path, name: str, limit: int = -1) -> bytes:
     """The file's bytes (the first ``limit`` only, if given); raises
-    CageloopInputError when it is missing, a directory, unreadable or empty."""
+    CageloopInputError when it is missing, not a regular file, unreadable
+    or empty (:func:`cageloop.files.check_input_file`)."""
     check_input_file(path, name)
     try:
         with open(path, "rb") as handle:
             data = handle.read(limit)
     except OSError as exc:
         raise CageloopInputError(f"cannot read '{name}': {(exc.strerror or str(exc)).lower()}") from None
-    if not data:
-        raise CageloopInputError(f"cannot read '{name}': the file is empty")
     return data
 
 

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import stat
 import sys
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 from .errors import CageloopInputError
 
@@ -156,6 +159,21 @@ def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
+
+
+def json_ready(value):
+    """`value` with floats to 6 significant digits (non-finite ones None)
+    and numpy scalars as Python numbers, through dicts, lists and tuples:
+    what result documents record."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(f"{float(value):.6g}") if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
 
 
 def compact_json(text: str) -> str:

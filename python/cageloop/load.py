@@ -141,13 +141,6 @@ def _check_file(path: Path, name: str) -> str:
         meshes, clouds = ", ".join(MESH_TYPES), ", ".join(CLOUD_TYPES)
         raise CageloopInputError(f"cannot read '{name}': unsupported file type '{ext or path.name}' "
                                  f"(expected a mesh: {meshes}, or a point cloud: .ply, {clouds})")
-    try:
-        with open(path, "rb") as handle:
-            empty = not handle.read(1)
-    except OSError as exc:
-        raise CageloopInputError(f"cannot read '{name}': {(exc.strerror or str(exc)).lower()}") from None
-    if empty:
-        raise CageloopInputError(f"cannot read '{name}': the file is empty")
     return MESH_TYPES[ext]
 
 

@@ -29,6 +29,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, replace
 
+from .files import json_ready
+
 
 @dataclass(frozen=True)
 class Perception:
@@ -142,15 +144,7 @@ class SimProtocol:
         doc["levels"] = {"perception": next((k for k, p in enumerate(PERCEPTION_LEVELS) if p == self.perception), None),
                          "friction": next((k for k, m in enumerate(FRICTION_LEVELS) if m == self.friction), None),
                          "shake": self.shake is not None}
-        return _rounded(doc)
-
-
-def _rounded(value):
-    if isinstance(value, dict):
-        return {k: _rounded(v) for k, v in value.items()}
-    if isinstance(value, float):
-        return float(f"{value:.6g}")
-    return value
+        return json_ready(doc)
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple:

@@ -100,7 +100,7 @@ import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
-from .files import compact_json
+from .files import compact_json, json_ready
 from .errors import CageloopInputError, check_seed, is_whole_number  # noqa: E402
 from .gripper import Gripper, HandModel, HandPose, load_gripper  # noqa: E402
 from .scene import (APPROACH, PATH_TOLERANCE, Scene, check_up, file_type_of, path_conflict,  # noqa: E402
@@ -225,7 +225,7 @@ class SimResult:
                                               "mass": round(self.object.body.mass, 6),
                                               "settled": self.object.settled},
                "method": self.method, "gripper": self.gripper.name, "seed": int(self.seed),
-               "settings": self.settings, "decomposition": _clean(self.object.fidelity),
+               "settings": self.settings, "decomposition": json_ready(self.object.fidelity),
                "success_rate": round(self.success_rate, 6), "successes": sum(t.success for t in self.trials),
                "success_interval": [round(v, 6) for v in wilson_interval(sum(t.success for t in self.trials),
                                                                        len(self.trials))],
@@ -237,18 +237,6 @@ class SimResult:
     def to_json(self, timings: bool = True) -> str:
         """Exactly the CLI's JSON output."""
         return compact_json(json.dumps(self.to_dict(timings), indent=1) + "\n")
-
-
-def _clean(d):
-    if isinstance(d, dict):
-        return {k: _clean(v) for k, v in d.items()}
-    if isinstance(d, (list, tuple)):
-        return [_clean(v) for v in d]
-    if isinstance(d, (float, np.floating)):
-        return float(f"{float(d):.6g}") if math.isfinite(d) else None
-    if isinstance(d, np.integer):
-        return int(d)
-    return d
 
 
 # ---------------------------------------------------------------- the object
@@ -505,6 +493,16 @@ def execution_conflict(model: HandModel, obj: SimObject, cand: Candidate) -> str
     return (scene_conflict(model, cand.pose, cand.pregrasp, cand.wrapped, table_scene(), APPROACH)
             or path_conflict(model, cand.pose, cand.pregrasp, lambda p: obj.tree.query(p)[0], APPROACH,
                              PATH_TOLERANCE))
+
+
+def pick_grasp(model: HandModel, obj: SimObject, cands: list, method: str, allow_infeasible: bool = False,
+               none_reason: str = "the planner found no grasp") -> tuple:
+    """(candidate, reason) a method executes (:func:`choose`): the surface
+    baseline's grasps feasible or not, as a method blind to the finger's
+    thickness would; (None, `none_reason`) without candidates."""
+    if not cands:
+        return None, none_reason
+    return choose(model, obj, cands, allow_infeasible or method == "surface")
 
 
 def choose(model: HandModel, obj: SimObject, cands: list, allow_infeasible: bool = False) -> tuple:
@@ -1107,19 +1105,19 @@ def simulate(source, method: str = "cageloop", trials: int = 10, seed: int = 0, 
         candidates = plan_candidates(obj, hand, method, seed, plan_doc, **plan_options)
     timings["plan"] = time.perf_counter() - t
     model = HandModel(hand)
-    cand, reason = (choose(model, obj, candidates, allow_infeasible or method == "surface") if candidates
-                    else (None, "the planner found no grasp"))
+    cand, reason = pick_grasp(model, obj, candidates, method, allow_infeasible)
     if cand is not None and cand.points is not None and method in ("cageloop", "surface"):
         from .decompose import Decomposition
 
         inside = Decomposition(obj.body.parts).contains(cand.points, margin=-0.5 * hand.finger_radius)
         obj.fidelity["chosen_loop_points_inside_parts"] = int(inside.sum())
     t = time.perf_counter()
-    motions = trial_motions(trials, seed, protocol, stands(obj))
+    standing = stands(obj)
+    motions = trial_motions(trials, seed, protocol, standing)
     results = run_trials(obj, hand, cand, reason, motions, protocol, workers, frames, progress)
     timings["simulate"] = time.perf_counter() - t
     settings = {"density": density if mass is None else None, "mass": round(obj.body.mass, 6),
-                "approach": APPROACH, "protocol": protocol.describe(), "object_stands": stands(obj),
+                "approach": APPROACH, "protocol": protocol.describe(), "object_stands": standing,
                 "thresholds": {"approach_move": APPROACH_MOVE, "approach_turn_deg": APPROACH_TURN,
                                "approach_lag": APPROACH_LAG, "approach_force": APPROACH_FORCE}}
     res = SimResult(obj, method, hand, results, seed, settings, timings)
