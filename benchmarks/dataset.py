@@ -75,7 +75,12 @@ Measured independently of the planner's verdicts, per plan:
 - for genus ≥ 1 objects with a hole that admits the fingers (opening
   diameter > 2r + ``ADMIT_MARGIN``, at the plan's size): plans with no
   reported loop linked with an admitting hole's core, and plans with no
-  such loop that is also stable and feasible;
+  such loop that is also stable and feasible; apart, the plans with an
+  admitting hole that is open above the table (:func:`above_table`: the
+  material's underside somewhere along the core is 2r + ``ADMIT_MARGIN``
+  above the table top, so a loop round it keeps the fingers off the
+  table; a torus lying flat has none) and, of those, the plans with no
+  stable feasible loop linked with such a hole;
 - the loop's ``rope`` field (the rope test the planner is gaining) when the
   planner gives it, else None; loops whose rope does not hold (``rope`` is
   False or ``rope["holds"]`` is False) are counted as spurious.
@@ -686,6 +691,26 @@ def feature_angle(mesh: trimesh.Trimesh, point: np.ndarray, face: int, eps: floa
     return float(np.degrees(np.arccos(cosines.min())))
 
 
+def above_table(truth: trimesh.Trimesh, core: np.ndarray, support, r: float) -> bool:
+    """Whether a loop through the hole of `core` (k, 3), world frame, can
+    keep a finger of radius `r` off the table `support` (4,) (None: no
+    table, always True): somewhere along the core the material's underside
+    (where a ray from the core point straight down leaves the mesh) is at
+    least 2r + :data:`ADMIT_MARGIN` above the table top. A loop round the
+    material there passes under it with a finger's width to spare. A torus
+    or a drilled plate lying flat has none: every loop through its holes
+    would pass between the object and the table."""
+    if support is None:
+        return True
+    n, d = np.asarray(support[:3], float), float(support[3])
+    origins = np.asarray(core, float)
+    hits, rays, _ = truth.ray.intersects_location(origins, np.tile(-n, (len(origins), 1)), multiple_hits=False)
+    if not len(hits):
+        return False
+    underside = hits @ n - d
+    return bool(underside.max() >= 2 * r + ADMIT_MARGIN)
+
+
 def linking(points: np.ndarray, cores: list, r: float) -> list:
     """Linking numbers (rounded) of the loop with each core curve."""
     dense = resample(np.asarray(points, float), r / 4)
@@ -833,6 +858,9 @@ def evaluate(item: Item, size: float, resolution: int, mesh_path: Path | None, d
                           rope=jsonable(loop.get("rope"))))
     counts = doc.get("counts", {})
     support = (doc.get("scene") or {}).get("support")
+    reachable = [bool(a and d is not None and above_table(truth, core, support, r))
+                 for a, d, core in zip(admits, holes, cores)]
+    row.update(reachable=reachable, admitting_above_table=any(reachable))
     row.update(loops=loops, n_loops=len(loops), message=doc["message"], warnings=list(doc.get("warnings", [])),
                scale=scale, voxel=float(doc["space"]["voxel"]), pose=doc["object"].get("pose"),
                transform=doc["object"].get("transform"), support=support,
@@ -848,6 +876,7 @@ def summarise(row: dict) -> dict:
     clear = [l["clearance"] for l in loops]
     feas = [l["clearance"] for l in loops if l["feasible"]]
     through = [i for i, (a, d) in enumerate(zip(row["admits"], row["holes_m"])) if d is not None and a]
+    reach = [i for i, ok in enumerate(row.get("reachable", [])) if ok]
 
     def linked(loop, which):
         return loop["links"] is not None and any(loop["links"][i] != 0 for i in which)
@@ -862,6 +891,7 @@ def summarise(row: dict) -> dict:
         linked_any=any(linked(l, every) for l in loops),
         linked_admitting=any(linked(l, through) for l in loops),
         linked_admitting_good=any(linked(l, through) and l["stable"] and l["feasible"] for l in loops),
+        linked_reachable_good=any(linked(l, reach) and l["stable"] and l["feasible"] for l in loops),
         rope_spurious=None if all(l["rope"] is None for l in loops) else sum(slid_off(l["rope"]) for l in loops),
     )
     return row
@@ -905,7 +935,8 @@ def table(rows: list, items_by_family: dict) -> str:
     header = ["family", "objects", "plans", "plan failures", "loops", "loops/plan",
               "FP loops all / feasible", "loops below r − voxel", "worst clearance − (r − tol) mm all / feasible",
               "genus ≥ 1 plans with a linked loop", "admitting plans without a linked loop",
-              "… without a stable feasible linked loop", "rope-spurious loops", "median s"]
+              "… without a stable feasible linked loop", "… of those with a hole open above the table",
+              "rope-spurious loops", "median s"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     groups = [(f, [r for r in rows if r["family"] == f]) for f in FAMILIES]
     groups = [(f, g) for f, g in groups if g] + [("**total**", rows)]
@@ -925,6 +956,7 @@ def table(rows: list, items_by_family: dict) -> str:
                  f"{sum(r['linked_any'] for r in topo)}/{len(topo)}" if topo else "–",
                  f"{sum(not r['linked_admitting'] for r in admit)}/{len(admit)}" if admit else "–",
                  f"{sum(not r['linked_admitting_good'] for r in admit)}/{len(admit)}" if admit else "–",
+                 reachable_misses(ok),
                  str(sum(ropes)) if ropes else "n/a",
                  f"{statistics.median(secs):.1f}" if secs else "–"]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
@@ -934,7 +966,8 @@ def table(rows: list, items_by_family: dict) -> str:
 def by_size(rows: list) -> str:
     """A smaller table: the totals per size."""
     header = ["size m", "plans", "failures", "loops", "FP all / feasible", "worst mm all / feasible",
-              "admitting without linked / without stable feasible linked", "median s"]
+              "admitting without linked / without stable feasible linked",
+              "open above the table without stable feasible linked", "median s"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for size in sorted({r["size"] for r in rows}):
         g = [r for r in rows if r["size"] == size]
@@ -945,8 +978,19 @@ def by_size(rows: list) -> str:
             f"{sum(r['fp_all'] for r in ok)} / {sum(r['fp_feasible'] for r in ok)}",
             f"{fmt_margin(r['worst_margin_mm'] for r in ok)} / {fmt_margin(r['worst_margin_feasible_mm'] for r in ok)}",
             f"{sum(not r['linked_admitting'] for r in admit)} / {sum(not r['linked_admitting_good'] for r in admit)} of {len(admit)}",
-            median_seconds(ok)]) + " |")
+            reachable_misses(ok), median_seconds(ok)]) + " |")
     return "\n".join(lines)
+
+
+def reachable_misses(rows: list) -> str:
+    """'k/n': of the n plans with an admitting hole that a loop can pass
+    while keeping the fingers above the table (:func:`above_table`), the k
+    without a stable feasible loop linked with such a hole; '–' when none
+    (or rows measured without the field)."""
+    open_ = [r for r in rows if r.get("admitting_above_table")]
+    if not open_:
+        return "–"
+    return f"{sum(not r['linked_reachable_good'] for r in open_)}/{len(open_)}"
 
 
 def median_seconds(rows: list) -> str:
@@ -995,6 +1039,7 @@ def details(rows: list) -> str:
         if not r["failure"] and r["admitting"] and not r["linked_admitting_good"]:
             holes = ", ".join("–" if d is None else f"{1000 * d:.0f}" for d in r["holes_m"])
             what = "no linked loop" if not r["linked_admitting"] else "no stable feasible linked loop"
+            what += "" if r.get("admitting_above_table") else " (no hole open above the table)"
             out.append(f"- {r['object']} @ {r['size']} m: {what} (holes {holes} mm, "
                        f"{r['n_loops']} loops; {r.get('message', '')})")
     return "\n".join(out)

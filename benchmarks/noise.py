@@ -320,7 +320,7 @@ def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True, mi
     rows = []
     t = time.perf_counter()
     gravity = tuple(-u for u in up)
-    plan_with = functools.partial(cageloop.plan, seed=seed, gravity=gravity, min_margin=min_margin,
+    plan_with = functools.partial(cageloop.plan, seed=seed, gravity=gravity, up="none", min_margin=min_margin,
                                   clearance=clearance)
     clean = plan_with(mesh)
     planes = symmetry_planes(name) if symmetry else ()
@@ -511,12 +511,12 @@ def loop_margins(name: str, steps=MARGIN_STEPS, seed: int = 0, symmetry: bool = 
     """
     mesh, _, up, _ = model(name)
     gravity = tuple(-u for u in up)
-    clean = cageloop.plan(mesh, seed=seed, gravity=gravity, margins=True)
+    clean = cageloop.plan(mesh, seed=seed, gravity=gravity, up="none", margins=True)
     planes = symmetry_planes(name) if symmetry else ()
     r = clean.gripper.finger_radius
     found = []
     for step in steps:
-        grown = cageloop.plan(mesh, seed=seed, gravity=gravity, finger_radius=r + step)
+        grown = cageloop.plan(mesh, seed=seed, gravity=gravity, up="none", finger_radius=r + step)
         found.append(measure(name, "grown", mesh, grown, clean.loops, mesh.vertices, 0.0, planes)["d_found"])
         print(f"{name}: r + {1000 * step:g} mm, Δ found {found[-1]:.4f}", file=sys.stderr, flush=True)
     return found, clean.loops[0].margin, wrapped_section(mesh, clean.loops[0].points)
@@ -568,7 +568,7 @@ def seed_spread(name: str, seeds, symmetry: bool = True) -> dict:
     planes = symmetry_planes(name) if symmetry else ()
     found = []
     for seed in seeds:
-        plan = cageloop.plan(mesh, seed=seed, gravity=gravity)
+        plan = cageloop.plan(mesh, seed=seed, gravity=gravity, up="none")
         found += plan.loops[:1]
         print(f"{name} (seed {seed}): mesh, {len(plan.loops)} loops", file=sys.stderr, flush=True)
     pairs = [loop_apart(name, a.points, b.points, planes, size) for i, a in enumerate(found) for b in found[i + 1:]]
@@ -641,9 +641,9 @@ def print_perturbed(models, amplitudes, seeds, markdown: bool, symmetry: bool = 
         planes = symmetry_planes(name) if symmetry else ()
         apart = {a: [] for a in amplitudes}
         for seed in seeds:
-            ref = cageloop.plan(mesh, seed=seed, gravity=gravity).loops[0].points
+            ref = cageloop.plan(mesh, seed=seed, gravity=gravity, up="none").loops[0].points
             for a in amplitudes:
-                plan = cageloop.plan(perturbed(mesh, a, seed)[0], seed=seed, gravity=gravity)
+                plan = cageloop.plan(perturbed(mesh, a, seed)[0], seed=seed, gravity=gravity, up="none")
                 apart[a].append(loop_apart(name, plan.loops[0].points, ref, planes, size) if plan.loops else np.inf)
             print(f"{name} (seed {seed}): " + ", ".join(f"{1000 * a:g} mm: {apart[a][-1]:.4f}" for a in amplitudes),
                   file=sys.stderr, flush=True)
@@ -759,7 +759,7 @@ def slack_row(slack: float, seeds, r: float) -> tuple:
     each seed's cloud]}."""
     mesh = slack_torus(slack, r)
     core = circle((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.05)
-    clean = cageloop.plan(mesh, margins=True)
+    clean = cageloop.plan(mesh, margins=True, up="none")
     margin = clean.loops[0].margin if threads_hole(clean, core) else 0.0
     clearance, need, kept, estimates = np.inf, float("nan"), [], {}
     for sigma in SLACK_SIGMAS:
@@ -767,7 +767,7 @@ def slack_row(slack: float, seeds, r: float) -> tuple:
         for seed in seeds:
             points, _ = trimesh.sample.sample_surface(mesh, SAMPLES, seed=seed)
             points = points + np.random.default_rng(seed + 1).normal(scale=sigma, size=points.shape)
-            plan = cageloop.plan(Cloud(points), seed=seed)
+            plan = cageloop.plan(Cloud(points), seed=seed, up="none")
             threads = threads_hole(plan, core)
             through += threads
             estimates.setdefault(sigma, []).append(plan.object.cloud_info["noise"])

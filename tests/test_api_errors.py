@@ -58,9 +58,9 @@ def test_numpy_scalars_and_profile_dicts_are_taken_as_plain_values():
     hand = load_gripper("bh8-282").with_overrides(np.float32(0.0125), np.float64(0.13))
     assert hand.finger_radius == pytest.approx(0.0125)
     assert load_surface("torus", count=np.int64(100)).points.shape == (100, 3)
-    a = cageloop.plan("torus", gripper=PROFILE, resolution=30, base_points=100)
+    a = cageloop.plan("torus", gripper=PROFILE, resolution=30, base_points=100, up="none")
     assert a.gripper.finger_radius == 0.0125 and a.loops
-    b = cageloop.plan("torus", gripper=PROFILE, resolution=30, base_points=100, seed=np.int64(0))
+    b = cageloop.plan("torus", gripper=PROFILE, resolution=30, base_points=100, seed=np.int64(0), up="none")
     assert [l.length for l in a.loops] == [l.length for l in b.loops]
 
 

@@ -17,8 +17,8 @@ import cageloop
 from cageloop.batch import BatchOptions, Job, finished_plan, gather, job_id, plan_one
 from cageloop.gripper import load_gripper
 
-FAST = ["--resolution", "24", "--base-points", "60"]
-FAST_KWARGS = dict(resolution=24, base_points=60)
+FAST = ["--up", "none", "--resolution", "24", "--base-points", "60"]
+FAST_KWARGS = dict(resolution=24, base_points=60, up="none")
 # a subprocess that cannot import Ray, as on a machine without it
 NO_RAY = ["-c", "import sys; sys.modules['ray'] = None\nfrom cageloop.cli import main; sys.exit(main(sys.argv[1:]))"]
 

@@ -74,7 +74,7 @@ def test_verdicts_find_a_torus_loop_in_its_plan_and_among_the_dropped(noise_benc
     dropped loops, and a circle far from every loop is found nowhere."""
     mesh = noise_bench.model("torus")[0]
     size = float(mesh.extents.max())
-    plan = noise_bench.cageloop.plan(mesh, seed=0, gravity=(0, 0, -1))
+    plan = noise_bench.cageloop.plan(mesh, seed=0, gravity=(0, 0, -1), up="none")
     cell = noise_bench.where_in(plan, plan.loops[0].points, "torus", (), size)
     assert cell.startswith("1 (")
     assert noise_bench.probe_shortening(plan.loops[0].probe) < 0.004

@@ -27,7 +27,7 @@ import pytest
 
 from cageloop.cli import main
 
-FAST = ["--resolution", "30", "--base-points", "100", "--quiet"]
+FAST = ["--fixture", "0.05", "--resolution", "30", "--base-points", "100", "--quiet"]
 
 #: Headless, software WebGL (SwiftShader), nothing from the network, a fresh
 #: profile per run (added by run_chromium).
@@ -139,7 +139,7 @@ def test_page_loads_without_javascript_errors_and_fetches_nothing(chromium, page
     assert report["svg"] >= 1 and report["canvases"] >= 1 and not report["webgl_message"]
     doc = json.loads(page.with_suffix(".json").read_text())
     loops = len(doc["loops"])
-    # object, S_r, base points, saddles, the table (the torus rests on one), one per loop, hand and frame per grasp
+    # object, S_r, base points, saddles, the table (the torus is held above one), one per loop, hand and frame per grasp
     grasps = sum(1 for l in doc["loops"] if "grasp" in l)
     table = 1 if doc["scene"]["support"] is not None else 0
     assert table == 1

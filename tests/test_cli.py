@@ -13,7 +13,7 @@ from cageloop.cli import main
 from cageloop.loops import LoopParams
 from cageloop.shapes import torus
 
-FAST = ["--resolution", "30", "--base-points", "150", "--quiet"]
+FAST = ["--up", "none", "--resolution", "30", "--base-points", "150", "--quiet"]
 
 
 def run_cli(*args):
@@ -205,12 +205,12 @@ def test_an_object_in_millimetres_is_warned_about(tmp_path, capsys):
     path = tmp_path / "torus_mm.stl"
     torus(0.05, 0.015).apply_scale(1000.0).export(path)
     out = tmp_path / "plan.json"
-    assert main(["plan", str(path), "--resolution", "30", "--base-points", "100", "--out", str(out)]) == 0
+    assert main(["plan", str(path), "--up", "none", "--resolution", "30", "--base-points", "100", "--out", str(out)]) == 0
     warned = [line for line in capsys.readouterr().err.splitlines() if line.startswith("cageloop: warning: ")]
     assert len(warned) == 1 and "130 m across" in warned[0] and "--size 0.13" in warned[0]
     doc = json.loads(out.read_text())
     assert doc["loops"] == [] and doc["warnings"] == [warned[0][len("cageloop: warning: "):]]
-    assert main(["plan", str(path), "--size", "0.13", "--resolution", "30", "--base-points", "100",
+    assert main(["plan", str(path), "--up", "none", "--size", "0.13", "--resolution", "30", "--base-points", "100",
                  "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["loops"] and doc["warnings"] == []

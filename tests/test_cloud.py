@@ -320,7 +320,7 @@ def test_a_hole_the_noise_closed_is_named_in_the_no_loop_message():
     from cageloop.pipeline import SLACK_PER_NOISE
 
     mesh, points = slack_torus_cloud(0.0025, 0.003)
-    assert cageloop.plan(mesh).loops
+    assert cageloop.plan(mesh, up="none").loops
     plan = cageloop.plan(Cloud(points))
     noise = plan.object.cloud_info["noise"]
     assert plan.loops == [] and other_warnings(plan.warnings) == []

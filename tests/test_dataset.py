@@ -71,6 +71,21 @@ def test_a_meridian_through_the_hole_links_the_torus_core(bench, items):
     assert bench.linking(beside, [core], 0.01) == [0]
 
 
+def test_a_torus_lying_flat_has_no_hole_open_above_the_table_and_standing_it_has(bench):
+    ring = trimesh.creation.torus(major_radius=0.05, minor_radius=0.015)  # lies in z = 0, axis z
+    core = circle([0, 0, 0], [0, 0, 1], 0.05)
+    table = [0, 0, 1, -0.015]  # the torus rests on it
+    assert not bench.above_table(ring, core, table, 0.0125)
+    assert bench.above_table(ring, core, None, 0.0125)
+    stand = trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])
+    standing, upright_core = ring.copy().apply_transform(stand), trimesh.transform_points(core, stand)
+    rim = [0, 0, 1, -0.065]  # standing on its rim: the top of the tube is 0.1 m above the table
+    assert bench.above_table(standing, upright_core, rim, 0.0125)
+    # held just above the table, lying flat: room under it only from 2r + margin on
+    assert not bench.above_table(ring, core, [0, 0, 1, -0.015 - 0.02], 0.0125)
+    assert bench.above_table(ring, core, [0, 0, 1, -0.015 - 0.03], 0.0125)
+
+
 def test_the_clearance_check_flags_a_loop_through_a_thin_wall(bench):
     """A ring of 2 mm wall (outer radius 50 mm): a circle round the ring's
     rim (clearance r everywhere) passes; the same circle moved so it cuts

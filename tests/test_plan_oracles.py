@@ -20,7 +20,7 @@ R_BH8, H_BH8 = 0.0125, 0.13
 
 @pytest.fixture(scope="module")
 def torus_plan():
-    return cached_plan("torus", gripper="bh8-282")
+    return cached_plan("torus", gripper="bh8-282", up="none")
 
 
 def core_circle():
@@ -58,14 +58,14 @@ def test_the_loops_the_stability_probe_dropped_are_kept_for_diagnosis(torus_plan
 
 
 def test_fingers_thicker_than_the_hole_never_thread_it():
-    plan = cageloop.plan(torus(0.05, 0.02), finger_radius=0.035)
+    plan = cageloop.plan(torus(0.05, 0.02), finger_radius=0.035, up="none")
     for loop in plan.loops:
         assert round(abs(linking_number(loop.points, core_circle()))) == 0
     assert plan.message
 
 
 def test_sphere_loops_are_great_circles_of_the_offset_sphere():
-    plan = cageloop.plan(sphere(0.05))
+    plan = cageloop.plan(sphere(0.05), up="none")
     assert plan.loops and "unstable" in plan.message
     exact = 2 * math.pi * (0.05 + R_BH8)
     for loop in plan.loops:
@@ -81,7 +81,7 @@ def test_sphere_loops_are_unstable_great_circles_on_finer_grids_too(resolution):
     # circle, or a 0.14 m contractible one, and call them stable loops; at
     # 60³–70³ it left great circles 3–5 mm off the centre, which the girth
     # probe called stable, and a contractible circle 20 mm off it
-    plan = cageloop.plan(sphere(0.05), resolution=resolution)
+    plan = cageloop.plan(sphere(0.05), resolution=resolution, up="none")
     assert plan.loops and "unstable" in plan.message
     exact = 2 * math.pi * (0.05 + R_BH8)
     for loop in plan.loops:
@@ -165,7 +165,7 @@ def test_a_loops_margin_is_the_slack_of_the_hole_it_threads(slack, low, high):
     # gone; the margin reads the slack to one step of MARGIN_STEPS (the fit
     # in the hole reads up to a step high, 0.5 mm on these tori)
     a = 0.05 - (R_BH8 + slack)
-    plan = cageloop.plan(torus(0.05, a), margins=True)
+    plan = cageloop.plan(torus(0.05, a), margins=True, up="none")
     best = plan.loops[0]
     assert round(abs(linking_number(best.points, core_circle()))) == 1
     assert low * R_BH8 - 1e-9 <= best.margin <= high * R_BH8 + 1e-9
@@ -225,10 +225,10 @@ def test_a_hole_far_wider_than_the_finger_gives_the_largest_margin():
     # the benchmark torus: hole radius 30 mm, 17.5 mm of slack for r = 12.5 mm
     from cageloop.pipeline import MARGIN_STEPS
 
-    plan = cageloop.plan("torus", margins=True)
+    plan = cageloop.plan("torus", margins=True, up="none")
     assert [l.margin for l in plan.loops] == [MARGIN_STEPS[-1] * R_BH8] * len(plan.loops)
     assert "margin 6.0 mm or more" in plan.message
-    assert math.isnan(cached_plan("torus", gripper="bh8-282").loops[0].margin)
+    assert math.isnan(cached_plan("torus", gripper="bh8-282", up="none").loops[0].margin)
     with pytest.raises(CageloopInputError, match="embedding"):
         cageloop.plan("torus", grasping_space="surface", margins=True)
 
@@ -239,7 +239,7 @@ def test_a_clearance_keeps_every_loop_that_much_farther_from_the_mesh():
     2π(a + r + c) long (closed form, to the grid's tightening) and at least
     r + c − one voxel from the exact torus; the plan records c."""
     c = 0.004
-    plan = cageloop.plan("torus", clearance=c)
+    plan = cageloop.plan("torus", clearance=c, up="none")
     core = core_circle()
     assert plan.loops and all(round(abs(linking_number(l.points, core))) == 1 for l in plan.loops)
     exact = 2 * math.pi * (0.02 + R_BH8 + c)
@@ -259,8 +259,8 @@ def test_a_clearance_wider_than_a_holes_slack_closes_the_hole():
     loop is left."""
     mesh = torus(0.05, 0.05 - (R_BH8 + 0.0025))
     core = core_circle()
-    assert round(abs(linking_number(cageloop.plan(mesh).loops[0].points, core))) == 1
-    closed = cageloop.plan(mesh, clearance=0.004)
+    assert round(abs(linking_number(cageloop.plan(mesh, up="none").loops[0].points, core))) == 1
+    closed = cageloop.plan(mesh, clearance=0.004, up="none")
     assert not any(round(abs(linking_number(l.points, core))) == 1 for l in closed.loops)
     if not closed.loops:
         assert "--clearance" in closed.message

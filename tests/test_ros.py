@@ -160,7 +160,7 @@ def test_real_plans_follow_the_json_schema(mug_plan, frame):
 
 def test_frame_id_names_every_header(tmp_path, mug_plan):
     out = tmp_path / "plan.json"
-    assert main(["plan", "torus", "--resolution", "30", "--base-points", "150", "--quiet", "--frame-id", "base_link",
+    assert main(["plan", "torus", "--up", "none", "--resolution", "30", "--base-points", "150", "--quiet", "--frame-id", "base_link",
                  "--out", str(out)]) == 0
     documents = [json.loads(out.read_text())]
     # --frame file with --frame-id: the name given, not object_file

@@ -292,40 +292,41 @@ def test_free_space_bounds_with_the_table_close_the_space_under_a_resting_mug():
     assert under[0.0] > 1000 > 5 * under[None]
 
 
-def test_loops_through_the_table_a_scan_saw_get_no_grasp():
-    """Planned from the scan of a mug on a table, loops that pass under it,
-    through the table top, are refused (each finger along them would be in
-    the table) and the best loop, which has a grasp, stays above it."""
-    from cageloop.pipeline import TABLE_TOLERANCE
+def test_loops_from_the_scan_of_a_mug_on_a_table_stay_above_it():
+    """Planned from the scan of a mug on a table, every loop keeps a finger
+    of radius r the scene's margin above the table top (the grasping space
+    is cut there and the tightening holds to it, :func:`above_support`), so
+    none is refused for the table, and the best loop has a grasp."""
+    from cageloop.scene import SCENE_MARGIN
     from cageloop.shapes import mug
 
     scan = scan_mesh(mug(), views=2, seed=0, table=0.0)
     plan = cageloop.plan(scan.to_cloud(), gripper="bh8-282", seed=0)
     r, normal, height = plan.gripper.finger_radius, scan.support[:3], scan.support[3]
     low = np.array([(l.points @ normal - height).min() for l in plan.loops])
-    through = low < (1 - TABLE_TOLERANCE) * r
-    assert through.any() and plan.loops[0].grasp.feasible and not through[0]
-    for loop in np.array(plan.loops, dtype=object)[through]:
-        assert not loop.grasp.feasible and "below the table" in loop.grasp.reason
+    assert plan.loops and (low >= r + SCENE_MARGIN - 1e-6).all(), low
+    assert not any("the loop passes" in l.grasp.reason for l in plan.loops)
+    assert plan.loops[0].grasp.feasible
 
 
-def test_a_table_height_refuses_loops_through_the_table_under_a_mesh():
-    """`table_height` for a mesh standing on a table: loops that pass
-    nearer its top than r/2 get no grasp, and the others keep theirs; the
-    height is recorded in the plan's options."""
+def test_a_table_height_keeps_every_loop_above_the_table_under_a_mesh():
+    """`table_height` for a mesh standing on a table: the free-floating
+    mug has loops that come nearer the table's height than a finger could
+    (round its body, at its bottom), the mug on the table none: each keeps
+    r plus the scene's margin above the table top; the best has a grasp,
+    and the height is recorded in the plan's options."""
     import json
 
-    from cageloop.pipeline import TABLE_TOLERANCE
+    from cageloop.scene import SCENE_MARGIN
     from cageloop.shapes import mug
 
     bottom = float(mug().bounds[0, 2])
     plain = cageloop.plan("mug", seed=0, up="none")  # free-floating: no table
     tabled = cageloop.plan("mug", seed=0, up="none", table_height=bottom)
     r = tabled.gripper.finger_radius
-    low = [float(l.points[:, 2].min()) - bottom for l in tabled.loops]
-    near = [l for l, h in zip(tabled.loops, low) if h < (1 - TABLE_TOLERANCE) * r]
-    assert near and all(not l.grasp.feasible and "the table" in l.grasp.reason for l in near)
-    assert not any("the table" in l.grasp.reason for l in plain.loops)
+    assert min(float(l.points[:, 2].min()) for l in plain.loops) < bottom + r
+    low = np.array([float(l.points[:, 2].min()) - bottom for l in tabled.loops])
+    assert tabled.loops and (low >= r + SCENE_MARGIN - 1e-6).all(), low
     assert tabled.loops[0].grasp.feasible
     assert json.loads(tabled.to_json())["options"]["table_height"] == bottom
 
@@ -492,7 +493,7 @@ def test_loops_that_close_when_the_object_grows_are_dropped_as_marginal():
 
     r = 0.0125
     mesh = torus(0.05, 0.05 - (r + 0.0015))
-    plan = cageloop.plan(mesh)
+    plan = cageloop.plan(mesh, up="none")
     t = np.linspace(0.0, 2 * np.pi, 200, endpoint=False)
     core = np.c_[0.05 * np.cos(t), 0.05 * np.sin(t), np.zeros_like(t)]
     assert plan.loops and all(round(abs(linking_number(l.points, core))) == 1 for l in plan.loops)

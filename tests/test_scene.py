@@ -13,7 +13,8 @@ import trimesh
 import cageloop
 from cageloop import sim
 from cageloop.gripper import HandModel, load_gripper
-from cageloop.scene import APPROACH, rest_rotation, rests_upright
+from cageloop.scene import APPROACH, SCENE_MARGIN, rest_rotation, rests_upright
+from cageloop.topology import circle, linking_number
 from cageloop.shapes import mug, sphere, torus
 
 HAND = load_gripper("bh8-282")
@@ -92,11 +93,26 @@ def test_no_feasible_hand_meets_the_table_on_its_way_in_or_wrapped(y_up_plan):
         assert lowest_hand_point(g.pose, g.wrapped) >= table
 
 
-def test_a_loop_through_the_table_is_refused_with_the_reason(y_up_plan):
+def test_every_loop_keeps_a_finger_off_the_table(y_up_plan):
     table = y_up_plan.placement.scene.support[3]
-    low = [l for l in y_up_plan.loops if l.points[:, 2].min() < table + 0.5 * HAND.finger_radius]
-    for loop in low:
-        assert not loop.grasp.feasible and "table" in loop.grasp.reason
+    low = min(float(l.points[:, 2].min()) for l in y_up_plan.loops)
+    assert low >= table + HAND.finger_radius + SCENE_MARGIN - 1e-6
+    assert not any("the loop passes" in l.grasp.reason for l in y_up_plan.loops)
+
+
+def test_a_torus_lying_on_its_table_has_no_loop_and_the_message_says_why():
+    """Every loop through a flat torus's hole would pass between the torus
+    and the table: there is none, and the message says how to get one.
+    Held 50 mm above the table (a fixture), its loops through the hole come
+    back, each a finger's radius and the margin above the table."""
+    fast = dict(resolution=30, base_points=100)
+    lying = cageloop.plan("torus", **fast)
+    assert lying.loops == [] and "--fixture" in lying.message and "--up none" in lying.message
+    held = cageloop.plan("torus", fixture=0.05, **fast)
+    table = held.placement.scene.support[3]
+    core = circle([0, 0, 0], [0, 0, 1], 0.05)
+    assert held.loops and round(abs(linking_number(held.loops[0].points, core))) == 1
+    assert min(float(l.points[:, 2].min()) for l in held.loops) >= table + HAND.finger_radius + SCENE_MARGIN - 1e-6
 
 
 def test_an_obstacle_where_the_hand_would_be_turns_it_away():

@@ -61,7 +61,7 @@ def wired_torus():
 
 
 def test_every_reported_loop_keeps_r_from_a_wire_the_fit_missed(wired_torus):
-    plan = cageloop.plan(wired_torus, seed=0)
+    plan = cageloop.plan(wired_torus, seed=0, up="none")
     assert plan.counts["repaired"] + plan.counts["unverified"] >= 1  # the fit's loops did cross the wire
     need = R_BH8 - clearance_tolerance(R_BH8)
     assert plan.loops
@@ -102,7 +102,7 @@ def test_no_rope_round_a_sphere_holds():
 
 
 def test_ropes_through_the_torus_hole_hold_and_round_its_outside_slide_off():
-    plan = cached_plan("torus", gripper="bh8-282")
+    plan = cached_plan("torus", gripper="bh8-282", up="none")
     loops, verdicts = rope_verdicts(plan)
     core = circle([0, 0, 0], [0, 0, 1], 0.05, 400)
     linked = [round(abs(linking_number(l.points, core))) == 1 for l in loops]

@@ -13,7 +13,7 @@ from cageloop import viz
 from cageloop.cli import main
 from cageloop.space import level_surface
 
-FAST = ["--resolution", "30", "--base-points", "100", "--quiet"]
+FAST = ["--up", "none", "--resolution", "30", "--base-points", "100", "--quiet"]
 
 
 @pytest.fixture(scope="module")

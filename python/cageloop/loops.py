@@ -307,7 +307,7 @@ def tighten(space: GraspingSpace, loops: list, spacing: float, levels: int, p: L
     if not loops:
         return []
     return _core.tighten_loops(np.ascontiguousarray(space.field), np.asarray(space.origin, float),
-                               space.spacing, space.r, space.max_level, np.ascontiguousarray(space.hull),
+                               space.spacing, space.r, space.max_level, np.ascontiguousarray(space.constraints),
                                [np.ascontiguousarray(l, dtype=np.float64) for l in loops],
                                spacing, levels, max_iterations or p.max_iterations, p.tolerance,
                                min_length, p.check_from_resampled)
@@ -590,9 +590,11 @@ class RopeParams:
 
 
 def free_space(space: GraspingSpace) -> GraspingSpace:
-    """`space` without its hull: the object's free space {f ≥ r} on the
-    grid (the field keeps its border value beyond the grid)."""
-    return replace(space, hull=np.zeros((0, 4)), mask=space.field >= space.r)
+    """`space` without its hull and the scene's half-spaces: the object's
+    free space {f ≥ r} on the grid (the field keeps its border value beyond
+    the grid). The table is left out too: once lifted, the object is off
+    it, and a rope that only the table holds in place cages nothing."""
+    return replace(space, hull=np.zeros((0, 4)), keep_out=np.zeros((0, 4)), mask=space.field >= space.r)
 
 
 def rope_test(space: GraspingSpace, loops: list, p: LoopParams, min_length: float,

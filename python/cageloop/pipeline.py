@@ -43,7 +43,7 @@ from .ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS, loop_terms, parse_gra
 from .ros import OBJECT_FRAME, restamp, transform_matrix, transform_stamped
 from .sampling import BasePoints
 from .sampling import base_points as choose_base_points
-from .space import GraspingSpace, build_grasping_space, level_surface
+from .space import GraspingSpace, above_support, build_grasping_space, level_surface
 from .grasp import SCENE_TURNS
 from .scene import APPROACH, UP_AXES, Scene, check_up, file_type_of, load_obstacles, rest_rotation
 from .verify import ObjectClearance, measure_clearances, verify_loops
@@ -711,9 +711,10 @@ def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, s
     search's result)."""
     with prog.stage("offset surface"):
         f = fit_surface_offset(obj, r_loops, options.rbf_centres, options.seed)
+    keep_out = above_support(scene.support, hand.finger_radius + scene.margin)
     with prog.stage("grasping space"):
         space = build_grasping_space(f, obj.bounds, options.resolution,
-                                     shell_voxels=SURFACE_SHELL_VOXELS if surface_mode else None)
+                                     shell_voxels=SURFACE_SHELL_VOXELS if surface_mode else None, keep_out=keep_out)
     with prog.stage("base points"):
         bases = choose_base_points(f, obj.points, obj.normals, options.base_points, options.seed, obj.two_sided)
     with prog.stage("loops", total=len(bases.points)):
@@ -736,16 +737,17 @@ def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, s
     search.stats["marginal"] = 0
     if min_slack > 0 and loops:
         with prog.stage("slack"):
-            loops, search.stats["marginal"] = drop_marginal(loops, obj, r_loops, min_slack, options)
+            loops, search.stats["marginal"] = drop_marginal(loops, obj, r_loops, min_slack, options, keep_out)
     if options.margins:
         with prog.stage("margins", total=len(MARGIN_STEPS)):
-            measure_margins(loops, obj, r_loops, options, prog.update, unit=hand.finger_radius)
+            measure_margins(loops, obj, r_loops, options, prog.update, unit=hand.finger_radius, keep_out=keep_out)
         if options.min_margin is not None:
             loops = prefer_margin(loops, options.min_margin)
     return loops, f, space, bases, search
 
 
-def survive_growth(loops: list, obj: Surface, r: float, grown: float, options: PlanOptions) -> np.ndarray | None:
+def survive_growth(loops: list, obj: Surface, r: float, grown: float, options: PlanOptions,
+                   keep_out: np.ndarray | None = None) -> np.ndarray | None:
     """Whether each loop (traced at the offset `r`, metres) is still there
     when the object grows by `grown` metres: f fitted again to the same
     samples at r + grown, its grasping space built, and
@@ -753,18 +755,19 @@ def survive_growth(loops: list, obj: Surface, r: float, grown: float, options: P
     when the grown S_r leaves the grid (nothing to compare)."""
     f = fit_surface_offset(obj, r + grown, options.rbf_centres, options.seed)
     try:
-        space = build_grasping_space(f, obj.bounds, options.resolution)
+        space = build_grasping_space(f, obj.bounds, options.resolution, keep_out=keep_out)
     except CageloopInputError:
         return None
     return survives(space, loops, grown, LoopParams(), min_loop_length(r))
 
 
-def drop_marginal(loops: list, obj: Surface, r: float, slack: float, options: PlanOptions) -> tuple:
+def drop_marginal(loops: list, obj: Surface, r: float, slack: float, options: PlanOptions,
+                  keep_out: np.ndarray | None = None) -> tuple:
     """The loops (ranked, traced at the offset `r`, metres) that survive the
     object grown by `slack` metres (:func:`survive_growth`), in their
     order, and how many did not. All are kept when the grown S_r leaves
     the grid."""
-    kept = survive_growth(loops, obj, r, slack, options)
+    kept = survive_growth(loops, obj, r, slack, options, keep_out)
     if kept is None:
         return loops, 0
     return [l for l, k in zip(loops, kept) if k], int(np.count_nonzero(~kept))
@@ -862,7 +865,7 @@ def prefer_margin(loops: list, min_margin: float) -> list:
 
 
 def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, progress=None,
-                    unit: float | None = None) -> None:
+                    unit: float | None = None, keep_out: np.ndarray | None = None) -> None:
     """Set each Loop's ``margin`` (metres): the largest growth g of
     :data:`MARGIN_STEPS` × `unit` (the finger radius; None: r) such that,
     with f fitted again to the same samples at the offset r + g, the loop
@@ -887,7 +890,7 @@ def measure_margins(loops: list, obj: Surface, r: float, options: PlanOptions, p
         if not alive:
             break
         grown = step * (r if unit is None else unit)
-        kept = survive_growth([loops[i] for i in alive], obj, r, grown, options)
+        kept = survive_growth([loops[i] for i in alive], obj, r, grown, options, keep_out)
         if kept is None:  # S_r of the grown object off the grid: no larger margin to report
             break
         for i in np.asarray(alive)[kept]:
@@ -1206,6 +1209,15 @@ def infeasible_reasons(loops: list, most: int = 3) -> str:
     return "no feasible grasp: " + "; ".join(parts) + more
 
 
+def lies_on_table(obj: Surface, r: float) -> bool:
+    """Whether `obj` rests on (or is held less than a finger's width 2r,
+    metres, above) the table it has, so no finger passes under it."""
+    if obj.support is None:
+        return False
+    lowest = float((obj.points @ obj.support[:3]).min() - obj.support[3])
+    return lowest < 2 * r
+
+
 def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: float = 0.0,
              dropped: float = 0.0, clearance_given: bool = False) -> str:
     """The plan's one-line summary. `extra`: metres the loops keep beyond r
@@ -1246,5 +1258,8 @@ def _message(loops: list, counts: dict, hand: Gripper, obj: Surface, extra: floa
     if dropped:
         plus = (f" from the scan's fit, even without the {1000 * dropped:.1f} mm more that scans keep by default "
                 "(the fit guesses what no camera saw)")
+    if lies_on_table(obj, hand.finger_radius):
+        why += ("; loops keep the fingers above the table, so none passes under an object lying on it: "
+                "hold it above the table (--fixture H) or plan it free of any table (--up none)")
     return (f"no caging loop fits the hand: none of length at most 4h = {4 * hand.finger_length:.3f} m "
             f"keeps clearance r = {hand.finger_radius:.4f} m{plus}{why}")

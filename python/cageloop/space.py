@@ -48,6 +48,12 @@ class GraspingSpace:
     max_level : float
         Upper bound of f in G_r: +∞ for the paper's embedding space, r plus
         a thin shell for the surface-loop baseline.
+    keep_out : (q, 4) float
+        Half-spaces [n, d] of the scene that the loops stay inside of
+        (n·x ≤ d) besides the hull: the space above the table that keeps a
+        finger of radius r off it (:func:`above_support`). The rope test
+        leaves them out with the hull (the object, lifted, is off the
+        table).
     """
 
     origin: np.ndarray
@@ -58,6 +64,13 @@ class GraspingSpace:
     r: float
     max_level: float = float("inf")
     grown: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((2, 3), dtype=int))
+    keep_out: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 4)))
+
+    @property
+    def constraints(self) -> np.ndarray:
+        """(p + q, 4): the hull's half-spaces and the scene's, which a loop
+        is tightened within."""
+        return np.vstack([self.hull, self.keep_out])
 
     @property
     def shape(self) -> tuple:
@@ -189,8 +202,20 @@ def hull_halfspaces(points: np.ndarray, growth: float, merge: float) -> np.ndarr
     return np.hstack([normals, (-offsets + growth + merge)[:, None]])
 
 
+def above_support(support: np.ndarray | None, height: float) -> np.ndarray:
+    """The half-space (1, 4) [n, d] of points at least `height` metres
+    above the table `support` (4,) (unit normal n against gravity, offset
+    d: the table top is n·x = d), written as −n·x ≤ −(d + height);
+    (0, 4) when there is no table."""
+    if support is None:
+        return np.zeros((0, 4))
+    n = np.asarray(support[:3], float)
+    return np.append(-n, -(float(support[3]) + height))[None, :]
+
+
 def build_grasping_space(f: OffsetField, bounds: np.ndarray, resolution: int = 50,
-                         hull_growth: float = 1.5, shell_voxels: float | None = None) -> GraspingSpace:
+                         hull_growth: float = 1.5, shell_voxels: float | None = None,
+                         keep_out: np.ndarray | None = None) -> GraspingSpace:
     """Sample f on the grid and form G_r.
 
     Parameters
@@ -207,7 +232,11 @@ def build_grasping_space(f: OffsetField, bounds: np.ndarray, resolution: int = 5
         Restrict G_r to r ≤ f ≤ r + shell_voxels·voxel: loops then hug the
         surface, as the surface-constrained methods the paper compares
         with (Fig. 7). None: the paper's grasping space.
+    keep_out : (q, 4) float, optional
+        The scene's half-spaces (:attr:`GraspingSpace.keep_out`), cut from
+        G_r and kept by every tightening. None: no scene.
     """
+    keep_out = np.zeros((0, 4)) if keep_out is None else np.asarray(keep_out, float).reshape(-1, 4)
     origin, spacing, shape, grown = grid_for_offset(f, bounds, resolution)
     check_memory(shape)
     values = f(_centres(origin, spacing, shape)).reshape(shape)
@@ -215,10 +244,11 @@ def build_grasping_space(f: OffsetField, bounds: np.ndarray, resolution: int = 5
     if len(crossings) < 4:
         raise CageloopInputError("the offset surface S_r was not found on the grid: the object is degenerate")
     hull = hull_halfspaces(crossings, hull_growth * spacing, merge=0.25 * spacing)
-    inside = _inside_hull(_centres(origin, spacing, shape), hull).reshape(shape)
+    inside = _inside_hull(_centres(origin, spacing, shape), np.vstack([hull, keep_out])).reshape(shape)
     max_level = float("inf") if shell_voxels is None else f.r + float(shell_voxels) * spacing
     mask = (values >= f.r) & (values <= max_level) & inside
-    return GraspingSpace(origin, spacing, values, mask, hull, f.r, max_level, grown)
+    return GraspingSpace(origin, spacing, values, mask, hull, f.r, max_level, grown, keep_out)
+
 
 
 def _centres(origin, spacing, shape) -> np.ndarray:
