@@ -2,7 +2,12 @@
 # work on a fresh machine with Python ≥ 3.10, pip and a Rust toolchain.
 PYTHON ?= python3
 
-.PHONY: install install-test demo test
+# The build requirement of pyproject.toml ([build-system] requires), which
+# pip installs to build cageloop; `make wheel` installs the same.
+MATURIN ?= maturin>=1.9,<2
+WHEEL_DIR ?= dist
+
+.PHONY: install install-test demo test wheel
 
 install:
 	$(PYTHON) -m pip install -e .
@@ -18,3 +23,10 @@ demo: install
 test: install-test
 	cargo test -p cageloop-core --quiet
 	$(PYTHON) -m pytest -q
+
+# A wheel with the compiled core in $(WHEEL_DIR)/, for the stable ABI
+# (cp310-abi3: CPython 3.10 and later): `pip install dist/cageloop-*.whl`
+# installs cageloop where no Rust toolchain is. .ci/wheel-check tests it.
+wheel:
+	$(PYTHON) -m pip install --quiet "$(MATURIN)"
+	$(PYTHON) -m maturin build --release --out $(WHEEL_DIR)
