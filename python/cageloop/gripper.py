@@ -37,13 +37,18 @@ from __future__ import annotations
 import json
 import math
 import os
-import tomllib
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .errors import CageloopInputError, is_finite_number
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # Python 3.10: the same parser, as the package tomli
+    import tomli as tomllib
 
 PROFILE_DIR = Path(__file__).with_name("grippers")
 
