@@ -163,7 +163,7 @@ def test_the_api_to_json_is_exactly_the_cli_output(tmp_path):
 
     out = tmp_path / "plan.json"
     assert main(["plan", "torus", *FAST, "--out", str(out)]) == 0
-    api = cageloop.plan("torus", resolution=30, base_points=150).to_json()
+    api = cageloop.plan("torus", resolution=30, base_points=150, up="none").to_json()
     assert api.split('"timings"')[0] == out.read_text().split('"timings"')[0]
 
 
