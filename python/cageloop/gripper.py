@@ -4,8 +4,10 @@ Hands are data: a TOML or JSON profile (see ``cageloop/grippers/*.toml``)
 gives the finger radius r (half the finger thickness, the offset of the
 paper) and length h, the palm, the finger links, the finger bases on the
 palm face and the joint limits. ``--gripper`` takes a built-in name or a
-path. The same :class:`HandModel` serves the interference check here and
-the physics model of the simulator.
+path: a profile, or an MJCF or URDF hand whose values are measured from
+its collision geometry (:mod:`cageloop.hand_import`). The same
+:class:`HandModel` serves the interference check here and the physics
+model of the simulator.
 
 Hand frame (the grasp pose of §V-B): origin o on the loop; x = Dir1, away
 from the object; y = Dir2, the loop's tangent at o; z = n, the normal of the
@@ -241,6 +243,10 @@ class Gripper:
     tcp_offset : tuple of float
         (x, y, z), metres in the hand frame: the tool centre point whose
         pose the plan reports (the profile's ``tcp_offset``; default 0).
+    source : str
+        Where the values come from: for a hand read from MJCF or URDF
+        (:mod:`cageloop.hand_import`), which were measured and which
+        defaulted; a profile's optional ``source``.
     """
 
     name: str
@@ -258,6 +264,7 @@ class Gripper:
     actuation: Actuation = field(default_factory=Actuation)
     joints: tuple = field(default=())
     tcp_offset: tuple = (0.0, 0.0, 0.0)
+    source: str = ""
 
     def joint_state(self, pose: "HandPose") -> dict:
         """The joint angles of `pose` as a ``sensor_msgs/JointState``:
@@ -269,6 +276,25 @@ class Gripper:
             angles[f"{finger.name}_proximal"], angles[f"{finger.name}_distal"] = proximal, distal
         joints = self.joints or make_joints(None, self.finger_layout)
         return {"name": [j.name for j in joints], "position": [round(j.position(angles[j.key]), 9) for j in joints]}
+
+    def to_profile(self) -> dict:
+        """This hand as a profile: a dict of the profile keys, JSON-ready,
+        whose :func:`make_gripper` is this Gripper again (for example a hand
+        read from MJCF or URDF, sent to ``cageloop serve`` as a profile
+        object)."""
+        act = self.actuation
+        actuation = {k: getattr(act, k) for k in ("hand_mass", "proximal_torque", "distal_torque", "spread_torque")}
+        if act.holding_torque is not None:
+            actuation["holding_torque"] = list(act.holding_torque)
+        return {"name": self.name, "finger_radius": self.finger_radius, "finger_length": self.finger_length,
+                "palm_radius": self.palm_radius, "palm_thickness": self.palm_thickness, "links": list(self.links),
+                "proximal_limits": list(self.proximal_limits), "distal_limits": list(self.distal_limits),
+                "spread_limits": list(self.spread_limits), "distal_coupling": self.distal_coupling,
+                "tcp_offset": list(self.tcp_offset), "source": self.source,
+                "finger": [{"name": f.name, "base": list(f.base), "spreads": f.spreads} for f in self.finger_layout],
+                "joints": {j.key: {"name": j.name, "sign": j.sign, "scale": j.scale, "offset": j.offset}
+                           for j in self.joints},
+                "actuation": {**actuation, "source": act.source}}
 
     def with_overrides(self, finger_radius=None, finger_length=None) -> "Gripper":
         """A copy with r and/or h replaced (validated); links scale with h."""
@@ -338,7 +364,8 @@ def make_gripper(data: dict) -> Gripper:
         distal_coupling=float(data.get("distal_coupling", 0.0)), finger_layout=layout,
         actuation=data["actuation"] if isinstance(data.get("actuation"), Actuation)
         else make_actuation(data.get("actuation")),
-        joints=make_joints(data.get("joints"), layout), tcp_offset=make_tcp_offset(data.get("tcp_offset")))
+        joints=make_joints(data.get("joints"), layout), tcp_offset=make_tcp_offset(data.get("tcp_offset")),
+        source=str(data.get("source", "")))
 
 
 def _finger(entry: dict, i: int) -> Finger:
@@ -350,31 +377,53 @@ def _finger(entry: dict, i: int) -> Finger:
     return Finger(str(entry.get("name", f"F{i + 1}")), base, bool(entry.get("spreads", False)))
 
 
+def gripper_help(default: str | None = "bh8-282") -> str:
+    """The help of a command's ``--gripper``."""
+    tail = f" (default {default})" if default else ""
+    return (f"profile name ({', '.join(builtin_names())}), .toml/.json profile, or an MJCF (.xml) or URDF (.urdf) "
+            f"hand, measured with its mapping{tail}")
+
+
+#: The help of a command's ``--gripper-map``.
+GRIPPER_MAP_HELP = ("the mapping of an MJCF or URDF --gripper: its palm, its fingers' joints and its TCP (default: "
+                    "the .toml of the same name beside the hand's file)")
+
+
 def builtin_names() -> list:
     """Names of the shipped profiles."""
     return sorted(p.stem for p in PROFILE_DIR.glob("*.toml"))
 
 
-def load_gripper(name_or_path) -> Gripper:
-    """A built-in profile by name, a profile file (.toml or .json), or a
-    profile dict (keys as in the files, :func:`make_gripper`)."""
+def load_gripper(name_or_path, mapping=None) -> Gripper:
+    """A built-in profile by name, a profile file (.toml or .json), a
+    profile dict (keys as in the files, :func:`make_gripper`), or an MJCF
+    (.xml) or URDF (.urdf) hand measured with its `mapping` (a TOML file or
+    a dict; None: the .toml beside the model; :mod:`cageloop.hand_import`)."""
+    from .hand_import import import_hand, is_hand_model
+
+    is_path = isinstance(name_or_path, (str, os.PathLike))
+    if mapping is not None and not (is_path and is_hand_model(name_or_path)):
+        raise CageloopInputError("a gripper mapping goes with a hand model: an MJCF (.xml) or URDF (.urdf) file")
     if isinstance(name_or_path, dict):
         return _made(dict(name_or_path), "the gripper profile")
-    if not isinstance(name_or_path, (str, os.PathLike)):
-        raise CageloopInputError(f"gripper must be a profile name, a .toml/.json file, a dict or a Gripper, "
-                                 f"got {type(name_or_path).__name__}")
+    if not is_path:
+        raise CageloopInputError(f"gripper must be a profile name, a .toml/.json file, an MJCF/URDF hand, a dict "
+                                 f"or a Gripper, got {type(name_or_path).__name__}")
     path = PROFILE_DIR / f"{name_or_path}.toml"
     if not path.is_file():
         path = Path(name_or_path)
+        if is_hand_model(path):
+            return import_hand(path, mapping)
         if path.suffix.lower() in (".toml", ".json"):
             from .files import check_input_file
 
             check_input_file(path, f"gripper profile {name_or_path}")
         elif not path.is_file():
-            raise CageloopInputError(
-                f"unknown gripper '{name_or_path}': use one of {', '.join(builtin_names())} or a .toml/.json profile")
+            raise CageloopInputError(f"unknown gripper '{name_or_path}': use one of {', '.join(builtin_names())}, "
+                                     f"a .toml/.json profile or an MJCF (.xml) or URDF (.urdf) hand")
         else:
-            raise CageloopInputError(f"gripper profile '{name_or_path}' must be a .toml or .json file")
+            raise CageloopInputError(f"gripper '{name_or_path}' must be a .toml or .json profile, or an MJCF "
+                                     f"(.xml) or URDF (.urdf) hand")
     try:
         text = path.read_text()
         data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
@@ -388,6 +437,9 @@ def load_gripper(name_or_path) -> Gripper:
 
 def _made(data: dict, what: str) -> Gripper:
     """:func:`make_gripper`, its errors naming `what` the profile is."""
+    if "palm" in data and "finger_radius" not in data:
+        raise CageloopInputError(f"{what} is a hand mapping (it names a palm), not a profile: give the hand's MJCF "
+                                 f"or URDF file as the gripper, with this mapping beside it or as --gripper-map")
     try:
         return make_gripper(data)
     except CageloopInputError as exc:
