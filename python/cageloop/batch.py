@@ -39,7 +39,7 @@ from pathlib import Path
 
 from .errors import CageloopInputError, is_whole_number
 from .files import write_atomically, write_stdout
-from .gripper import Gripper, builtin_names, load_gripper
+from .gripper import GRIPPER_MAP_HELP, Gripper, gripper_help, load_gripper
 
 # The planner (and trimesh, scipy) load when a batch runs, not when the CLI
 # builds its parser: `cageloop --help` stays quick.
@@ -68,6 +68,9 @@ class BatchOptions:
 
     gripper, size, resolution, base_points, seed, max_loops, up
         Passed to :func:`cageloop.plan` for every object (size in metres).
+    gripper_map : str, optional
+        The mapping of an MJCF or URDF ``gripper``
+        (:func:`cageloop.gripper.load_gripper`).
     address : str, optional
         None: plan on this machine (Ray started here when importable, else
         a process pool). ``"auto"``, ``"ray://HOST:PORT"`` or ``"HOST:PORT"``:
@@ -93,6 +96,7 @@ class BatchOptions:
     resume: bool = True
     backend: str = "auto"
     up: str = "auto"
+    gripper_map: str | None = None
 
     def plan_options(self) -> PlanOptions:
         """The :class:`cageloop.pipeline.PlanOptions` every plan records."""
@@ -114,7 +118,7 @@ class BatchOptions:
             raise CageloopInputError("address needs a Ray cluster's address ('auto', 'ray://HOST:PORT'), got an empty one")
         if self.address is not None and self.backend == "process":
             raise CageloopInputError("address names a Ray cluster: not with the process backend")
-        return load_gripper(self.gripper)
+        return load_gripper(self.gripper, self.gripper_map)
 
 
 @dataclass(frozen=True)
@@ -661,8 +665,8 @@ def add_batch_command(sub) -> None:
                         "list files (.txt/.lst: one a line, relative to the list) or bundled shapes")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="folder for ID.json plans, failed/ID.json and summary.csv (created if missing)")
-    p.add_argument("--gripper", default="bh8-282", metavar="PROFILE",
-                   help=f"profile name ({', '.join(builtin_names())}) or .toml/.json file (default bh8-282)")
+    p.add_argument("--gripper", default="bh8-282", metavar="PROFILE", help=gripper_help())
+    p.add_argument("--gripper-map", metavar="FILE", help=GRIPPER_MAP_HELP)
     p.add_argument("--size", type=float, metavar="M", help="scale every object so its longest extent is M metres")
     p.add_argument("--resolution", type=int, default=50, metavar="N", help="voxels along the longest axis (default 50)")
     p.add_argument("--base-points", type=int, default=500, metavar="N", help="base points on S_r (default 500)")
@@ -684,7 +688,8 @@ def add_batch_command(sub) -> None:
 def run_batch_command(args) -> int:
     """Run the batch and print its totals on stdout; 0 even when objects failed."""
     options = BatchOptions(args.gripper, args.size, args.resolution, args.base_points, args.seed,
-                           args.max_loops, args.address, args.workers, args.resume, args.backend, args.up)
+                           args.max_loops, args.address, args.workers, args.resume, args.backend, args.up,
+                           args.gripper_map)
     rows = run_batch(args.inputs, args.out, options, progress=not args.quiet)
     write_stdout(summary_table(rows, args.out))
     return 0

@@ -22,7 +22,7 @@ from . import __version__
 from .batch import add_batch_command
 from .errors import CageloopInputError
 from .files import check_outputs, check_picture_targets, write_atomically, write_stdout
-from .gripper import builtin_names
+from .gripper import GRIPPER_MAP_HELP, gripper_help, load_gripper
 from .serve import add_serve_command
 from .view import add_view_command
 
@@ -53,6 +53,18 @@ def add_up_argument(p) -> None:
                         "free-floating object)")
 
 
+def add_gripper_arguments(p) -> None:
+    """``--gripper`` and ``--gripper-map``, shared by plan and simulate."""
+    p.add_argument("--gripper", default="bh8-282", metavar="PROFILE", help=gripper_help())
+    p.add_argument("--gripper-map", metavar="FILE", help=GRIPPER_MAP_HELP)
+
+
+def gripper_of(args):
+    """The ``--gripper`` to plan with: its name or path, or with
+    ``--gripper-map`` the hand measured with that mapping."""
+    return args.gripper if args.gripper_map is None else load_gripper(args.gripper, args.gripper_map)
+
+
 def add_plan_command(sub) -> None:
     """``cageloop plan``."""
     p = sub.add_parser("plan", help="compute caging loops for an object and a gripper")
@@ -60,8 +72,7 @@ def add_plan_command(sub) -> None:
                    "or a bundled shape: torus, sphere, mug")
     p.add_argument("--size", type=float, metavar="M",
                    help="scale the object so its longest extent is M metres (default: the file's units, read as metres)")
-    p.add_argument("--gripper", default="bh8-282", metavar="PROFILE",
-                   help=f"profile name ({', '.join(builtin_names())}) or .toml/.json file (default bh8-282)")
+    add_gripper_arguments(p)
     p.add_argument("--finger-radius", type=float, metavar="M",
                    help="override the finger sweep radius r, metres (default: the profile's)")
     p.add_argument("--finger-length", type=float, metavar="M",
@@ -158,8 +169,7 @@ def add_simulate_command(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed of the turns and shifts (default 0)")
     p.add_argument("--size", type=float, metavar="M",
                    help="scale the object so its longest extent is M metres (default: the file's units)")
-    p.add_argument("--gripper", default="bh8-282", metavar="PROFILE",
-                   help="gripper profile name or .toml/.json file (default bh8-282)")
+    add_gripper_arguments(p)
     p.add_argument("--density", type=float, default=600.0, help="object density, kg/m^3 (default 600)")
     p.add_argument("--mass", type=float, help="object mass in kg (default: from the density and volume)")
     p.add_argument("--fixture", type=float, metavar="M", help="present the object this many metres above the table, held "
@@ -225,7 +235,7 @@ def add_simulate_command(sub) -> None:
         report = None if args.quiet else (lambda k, n, r: print(
             f"cageloop: trial {k}/{n}: {'held' if r.success else r.failure} ({r.detail})", file=sys.stderr))
         result = simulate(args.input, method=args.method, trials=args.trials, seed=args.seed, size=args.size,
-                          gripper=args.gripper, plan_doc=doc, density=args.density, mass=args.mass,
+                          gripper=gripper_of(args), plan_doc=doc, density=args.density, mass=args.mass,
                           frames=args.frames, progress=report,
                           stand=None if args.fixture is None else (0.0, args.fixture), up=args.up,
                           allow_infeasible=args.allow_infeasible, protocol=protocol, workers=args.jobs,
@@ -263,7 +273,7 @@ def run_plan(args) -> int:
 
     check_outputs({"--out": args.out, "--png": args.png, "--html": args.html}, inputs=(args.input,))
     check_picture_targets(args.png, args.html)
-    result = plan(args.input, gripper=args.gripper, finger_radius=args.finger_radius,
+    result = plan(args.input, gripper=gripper_of(args), finger_radius=args.finger_radius,
                   finger_length=args.finger_length, size=args.size, resolution=args.resolution,
                   base_points=args.base_points, seed=args.seed, max_loops=args.max_loops,
                   gravity=args.gravity, weights=args.weights, margins=args.margins, min_margin=args.min_margin,

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CageloopInputError
+from .gripper import GRIPPER_MAP_HELP
 
 SCHEMA = "cageloop.plan/3"
 #: Older plans are drawn too: /2 (no stamped poses, which the pictures do
@@ -37,7 +38,8 @@ def add_view_command(sub) -> None:
     p.add_argument("--png", metavar="FILE", help="write a figure (three views) to this PNG file")
     p.add_argument("--html", metavar="FILE", help="write a self-contained interactive page to this HTML file")
     p.add_argument("--gripper", metavar="PROFILE",
-                   help="profile (.toml/.json) of the plan's hand, when it is not a built-in one")
+                   help="profile (.toml/.json) or MJCF/URDF hand of the plan's hand, when it is not a built-in one")
+    p.add_argument("--gripper-map", metavar="FILE", help=GRIPPER_MAP_HELP)
     p.add_argument("--quiet", action="store_true", help="no summary on stderr")
     p.set_defaults(run=run_view)
 
@@ -51,7 +53,7 @@ def run_view(args) -> int:
     check_outputs({"--png": args.png, "--html": args.html}, inputs=(args.plan,))
     check_picture_targets(args.png, args.html)
     doc = read_plan(args.plan)
-    scene = scene_from_document(doc, args.plan, args.gripper)
+    scene = scene_from_document(doc, args.plan, args.gripper, args.gripper_map)
     from .viz import write_pictures
 
     write_pictures(scene, png=args.png, html=args.html)
@@ -288,26 +290,27 @@ def field_offset(doc: dict) -> float:
     raise CageloopInputError(f"invalid plan: unknown grasping_space {space!r}")
 
 
-def rebuild_gripper(doc: dict, profile: str | None = None):
-    """The plan's hand: the built-in profile of its name (or `profile`)
-    with the recorded r and h."""
+def rebuild_gripper(doc: dict, profile: str | None = None, mapping: str | None = None):
+    """The plan's hand: the built-in profile of its name (or `profile`,
+    an MJCF or URDF hand with its `mapping`) with the recorded r and h."""
     from .gripper import load_gripper
 
     g = doc["gripper"]
     name = profile or str(g.get("name", ""))
     try:
-        hand = load_gripper(name)
+        hand = load_gripper(name, mapping)
     except CageloopInputError as exc:
         raise CageloopInputError(
             f"cannot rebuild the plan's hand: {exc}; give its profile with --gripper FILE") from None
     return hand.with_overrides(finger_radius=float(g["finger_radius"]), finger_length=float(g["finger_length"]))
 
 
-def scene_from_document(doc: dict, path: str, profile: str | None = None):
-    """The Scene of a checked plan document (see the module docstring)."""
+def scene_from_document(doc: dict, path: str, profile: str | None = None, mapping: str | None = None):
+    """The Scene of a checked plan document (see the module docstring);
+    `profile` and `mapping` as :func:`rebuild_gripper`'s."""
     from .viz import Scene, default_title, scene_loops
 
-    hand = rebuild_gripper(doc, profile)
+    hand = rebuild_gripper(doc, profile, mapping)
     loops = scene_loops(doc, hand, path)
     surface = rebuild_object(doc, path)
     mesh = surface.mesh
