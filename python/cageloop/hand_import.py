@@ -682,16 +682,20 @@ def _range(model: Model, joint: int, mapping: Joint) -> tuple | None:
 
 
 def _joint_maps(model: Model, f: FingerGeometry, frame: Frame, side: int, sense: int) -> tuple:
-    """({role: Joint}, rest angles (spread, proximal, distal) radians) of one finger."""
+    """({role: Joint}, rest angles (spread, proximal, distal) radians) of
+    one finger. A hinge turning by q from its rest value q0 turns the link
+    by sign·q about cageloop's axis, so cageloop's angle a (rest a0) is the
+    model's q0 + sign·(a − a0)."""
     d, c = model.d, f.chain
+    rest = lambda j: float(d.qpos[model.m.jnt_qposadr[j]])
     s_p, s_d = _sign(d.xaxis[c.prox] @ f.flex), _sign(d.xaxis[c.dist] @ f.flex)
     if abs(abs(d.xaxis[c.prox] @ f.flex) - 1) > AXIS_TOLERANCE:  # also checked through the open direction
         raise CageloopInputError(f"finger {c.name}'s proximal axis is not across its open direction")
     theta0 = _angle(f.open, f.u0, f.flex)
     phi0 = _angle(f.u0, f.u1, f.flex)
     name = lambda j: _name(model.m, "joint", j)
-    maps = {"proximal": Joint(f"{c.name}_proximal", name(c.prox), s_p, 1.0, _rad(-s_p * theta0)),
-            "distal": Joint(f"{c.name}_distal", name(c.dist), s_d, 1.0, _rad(-s_d * phi0))}
+    maps = {"proximal": Joint(f"{c.name}_proximal", name(c.prox), s_p, 1.0, _rad(rest(c.prox) - s_p * theta0)),
+            "distal": Joint(f"{c.name}_distal", name(c.dist), s_d, 1.0, _rad(rest(c.dist) - s_d * phi0))}
     spread0 = 0.0
     if c.spread is not None:
         axis = d.xaxis[c.spread]
@@ -699,7 +703,8 @@ def _joint_maps(model: Model, f: FingerGeometry, frame: Frame, side: int, sense:
             raise CageloopInputError(f"finger {c.name}'s spread joint does not turn about the palm's normal")
         s_j = _sign(axis @ frame.x)
         a0 = _angle(side * frame.y, f.open, frame.x)
-        maps["spread"] = Joint(f"{c.name}_spread", name(c.spread), s_j * sense, 0.5, _rad(-s_j * a0))
+        maps["spread"] = Joint(f"{c.name}_spread", name(c.spread), s_j * sense, 0.5,
+                               _rad(rest(c.spread) - s_j * a0))
         spread0 = 2 * sense * a0
     elif abs(f.open @ frame.z) > AXIS_TOLERANCE:
         raise CageloopInputError(f"finger {c.name} does not open along the hand's y axis (the spreading fingers' "
