@@ -8,7 +8,7 @@ import math
 import shutil
 import subprocess
 import sys
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 
 import mujoco
@@ -158,10 +158,15 @@ def test_a_hand_measured_in_another_rest_pose_is_the_same_gripper():
     bent = measure_hand(BARRETT, _mapping(BARRETT, **BENT))
     assert [f.rest for f in bent.fingers] == [pytest.approx((math.degrees(0.4), math.degrees(0.3), 0.0))] * 2 + [
         pytest.approx((0.0, math.degrees(0.3), 0.0))]
-    straight = import_hand(BARRETT)
-    for f in fields(straight):
-        if f.name != "source":
-            assert getattr(bent.gripper, f.name) == pytest.approx(getattr(straight, f.name), abs=1e-9), f.name
+    _assert_same_hand(bent.gripper, import_hand(BARRETT))
+
+
+def _assert_same_hand(a, b):
+    """Every field of Grippers `a` and `b` but their sources within 1e-9."""
+    for f in fields(a):
+        if f.name not in ("source", "actuation"):
+            assert getattr(a, f.name) == pytest.approx(getattr(b, f.name), abs=1e-9), f.name
+    assert replace(a.actuation, source="") == replace(b.actuation, source="")
 
 
 def test_an_imported_hand_is_a_profile_again():
@@ -270,3 +275,22 @@ def test_bad_hands_raise_one_line_from_the_api(tmp_path):
             else:
                 load_gripper(gripper, mapping)
         assert words in str(info.value) and "\n" not in str(info.value), case
+
+
+def test_a_keyframe_and_collision_groups_choose_the_pose_and_the_geoms(tmp_path):
+    """``pose`` may name a keyframe (the same bent pose as the table form
+    gives the same Gripper); ``collision_groups`` chooses the geoms
+    measured: group 0 holds every capsule and the palm, group 1 only the
+    palm's badge, which leaves the fingers without collision geometry."""
+    keyed = tmp_path / "keyed.xml"
+    qpos = "0.2 0.3 0 0.2 0.3 0 -0.3 0"  # j11 j12 j13 j21 j22 j23 j32 j33
+    keyed.write_text(BARRETT.read_text().replace("</mujoco>", f'<keyframe><key name="bent" qpos="{qpos}"/>'
+                                                              f"</keyframe>\n</mujoco>"))
+    straight = import_hand(BARRETT)
+    for hand in (import_hand(keyed, _mapping(BARRETT, pose="bent")),
+                 import_hand(BARRETT, _mapping(BARRETT, collision_groups=[0]))):
+        _assert_same_hand(hand, straight)
+    with pytest.raises(CageloopInputError, match="no keyframe 'open'"):
+        import_hand(keyed, _mapping(BARRETT, pose="open"))
+    with pytest.raises(CageloopInputError, match=r"link has no collision geometry \(geoms of group 1\)"):
+        import_hand(BARRETT, _mapping(BARRETT, collision_groups=[1]))

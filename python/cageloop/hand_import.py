@@ -625,7 +625,7 @@ class FingerGeometry:
 
     chain: Chain
     open: np.ndarray       # (3,) its open direction at the rest pose
-    flex: np.ndarray       # (3,) cageloop's flexion axis (open × -x)
+    flex: np.ndarray       # (3,) the proximal axis in the sense of cageloop's flexion (≈ open × -x)
     proximal: float        # m, between the joint axes
     u0: np.ndarray         # (3,) proximal link direction
     u1: np.ndarray         # (3,) distal link direction
@@ -634,9 +634,10 @@ class FingerGeometry:
 
 
 def _finger_geometry(model: Model, chain: Chain, open_dir: np.ndarray, x: np.ndarray) -> FingerGeometry:
+    """A finger's link directions, proximal length, radius and length (module docstring)."""
     d = model.d
-    flex = np.cross(open_dir, -x)
     axis_p, axis_d = d.xaxis[chain.prox], d.xaxis[chain.dist]
+    flex = _sign(axis_p @ np.cross(open_dir, -x)) * axis_p
     if abs(abs(axis_d @ axis_p) - 1.0) > AXIS_TOLERANCE:
         raise CageloopInputError(f"finger {chain.name}'s distal joint axis is not parallel to its proximal's: "
                                  f"cageloop's finger flexes in one plane")
@@ -657,11 +658,13 @@ def _finger_geometry(model: Model, chain: Chain, open_dir: np.ndarray, x: np.nda
         raise CageloopInputError(f"finger {chain.name}'s distal link does not extend from its joint's axis")
     u1 = _unit(toward)
     radius = 0.5 * max(_width(model, g, u, flex) for g, u in zip(chain.links, (u0, u1)))
-    length = _reach(model, chain.links[0] + chain.links[1], a_p, open_dir, -x)
+    length = _reach(model, chain.links[0] + chain.links[1], a_p, open_dir, np.cross(flex, open_dir))
     return FingerGeometry(chain, open_dir, flex, proximal, u0, u1, radius, length)
 
 
 def _distal_length(model: Model, f: FingerGeometry, radius: float) -> float:
+    """The distal link's length (metres): to its tip, else its reach along
+    its direction less `radius`."""
     a_d = model.d.xanchor[f.chain.dist]
     if f.chain.tip is not None:
         step = f.chain.tip - a_d
@@ -689,8 +692,6 @@ def _joint_maps(model: Model, f: FingerGeometry, frame: Frame, side: int, sense:
     d, c = model.d, f.chain
     rest = lambda j: float(d.qpos[model.m.jnt_qposadr[j]])
     s_p, s_d = _sign(d.xaxis[c.prox] @ f.flex), _sign(d.xaxis[c.dist] @ f.flex)
-    if abs(abs(d.xaxis[c.prox] @ f.flex) - 1) > AXIS_TOLERANCE:  # also checked through the open direction
-        raise CageloopInputError(f"finger {c.name}'s proximal axis is not across its open direction")
     theta0 = _angle(f.open, f.u0, f.flex)
     phi0 = _angle(f.u0, f.u1, f.flex)
     name = lambda j: _name(model.m, "joint", j)
@@ -801,13 +802,16 @@ def _measure(m, path: Path, data: dict, spec_name: str, map_name: str) -> HandMe
     radius = max(f.radius for f in geometry)
     fingers = [_finger_result(model, f, frame, radius) for f in geometry]
     _spread_check(fingers)
-    profile, measured, defaulted = _profile(model, frame, fingers, palm_geoms)
-    profile["tcp_offset"] = _tcp(model, frame, palm_bodies, measured, defaulted)
+    told = {"measured": ["finger_radius", "finger_length", "links", "palm_radius", "palm_thickness",
+                         "finger bases", "joint maps"], "mapping": [], "defaulted": []}
+    profile = _profile(model, frame, fingers, palm_geoms, told)
+    profile["tcp_offset"] = _tcp(model, frame, palm_bodies, told)
     profile["actuation"] = _actuation(model, chains, palm)
     notes = _notes(fingers)
     kind = "URDF" if path.suffix.lower() == ".urdf" else "MJCF"
-    profile["source"] = (f"measured from {path.name} ({kind}) with mapping {map_name}: {', '.join(measured)}"
-                         + (f"; defaulted: {', '.join(defaulted)}" if defaulted else "")
+    profile["source"] = (f"measured from {path.name} ({kind}) with mapping {map_name}: {', '.join(told['measured'])}"
+                         + (f"; from the mapping: {', '.join(told['mapping'])}" if told["mapping"] else "")
+                         + (f"; defaulted: {', '.join(told['defaulted'])}" if told["defaulted"] else "")
                          + (f"; notes: {'; '.join(notes)}" if notes else ""))
     profile["name"] = data.get("name") or spec_name or path.stem
     model_joints = tuple(f.maps[role] for f in fingers for role in ("spread", "proximal", "distal")
@@ -859,25 +863,25 @@ def _spread_check(fingers: list) -> None:
 DEFAULT_LIMITS = {"proximal": (0.0, 220.0), "distal": (0.0, 100.0), "spread": (0.0, 180.0)}
 
 
-def _limits(fingers: list, role: str, measured: list, defaulted: list) -> tuple:
-    """cageloop's limits (degrees) of one joint role: the intersection of the fingers' ranges."""
+def _limits(fingers: list, role: str, told: dict) -> tuple:
+    """cageloop's limits (degrees) of one joint role: the intersection of
+    the fingers' ranges (noted in `told`: measured or defaulted)."""
     spans = [f.spans[role] for f in fingers if role in f.spans]
     if not spans:
         return DEFAULT_LIMITS[role]
     if any(s is None for s in spans):
-        defaulted.append(f"{role}_limits (a joint without a range)")
+        told["defaulted"].append(f"{role}_limits (a joint without a range)")
         return DEFAULT_LIMITS[role]
     lo, hi = max(s[0] for s in spans), min(s[1] for s in spans)
     if lo > hi:
         raise CageloopInputError(f"the fingers' {role} joint ranges do not overlap")
-    measured.append(f"{role}_limits")
+    told["measured"].append(f"{role}_limits")
     return (lo, hi)
 
 
-def _profile(model: Model, frame: Frame, fingers: list, palm_geoms: list) -> tuple:
-    """(profile dict of the geometry, joints and limits, measured keys, defaulted keys)."""
-    measured = ["finger_radius", "finger_length", "links", "palm_radius", "palm_thickness", "finger bases"]
-    defaulted = []
+def _profile(model: Model, frame: Frame, fingers: list, palm_geoms: list, told: dict) -> dict:
+    """The profile dict of the geometry, joints, limits and coupling (what
+    was measured, given or defaulted noted in `told`)."""
     records = [f.record for f in fingers]
     x = frame.x
     profile = {
@@ -889,34 +893,34 @@ def _profile(model: Model, frame: Frame, fingers: list, palm_geoms: list) -> tup
         "finger_layout": tuple(f.finger for f in fingers),
     }
     for role in ("proximal", "distal", "spread"):
-        profile[f"{role}_limits"] = _limits(fingers, role, measured, defaulted)
+        profile[f"{role}_limits"] = _limits(fingers, role, told)
     coupling = model.map.get("distal_coupling")
     if coupling is not None:
-        measured.append("distal_coupling (the mapping)")
+        told["mapping"].append("distal_coupling")
     elif any(f.coupling is not None for f in fingers):
         coupling = round(float(np.mean([f.coupling or 0.0 for f in fingers])), 12)
-        measured.append("distal_coupling (joint equalities)")
+        told["measured"].append("distal_coupling (joint equalities)")
     else:
         coupling = 0.0
-        defaulted.append("distal_coupling (0: no joint equality)")
+        told["defaulted"].append("distal_coupling (0: no joint equality)")
     profile["distal_coupling"] = coupling
     spread = [f.maps["spread"] for f in fingers if "spread" in f.maps][:1]
     joints = [*spread, *(f.maps[role] for f in fingers for role in ("proximal", "distal"))]
     profile["joints"] = {("spread" if j.key.endswith("_spread") else j.key):
                          {"name": j.name, "sign": j.sign, "scale": j.scale, "offset": j.offset} for j in joints}
-    return profile, measured, defaulted
+    return profile
 
 
-def _tcp(model: Model, frame: Frame, palm_bodies: set, measured: list, defaulted: list) -> tuple:
+def _tcp(model: Model, frame: Frame, palm_bodies: set, told: dict) -> tuple:
     """The TCP (x, y, z), metres in the hand frame: the mapping's site or body, else the origin."""
     name = model.map.get("tcp")
     if name is None:
-        defaulted.append("tcp_offset (the palm face's centre)")
+        told["defaulted"].append("tcp_offset (the palm face's centre)")
         return (0.0, 0.0, 0.0)
     point, body = model.point(name, "tcp")
     if body not in palm_bodies:
         raise CageloopInputError(f"tcp '{name}' is not fixed to the palm")
-    measured.append(f"tcp_offset ({name})")
+    told["measured"].append(f"tcp_offset ({name})")
     return tuple(_nm(v) for v in frame.coords(point))
 
 
