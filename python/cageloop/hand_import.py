@@ -1,9 +1,9 @@
 """Hands from MJCF and URDF files: ``--gripper FILE.xml|FILE.urdf``.
 
-A hand described in MJCF or URDF is read with MuJoCo (:class:`mujoco.MjSpec`,
-links joined by fixed joints kept apart) together with a small TOML
-*mapping* that names its palm body, each finger's joints and its tool
-centre point. The mapping is ``--gripper-map FILE``, or else the file
+A hand described in MJCF (``.xml``, ``.mjcf``) or URDF (``.urdf``) is
+read with MuJoCo (:class:`mujoco.MjSpec`, links joined by fixed joints
+kept apart) together with a small TOML *mapping* that names its palm
+body, each finger's joints and its tool centre point. The mapping is ``--gripper-map FILE``, or else the file
 beside the model with its stem and ``.toml`` (``hand.xml`` →
 ``hand.toml``)::
 
@@ -64,12 +64,15 @@ value is measured in the rest pose, in the hand frame of
   the profile default. ``distal_coupling``: the slope of a joint equality
   that drives a distal joint from its proximal (mapped), the mean over
   fingers.
-- Actuation: a joint's torque is its actuator's force range × gear and
-  the joint's actuator force range, whichever is smaller, the smallest over
-  the fingers; ``hand_mass`` the mass of the palm body's subtree; the rest
-  from the mapping's ``[actuation]``, else cageloop's defaults. The
-  Gripper's ``source`` and its actuation's ``source`` say which values were
-  measured and which defaulted.
+- Actuation: the mapping's ``[actuation]``, else measured: a joint's
+  torque is its actuator's force range × gear or the joint's actuator
+  force range, whichever is smaller, the smallest over the fingers' joints
+  that have one; ``hand_mass`` the mass of the palm body's subtree; else
+  cageloop's defaults.
+
+Lengths are rounded to the nanometre. The Gripper's ``source`` and its
+actuation's ``source`` say which values were measured, which came from the
+mapping and which defaulted.
 """
 
 from __future__ import annotations
@@ -92,7 +95,7 @@ AXIS_TOLERANCE = 1e-3
 #: Metres: differences between fingers, or joint points off the palm face,
 #: beyond this are noted in the Gripper's source.
 NOTE_TOLERANCE = 1e-3
-MAPPING_KEYS = ("name", "description", "palm", "approach", "tcp", "pose", "collision_groups", "distal_coupling",
+MAPPING_KEYS = ("name", "palm", "approach", "tcp", "pose", "collision_groups", "distal_coupling",
                 "finger", "actuation")
 FINGER_KEYS = ("name", "joints", "spread", "tip")
 ACTUATION_KEYS = ("hand_mass", "proximal_torque", "distal_torque", "spread_torque", "holding_torque")
@@ -135,7 +138,7 @@ class FingerMeasurement:
     rest: tuple
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class HandMeasurement:
     """An imported hand: the Gripper and how it was measured.
 
