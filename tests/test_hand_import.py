@@ -219,6 +219,23 @@ def test_simulate_runs_trials_with_imported_hands(tmp_path):
         None, "collision on approach", "no closure", "dropped during lift", "slipped in the hand", "no grasp")
 
 
+def test_batch_plans_with_an_imported_hand_and_resumes(tmp_path):
+    """cageloop batch --gripper FILE.urdf --gripper-map FILE: the plans are
+    the measured hand's, and a second run finds them done for that hand."""
+    out = tmp_path / "out"
+    args = ["batch", "torus", "--out", str(out), "--gripper", str(TWO_URDF), "--gripper-map",
+            str(TWO_URDF.with_suffix(".toml")), "--backend", "process", "--workers", "1", "--up", "none",
+            "--resolution", "24", "--base-points", "60", "--quiet"]
+    code, stdout, err = _run(*args)
+    assert code == 0, err
+    doc = json.loads((out / "torus.json").read_text())
+    assert doc["gripper"]["name"] == "two-finger" and doc["gripper"]["finger_radius"] == pytest.approx(0.01)
+    assert doc["gripper"]["finger_length"] == pytest.approx(math.hypot(0.09, 0.012), abs=1e-9)
+    code, stdout, err = _run(*args)
+    assert code == 0, err
+    assert stdout.splitlines()[1].split()[:4] == ["1", "0", "1", "0"]  # objects, planned, skipped, failed
+
+
 def _bad_hands(tmp: Path) -> dict:
     """case → (gripper argument, extra options, words of the message)."""
     alone = tmp / "alone" / "hand.xml"
