@@ -40,7 +40,7 @@ from cageloop import shapes, sim
 from cageloop.cloud import Cloud
 from cageloop.decompose import mug_hole_probe
 from cageloop.scan import scan_mesh
-from noise import free_space, library_versions, loop_params, noisy_cloud  # benchmarks/noise.py, beside this script
+from noise import library_versions, noisy_cloud, plan_tuning  # benchmarks/noise.py, beside this script
 
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
 STAND = (0.02, 0.25)
@@ -81,28 +81,28 @@ NOISE_METHOD = "noise"
 NOISE_LEVEL = 0.03
 
 
-def scanned_candidates(obj, seed: int, clearance=None) -> list:
+def scanned_candidates(obj, seed: int, clearance=None, tuning=None) -> list:
     """Candidates (rest frame) of cageloop planned from a two-view scan
     (front and back cameras, 30° above the object, Kinect-like depth noise:
     :func:`cageloop.scan.scan_mesh`'s defaults with gravity −z) of the
     object where it waits for the hand: the cameras see the table, under it
     or under its fixture, and the scan records the table's plane; `seed`
-    seeds the scan and the plan; `clearance` (metres or None) is
-    cageloop.plan's."""
+    seeds the scan and the plan; `clearance` (metres or None) and `tuning`
+    (:class:`cageloop.Tuning` or None) are cageloop.plan's."""
     scan = scan_mesh(obj.mesh, views=2, seed=seed, table=0.0 if obj.stand is None else float(obj.stand[1]))
     plan = cageloop.plan(scan.to_cloud(), gripper="bh8-282", seed=seed,  # simulate()'s default hand
-                         clearance=clearance)
+                         clearance=clearance, tuning=tuning)
     return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
 
 
-def noisy_candidates(obj, seed: int, level: float = NOISE_LEVEL, clearance=None) -> list:
+def noisy_candidates(obj, seed: int, level: float = NOISE_LEVEL, clearance=None, tuning=None) -> list:
     """Candidates (rest frame) of cageloop planned from the noise
     benchmark's cloud of the resting object (:func:`noise.noisy_cloud`:
     area-uniform samples with isotropic Gaussian noise of σ = `level` × its
     size, no normals; the paper's Fig. 8); `seed` seeds the samples, the
-    noise and the plan; `clearance` as for :func:`scanned_candidates`."""
+    noise and the plan; `clearance` and `tuning` as for :func:`scanned_candidates`."""
     plan = cageloop.plan(Cloud(noisy_cloud(obj.mesh, level, seed)), gripper="bh8-282", seed=seed,
-                         clearance=clearance)
+                         clearance=clearance, tuning=tuning)
     return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
 
 
@@ -113,9 +113,10 @@ def scale_of(source, size):
     return size / float(mesh.extents.max())
 
 
-def run(names, trials, seed, methods, noise=NOISE_LEVEL, clearance=None):
+def run(names, trials, seed, methods, noise=NOISE_LEVEL, clearance=None, tuning=None):
     """Rows of the table and every trial's record; `clearance` (metres or
-    None) is passed to every cageloop plan (not the surface baseline's)."""
+    None) is passed to every cageloop plan (not the surface baseline's),
+    `tuning` (:class:`cageloop.Tuning` or None) to every plan."""
     rows, details = [], {}
     for name in names:
         source, size, mass, probes, stand = OBJECTS[name]
@@ -133,14 +134,14 @@ def run(names, trials, seed, methods, noise=NOISE_LEVEL, clearance=None):
         for method in methods:
             if method in (SCAN_METHOD, NOISE_METHOD):
                 t1 = time.perf_counter()
-                cands = (scanned_candidates(obj, seed, clearance) if method == SCAN_METHOD
-                         else noisy_candidates(obj, seed, noise, clearance))
+                cands = (scanned_candidates(obj, seed, clearance, tuning) if method == SCAN_METHOD
+                         else noisy_candidates(obj, seed, noise, clearance, tuning))
                 plan_s = time.perf_counter() - t1
                 res = sim.simulate(None, method="cageloop", trials=trials, seed=seed, obj=obj, candidates=cands)
                 res.timings["plan"] = plan_s
             else:
                 extra = {"clearance": clearance} if clearance is not None and method == "cageloop" else {}
-                res = sim.simulate(None, method=method, trials=trials, seed=seed, obj=obj, **extra)
+                res = sim.simulate(None, method=method, trials=trials, seed=seed, obj=obj, tuning=tuning, **extra)
             row[method] = res.success_rate
             row[f"{method}_plan_s"] = res.timings["plan"]
             row[f"{method}_sim_s"] = res.timings["simulate"]
@@ -211,14 +212,14 @@ def main(argv=None) -> int:
     ap.add_argument("--check-from-resampled", action="store_true",
                     help="plan with LoopParams.check_from_resampled (off by default; see docs/results/noise.md)")
     ap.add_argument("--free-space", action="store_true",
-                    help="fit every scan with cageloop.load.FREE_SPACE on (by default only scans that record "
+                    help="fit every scan with cageloop.Tuning.free_space on (by default only scans that record "
                          "their table, which these do; see docs/results/noise.md)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     if not 0.0 < args.noise < 1.0:
         ap.error(f"--noise must be a fraction of the size between 0 and 1, got {args.noise}")
-    with loop_params(args.check_from_resampled), free_space(args.free_space):
-        rows, details = run(args.objects, args.trials, args.seed, args.methods, args.noise, args.clearance)
+    rows, details = run(args.objects, args.trials, args.seed, args.methods, args.noise, args.clearance,
+                        plan_tuning(args.check_from_resampled, args.free_space))
     print(table(rows, args.methods, args.trials, args.noise, args.clearance))
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
     if args.json:

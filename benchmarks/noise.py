@@ -104,23 +104,21 @@ cube of the cloud's extent. Progress goes to stderr, the table to stdout.
 ``--check-from-resampled`` plans every run (any of the tables) with
 :attr:`cageloop.loops.LoopParams.check_from_resampled`, the tightening
 convergence check that is measured but not yet the default, and
-``--free-space`` fits the scans with :data:`cageloop.load.FREE_SPACE` on (the
+``--free-space`` fits the scans with :attr:`cageloop.Tuning.free_space` on (the
 bounds of f where the cameras saw empty space; by default only scans that
 record their table get them, and this benchmark's scans float, with no
-table).
+table): both reach every plan as its ``tuning`` (:func:`plan_tuning`).
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
+import dataclasses
 import functools
-import importlib
 import json
 import sys
 import time
 from pathlib import Path
-from unittest import mock
 
 import numpy as np
 import trimesh
@@ -133,6 +131,7 @@ from cageloop.grasp import ObjectDistance, wrapped_penetration
 from cageloop.gripper import HandModel, load_gripper
 from cageloop.load import load_mesh
 from cageloop.loops import LoopParams
+from cageloop.pipeline import Tuning
 from cageloop.scan import scan_mesh
 from cageloop.shapes import torus
 from cageloop.topology import circle, linking_number
@@ -185,7 +184,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help="plan every run, the clean mesh's too, with cageloop plan --clearance M (metres): the "
                         "loops keep r + M from the fit (docs/results/noise.md, \"A clearance for every input\")")
     p.add_argument("--free-space", action="store_true",
-                   help="fit every scan with cageloop.load.FREE_SPACE (bounds of f where the cameras saw empty "
+                   help="fit every scan with cageloop.Tuning.free_space on (bounds of f where the cameras saw empty "
                         "space; by default only scans that record their table, and these have none: docs/results/noise.md)")
     p.add_argument("--check-from-resampled", action="store_true",
                    help="plan with LoopParams.check_from_resampled (tightening's convergence check of each "
@@ -313,15 +312,15 @@ def hand_depth_in(mesh: trimesh.Trimesh, plan) -> float:
 
 
 def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True, min_margin=None,
-              clearance=None) -> list:
+              clearance=None, tuning: Tuning = Tuning()) -> list:
     """All runs of one model; `min_margin` and `clearance` (metres or
-    None) are passed to every plan, the clean mesh's too."""
+    None) and `tuning` are passed to every plan, the clean mesh's too."""
     mesh, size, up, front = model(name)
     rows = []
     t = time.perf_counter()
     gravity = tuple(-u for u in up)
     plan_with = functools.partial(cageloop.plan, seed=seed, gravity=gravity, min_margin=min_margin,
-                                  clearance=clearance)
+                                  clearance=clearance, tuning=tuning)
     clean = plan_with(mesh)
     planes = symmetry_planes(name) if symmetry else ()
     rows.append(measure(name, "mesh", mesh, clean, clean.loops, mesh.vertices, time.perf_counter() - t, planes))
@@ -333,13 +332,8 @@ def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True, mi
             if lam is None:
                 plan = plan_with(Cloud(cloud))
                 label = f"noise {level:.2f}"
-            else:  # measurement hook: the same plan with another smoothing λ (metres)
-                from cageloop import offset
-
-                fraction = lam / float(np.ptp(cloud, axis=0).max())
-                with mock.patch.object(offset, "CLOUD_SMOOTHING", fraction), \
-                        mock.patch.object(offset, "FILTERED_CLOUD_SMOOTHING", fraction):
-                    plan = plan_with(Cloud(cloud))
+            else:  # the same plan with another smoothing λ (metres)
+                plan = plan_with(Cloud(cloud), tuning=smoothed(tuning, lam / float(np.ptp(cloud, axis=0).max())))
                 label = f"noise {level:.2f} λ={lam:g}"
             rows.append(measure(name, label, mesh, plan, clean.loops, cloud, time.perf_counter() - t, planes))
             print(f"{name}: {label}, {len(plan.loops)} loops", file=sys.stderr, flush=True)
@@ -350,6 +344,13 @@ def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True, mi
                         planes))
     print(f"{name}: two-view scan, {len(plan.loops)} loops", file=sys.stderr, flush=True)
     return rows
+
+
+def smoothed(tuning: Tuning, fraction: float) -> Tuning:
+    """`tuning` with every cloud's fit smoothed by λ = `fraction` × its
+    size, its strays filtered or not (:class:`cageloop.offset.FitParams`)."""
+    fit = dataclasses.replace(tuning.fit, cloud_smoothing=fraction, filtered_cloud_smoothing=fraction)
+    return dataclasses.replace(tuning, fit=fit)
 
 
 COLUMNS = ["model", "input", "points", "noise est. (mm)", "warned", "loops", "best length (m)", "clearance (mm)",
@@ -497,7 +498,8 @@ def panel_name(label: str) -> str:
 MARGIN_STEPS = (0.001, 0.002, 0.003, 0.004, 0.006)
 
 
-def loop_margins(name: str, steps=MARGIN_STEPS, seed: int = 0, symmetry: bool = True) -> tuple:
+def loop_margins(name: str, steps=MARGIN_STEPS, seed: int = 0, symmetry: bool = True,
+                 tuning: Tuning = Tuning()) -> tuple:
     """(Δ found (over the size) of the clean mesh's best loop in plans of the
     same clean mesh with the finger radius grown by each of ``steps`` (m),
     that loop's own ``margin`` (m) from ``cageloop.plan(margins=True)``,
@@ -507,16 +509,16 @@ def loop_margins(name: str, steps=MARGIN_STEPS, seed: int = 0, symmetry: bool = 
     δ thicker: a loop still found (Δ found ≤ 0.05) at r + δ survives such an
     error; one lost at r + δ needs the object known to better than δ. The
     planner's margin asks the same of the loop kept in place, without
-    planning again.
+    planning again. Every plan takes `tuning`.
     """
     mesh, _, up, _ = model(name)
     gravity = tuple(-u for u in up)
-    clean = cageloop.plan(mesh, seed=seed, gravity=gravity, margins=True)
+    clean = cageloop.plan(mesh, seed=seed, gravity=gravity, margins=True, tuning=tuning)
     planes = symmetry_planes(name) if symmetry else ()
     r = clean.gripper.finger_radius
     found = []
     for step in steps:
-        grown = cageloop.plan(mesh, seed=seed, gravity=gravity, finger_radius=r + step)
+        grown = cageloop.plan(mesh, seed=seed, gravity=gravity, finger_radius=r + step, tuning=tuning)
         found.append(measure(name, "grown", mesh, grown, clean.loops, mesh.vertices, 0.0, planes)["d_found"])
         print(f"{name}: r + {1000 * step:g} mm, Δ found {found[-1]:.4f}", file=sys.stderr, flush=True)
     return found, clean.loops[0].margin, wrapped_section(mesh, clean.loops[0].points)
@@ -556,19 +558,20 @@ def smallest_rectangle(points: np.ndarray) -> tuple:
     return float(best.min()), float(best.max())
 
 
-def seed_spread(name: str, seeds, symmetry: bool = True) -> dict:
+def seed_spread(name: str, seeds, symmetry: bool = True, tuning: Tuning = Tuning()) -> dict:
     """How far the clean mesh's best loop moves when only the planner's seed
     changes: Δ best (the benchmark's distance, over the size) between the
     best loops of every pair of seeds. Keys: ``pairs`` (list of floats),
     ``lengths`` (m) and ``wraps`` ((width, length) m, :func:`wrapped_section`)
-    per seed whose plan found a loop, and ``missing`` (seeds that found none)."""
+    per seed whose plan found a loop, and ``missing`` (seeds that found none).
+    Every plan takes `tuning`."""
     mesh, _, up, _ = model(name)
     size = float(mesh.extents.max())
     gravity = tuple(-u for u in up)
     planes = symmetry_planes(name) if symmetry else ()
     found = []
     for seed in seeds:
-        plan = cageloop.plan(mesh, seed=seed, gravity=gravity)
+        plan = cageloop.plan(mesh, seed=seed, gravity=gravity, tuning=tuning)
         found += plan.loops[:1]
         print(f"{name} (seed {seed}): mesh, {len(plan.loops)} loops", file=sys.stderr, flush=True)
     pairs = [loop_apart(name, a.points, b.points, planes, size) for i, a in enumerate(found) for b in found[i + 1:]]
@@ -585,7 +588,7 @@ def value_span(values, scale: float, fmt: str) -> str:
     return low if low == high else f"{low}–{high}"
 
 
-def print_seed_spread(models, seeds, markdown: bool, symmetry: bool = True) -> None:
+def print_seed_spread(models, seeds, markdown: bool, symmetry: bool = True, tuning: Tuning = Tuning()) -> None:
     """The --seed-spread table: per model, Δ best between the clean plans of
     every pair of seeds (median, largest, pairs above the issue's 0.05), the
     best loops' lengths and the part they wrap."""
@@ -593,7 +596,7 @@ def print_seed_spread(models, seeds, markdown: bool, symmetry: bool = True) -> N
               "pairs > 0.05", "part wrapped (mm)"]
     rows = []
     for name in models:
-        s = seed_spread(name, seeds, symmetry)
+        s = seed_spread(name, seeds, symmetry, tuning)
         pairs = np.array(s["pairs"], float)
         widths = [w for w, _ in s["wraps"] if w == w]
         lengths = [l for _, l in s["wraps"] if l == l]
@@ -627,7 +630,8 @@ def perturbed(mesh: trimesh.Trimesh, rms: float, seed: int) -> tuple:
     return out, float(np.abs(field).max())
 
 
-def print_perturbed(models, amplitudes, seeds, markdown: bool, symmetry: bool = True) -> None:
+def print_perturbed(models, amplitudes, seeds, markdown: bool, symmetry: bool = True,
+                    tuning: Tuning = Tuning()) -> None:
     """The --perturb table: per model and RMS displacement (m), in how many
     seeds the best loop of the perturbed mesh (planned as a mesh with the
     seed of the clean plan) lies within VERDICT_MATCH of the clean mesh's,
@@ -641,9 +645,9 @@ def print_perturbed(models, amplitudes, seeds, markdown: bool, symmetry: bool = 
         planes = symmetry_planes(name) if symmetry else ()
         apart = {a: [] for a in amplitudes}
         for seed in seeds:
-            ref = cageloop.plan(mesh, seed=seed, gravity=gravity).loops[0].points
+            ref = cageloop.plan(mesh, seed=seed, gravity=gravity, tuning=tuning).loops[0].points
             for a in amplitudes:
-                plan = cageloop.plan(perturbed(mesh, a, seed)[0], seed=seed, gravity=gravity)
+                plan = cageloop.plan(perturbed(mesh, a, seed)[0], seed=seed, gravity=gravity, tuning=tuning)
                 apart[a].append(loop_apart(name, plan.loops[0].points, ref, planes, size) if plan.loops else np.inf)
             print(f"{name} (seed {seed}): " + ", ".join(f"{1000 * a:g} mm: {apart[a][-1]:.4f}" for a in amplitudes),
                   file=sys.stderr, flush=True)
@@ -657,11 +661,13 @@ def print_perturbed(models, amplitudes, seeds, markdown: bool, symmetry: bool = 
 VERDICT_MATCH = 0.05
 
 
-def verdict_plans(name: str, mesh: trimesh.Trimesh, up, front, levels, seed: int) -> dict:
+def verdict_plans(name: str, mesh: trimesh.Trimesh, up, front, levels, seed: int,
+                  tuning: Tuning = Tuning()) -> dict:
     """Plans of one seed of the model `name` (`mesh`, `up`, `front` as
     :func:`model` gives them), keyed by input label: the clean mesh ("mesh"),
-    each noise level ("noise 0.03") and the two-view scan ("scan")."""
-    plan_with = functools.partial(cageloop.plan, seed=seed, gravity=tuple(-u for u in up))
+    each noise level ("noise 0.03") and the two-view scan ("scan"), each
+    planned with `tuning`."""
+    plan_with = functools.partial(cageloop.plan, seed=seed, gravity=tuple(-u for u in up), tuning=tuning)
     plans = {"mesh": plan_with(mesh)}
     for level in levels:
         plans[f"noise {level:.2f}"] = plan_with(Cloud(noisy_cloud(mesh, level, seed)))
@@ -691,12 +697,12 @@ def where_in(plan, loop: np.ndarray, name: str, planes, size: float) -> str:
     return f"{where} ({100 * -probe_shortening(l.probe):+.1f}%)" if l.probe else where
 
 
-def verdict_rows(name: str, levels, seed: int, symmetry: bool = True) -> list:
+def verdict_rows(name: str, levels, seed: int, symmetry: bool = True, tuning: Tuning = Tuning()) -> list:
     """Rows of --verdicts for one model and seed: one per distinct best loop."""
     mesh, _, up, front = model(name)
     size = float(mesh.extents.max())
     planes = symmetry_planes(name) if symmetry else ()
-    plans = verdict_plans(name, mesh, up, front, levels, seed)
+    plans = verdict_plans(name, mesh, up, front, levels, seed, tuning)
     rows, seen = [], []
     for label, plan in plans.items():
         if not plan.loops:
@@ -712,21 +718,21 @@ def verdict_rows(name: str, levels, seed: int, symmetry: bool = True) -> list:
     return rows
 
 
-def print_verdicts(models, levels, seeds, markdown: bool, symmetry: bool = True) -> None:
+def print_verdicts(models, levels, seeds, markdown: bool, symmetry: bool = True, tuning: Tuning = Tuning()) -> None:
     """The --verdicts table (see the module docstring)."""
     header = ["model", "seed", "loop length (m)", "best in"] + ["mesh"] + [f"noise {l:.2f}" for l in levels] + ["scan"]
-    rows = [row for name in models for seed in seeds for row in verdict_rows(name, levels, seed, symmetry)]
+    rows = [row for name in models for seed in seeds for row in verdict_rows(name, levels, seed, symmetry, tuning)]
     print_rows(header, rows, markdown)
 
 
-def print_margins(models, markdown: bool, symmetry: bool = True) -> None:
+def print_margins(models, markdown: bool, symmetry: bool = True, tuning: Tuning = Tuning()) -> None:
     """The --margins table: Δ found per model and radius increase, the
     best loop's margin as the planner measures it and the part it wraps."""
     header = ["model"] + [f"r + {1000 * s:g} mm" for s in MARGIN_STEPS] + ["plan --margins (mm)",
                                                                            "part wrapped (mm)"]
     rows = []
     for name in models:
-        found, margin, (width, length) = loop_margins(name, symmetry=symmetry)
+        found, margin, (width, length) = loop_margins(name, symmetry=symmetry, tuning=tuning)
         wraps = "–" if width != width else f"{1000 * width:.1f} × {1000 * length:.1f}"
         rows.append([name] + [f"{d:.3f}" for d in found] + [f"{1000 * margin:.1f}", wraps])
     print_rows(header, rows, markdown)
@@ -749,17 +755,17 @@ def threads_hole(plan, core: np.ndarray) -> bool:
     return bool(plan.loops) and round(abs(linking_number(plan.loops[0].points, core))) == 1
 
 
-def slack_row(slack: float, seeds, r: float) -> tuple:
+def slack_row(slack: float, seeds, r: float, tuning: Tuning = Tuning()) -> tuple:
     """One --slack row: (cells, kept, estimates). The cells are the slack
     (mm), the clean torus's best-loop margin (mm), per σ in SLACK_SIGMAS
     the seeds whose best loop threads the hole ("k/n"), the smallest
     clearance (mm) of any loop of any noisy plan from the true torus and
     r − one voxel (mm) of the noisiest plan; kept is those counts (list of
     int, one per σ); estimates is {σ: [the planner's noise estimate (m) of
-    each seed's cloud]}."""
+    each seed's cloud]}. Every plan takes `tuning`."""
     mesh = slack_torus(slack, r)
     core = circle((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.05)
-    clean = cageloop.plan(mesh, margins=True)
+    clean = cageloop.plan(mesh, margins=True, tuning=tuning)
     margin = clean.loops[0].margin if threads_hole(clean, core) else 0.0
     clearance, need, kept, estimates = np.inf, float("nan"), [], {}
     for sigma in SLACK_SIGMAS:
@@ -767,7 +773,7 @@ def slack_row(slack: float, seeds, r: float) -> tuple:
         for seed in seeds:
             points, _ = trimesh.sample.sample_surface(mesh, SAMPLES, seed=seed)
             points = points + np.random.default_rng(seed + 1).normal(scale=sigma, size=points.shape)
-            plan = cageloop.plan(Cloud(points), seed=seed)
+            plan = cageloop.plan(Cloud(points), seed=seed, tuning=tuning)
             threads = threads_hole(plan, core)
             through += threads
             estimates.setdefault(sigma, []).append(plan.object.cloud_info["noise"])
@@ -782,14 +788,14 @@ def slack_row(slack: float, seeds, r: float) -> tuple:
     return cells, kept, estimates
 
 
-def print_slack(seeds, markdown: bool, figure: str = "") -> None:
+def print_slack(seeds, markdown: bool, figure: str = "", tuning: Tuning = Tuning()) -> None:
     """The --slack table (see the module docstring); each σ's column head
     also gives the median of the planner's noise estimates at that σ.
     `figure`: PNG path of the same counts as a chart ('' for none)."""
     r = load_gripper("bh8-282").finger_radius  # cageloop.plan's default hand
     rows, kept, estimates = [], [], {}
     for slack in SLACKS:
-        cells, counts, seen = slack_row(slack, seeds, r)
+        cells, counts, seen = slack_row(slack, seeds, r, tuning)
         rows.append(cells)
         kept.append(counts)
         for sigma, values in seen.items():
@@ -837,27 +843,17 @@ def draw_slack(kept: np.ndarray, seeds: int, path: str) -> None:
     print(f"benchmarks/noise.py: figure written to {path}", file=sys.stderr)
 
 
-def loop_params(check_from_resampled: bool):
-    """A context in which cageloop.plan builds its LoopParams with
-    ``check_from_resampled`` as given (the default's when False)."""
-    if not check_from_resampled:
-        return contextlib.nullcontext()
-    params = functools.partial(LoopParams, check_from_resampled=True)
-    return mock.patch.object(importlib.import_module("cageloop.pipeline"), "LoopParams", params)
-
-
-def free_space(on: bool):
-    """A context in which every scan is fitted with cageloop.load.FREE_SPACE
-    on (the default's when False)."""
-    if not on:
-        return contextlib.nullcontext()
-    return mock.patch.object(importlib.import_module("cageloop.load"), "FREE_SPACE", True)
+def plan_tuning(check_from_resampled: bool = False, free_space: bool = False) -> Tuning:
+    """The :class:`cageloop.Tuning` every plan of the benchmark takes:
+    :attr:`cageloop.loops.LoopParams.check_from_resampled` and
+    :attr:`cageloop.Tuning.free_space` on when asked, the planner's
+    defaults otherwise."""
+    return Tuning(loops=LoopParams(check_from_resampled=check_from_resampled),
+                  free_space=True if free_space else None)
 
 
 def main(argv=None) -> int:
-    args = parse_args(argv)
-    with loop_params(args.check_from_resampled), free_space(args.free_space):
-        return run(args)
+    return run(parse_args(argv))
 
 
 def write_rows(rows, path: str) -> None:
@@ -870,29 +866,32 @@ def write_rows(rows, path: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """What main does with its parsed options."""
+    tuning = plan_tuning(args.check_from_resampled, args.free_space)
     if args.slack:
         figure = args.figure
         if figure == DEFAULT_FIGURE:
             figure = str(Path(DEFAULT_FIGURE).with_name("slack.png"))
-        print_slack(args.seeds, args.markdown, figure)
+        print_slack(args.seeds, args.markdown, figure, tuning)
         return 0
     if args.seed_spread:
-        print_seed_spread(args.models, args.seeds, args.markdown, symmetry=not args.no_symmetry)
+        print_seed_spread(args.models, args.seeds, args.markdown, symmetry=not args.no_symmetry, tuning=tuning)
         return 0
     if args.margins:
-        print_margins(args.models, args.markdown, symmetry=not args.no_symmetry)
+        print_margins(args.models, args.markdown, symmetry=not args.no_symmetry, tuning=tuning)
         return 0
     if args.perturb:
-        print_perturbed(args.models, args.perturb, args.seeds, args.markdown, symmetry=not args.no_symmetry)
+        print_perturbed(args.models, args.perturb, args.seeds, args.markdown, symmetry=not args.no_symmetry,
+                        tuning=tuning)
         return 0
     if args.verdicts:
-        print_verdicts(args.models, args.levels, args.seeds, args.markdown, symmetry=not args.no_symmetry)
+        print_verdicts(args.models, args.levels, args.seeds, args.markdown, symmetry=not args.no_symmetry,
+                       tuning=tuning)
         return 0
     rows = []
     for name in args.models:
         for seed in args.seeds:
             for row in run_model(name, args.levels, args.smoothing, seed, symmetry=not args.no_symmetry,
-                                 min_margin=args.min_margin, clearance=args.clearance):
+                                 min_margin=args.min_margin, clearance=args.clearance, tuning=tuning):
                 rows.append({**row, "seed": seed})
     if args.rows:
         write_rows(rows, args.rows)

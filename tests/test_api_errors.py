@@ -39,6 +39,7 @@ BAD_CALLS = {
     "scan sensor by name": (lambda: scan_mesh(torus(0.05, 0.02), sensor="kinect"), "NoiseModel"),
     "scan with no neighbours": (lambda: scan_mesh(torus(0.05, 0.02), normal_neighbours=0), "normal_neighbours"),
     "scan with True views": (lambda: scan_mesh(torus(0.05, 0.02), views=True), "views must be"),
+    "tuning as a dict": (lambda: cageloop.plan("torus", tuning={"free_space": True}), "tuning must be"),
 }
 
 

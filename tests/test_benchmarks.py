@@ -1,6 +1,7 @@
 """Geometry helpers of the benchmark scripts, checked against closed forms
 (the benchmarks' tables are only as right as these)."""
 
+import ast
 import importlib.util
 import math
 from pathlib import Path
@@ -92,36 +93,43 @@ def test_probe_shortening_is_the_shortest_copy_of_the_probes_that_ran(noise_benc
     assert noise_bench.probe_shortening(probe) == pytest.approx(-0.001)
 
 
-def test_check_from_resampled_reaches_every_plan_of_the_benchmark(noise_bench, monkeypatch, capsys):
-    """--check-from-resampled plans with LoopParams.check_from_resampled on,
-    and only while the benchmark runs (one clean torus plan, --seed-spread)."""
-    import cageloop.loops
+def test_the_tuning_options_become_the_tuning_of_the_plans(noise_bench):
+    """--check-from-resampled and --free-space give the plans'
+    cageloop.Tuning; without them it is the planner's default."""
+    import cageloop
 
-    seen = []
-    real = cageloop.loops.find_loops
+    args = noise_bench.parse_args(["--check-from-resampled", "--free-space"])
+    tuning = noise_bench.plan_tuning(args.check_from_resampled, args.free_space)
+    assert tuning.loops.check_from_resampled and tuning.free_space is True
+    args = noise_bench.parse_args([])
+    assert noise_bench.plan_tuning(args.check_from_resampled, args.free_space) == cageloop.Tuning()
 
-    def recording(space, bases, finger_length, params=None, **kw):
-        seen.append(params.check_from_resampled)
-        return real(space, bases, finger_length, params, **kw)
 
-    monkeypatch.setattr(noise_bench.importlib.import_module("cageloop.pipeline"), "find_loops", recording)
-    assert noise_bench.main(["--check-from-resampled", "--seed-spread", "--models", "torus", "--seeds", "0"]) == 0
-    assert seen == [True]
-    assert noise_bench.main(["--seed-spread", "--models", "torus", "--seeds", "0"]) == 0
-    assert seen == [True, False]
+def plan_calls_without_tuning(path: Path) -> list:
+    """Lines of `path` where cageloop.plan is called, or made a
+    functools.partial of, without a ``tuning`` keyword."""
+    tree = ast.parse(path.read_text())
+    is_plan = lambda node: ast.unparse(node) == "cageloop.plan"  # noqa: E731
+    missing = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        partial = ast.unparse(node.func) == "functools.partial" and node.args and is_plan(node.args[0])
+        if (is_plan(node.func) or partial) and "tuning" not in {k.arg for k in node.keywords}:
+            missing.append(node.lineno)
+    return missing
+
+
+@pytest.mark.parametrize("script", ["noise.py", "grasp_success.py"])
+def test_every_plan_of_a_benchmark_takes_its_tuning(script):
+    assert plan_calls_without_tuning(NOISE_SCRIPT.with_name(script)) == []
+
+
+def test_the_benchmark_runs_with_the_tuning_options(noise_bench, capsys):
+    """One clean torus plan (--seed-spread) with both tuning options on."""
+    argv = ["--check-from-resampled", "--free-space", "--seed-spread", "--models", "torus", "--seeds", "0"]
+    assert noise_bench.main(argv) == 0
     assert "torus" in capsys.readouterr().out
-
-
-def test_free_space_is_on_while_the_benchmark_runs_and_only_then(noise_bench, monkeypatch):
-    """--free-space fits every scan with cageloop.load.FREE_SPACE on, and
-    restores the default (None: only scans that record their table)."""
-    import cageloop.load
-
-    seen = []
-    monkeypatch.setattr(noise_bench, "run", lambda args: seen.append(cageloop.load.FREE_SPACE) or 0)
-    assert noise_bench.main(["--free-space", "--seed-spread"]) == 0
-    assert noise_bench.main(["--seed-spread"]) == 0
-    assert seen == [True, None] and cageloop.load.FREE_SPACE is None
 
 
 def test_tables_name_the_library_versions_they_were_measured_with(noise_bench):

@@ -100,9 +100,9 @@ def test_a_thin_part_sampled_on_both_faces_is_not_a_sheet():
     assert sides.two_sided[faces_up].mean() < 0.02  # ... but the far face is in the samples
 
 
-def test_back_offsets_cut_short_by_a_far_face_are_not_used(monkeypatch):
-    from cageloop import offset
+def test_back_offsets_cut_short_by_a_far_face_are_not_used():
     from cageloop.load import Surface
+    from cageloop.offset import FitParams
 
     points, faces = slab_cloud()
     normals = trimesh.creation.box((0.10, 0.06, 0.005)).face_normals[faces]
@@ -110,8 +110,8 @@ def test_back_offsets_cut_short_by_a_far_face_are_not_used(monkeypatch):
     forced = Surface(points, normals, bounds, 1.0, "<slab>", "mesh", two_sided=np.ones(len(points), bool))
     centre = np.zeros((1, 3))
     assert fit_surface_offset(forced, R_FINGER)(centre)[0] < 0  # inside the slab
-    monkeypatch.setattr(offset, "BACK_OFFSET_MIN", 0.0)
-    assert fit_surface_offset(forced, R_FINGER)(centre)[0] > 0  # the gate is what keeps it inside
+    ungated = FitParams(back_offset_min=0.0)
+    assert fit_surface_offset(forced, R_FINGER, params=ungated)(centre)[0] > 0  # the gate is what keeps it inside
 
 
 def test_tucano_cloud_is_no_longer_turned_inside_out():

@@ -402,7 +402,7 @@ def test_hands_that_reach_their_loop_come_before_hands_that_meet_the_object_on_t
 def test_free_space_gives_the_pliers_scan_its_loops_clear_of_the_true_pliers():
     """Pliers held 0.25 m above a table (Table I's fixture, not drawn): the
     scan records the table, so the fit is held to the free space the
-    cameras saw under the pliers (load.FREE_SPACE's default): the scan gets
+    cameras saw under the pliers (Tuning.free_space's default): the scan gets
     loops (without it none: the test above), each r − voxel from the true
     pliers."""
     from cageloop.shapes import pliers

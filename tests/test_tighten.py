@@ -193,24 +193,19 @@ def fertility_plan_loop_changes(check_from_resampled: bool) -> list:
     """Relative length changes of Fertility's loops (0.20 m, y up, seed 3)
     when each reported loop is tightened once more, planned with
     ``LoopParams.check_from_resampled`` as given."""
-    import functools
-    import importlib
-    from unittest import mock
-
     from conftest import model_path
 
     import cageloop
     from cageloop.load import load_mesh
 
     mesh = load_mesh(model_path("fertility.obj"), size=0.20).mesh
-    params = functools.partial(LoopParams, check_from_resampled=check_from_resampled)
-    with mock.patch.object(importlib.import_module("cageloop.pipeline"), "LoopParams", params):
-        plan = cageloop.plan(mesh, seed=3, gravity=(0, -1, 0))
+    p = LoopParams(check_from_resampled=check_from_resampled)
+    plan = cageloop.plan(mesh, seed=3, gravity=(0, -1, 0), tuning=cageloop.Tuning(loops=p))
     # a repaired loop was tightened in the field corrected by the exact
     # distance (cageloop.verify.repair), so it is no fixed point of this one
     loops = [l for l in plan.loops if not l.repaired]
     assert loops
-    space, p = plan.space, params()
+    space = plan.space
     again = tighten(space, [l.points for l in loops], p.vertex_spacing_voxels * space.spacing, 2, p,
                     min_loop_length(space.r))
     assert all(is_loop(t) for t in again)

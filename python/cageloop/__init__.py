@@ -14,6 +14,7 @@ _PUBLIC = {
     "plan": ("pipeline", "plan"),
     "Plan": ("pipeline", "Plan"),
     "PlanOptions": ("pipeline", "PlanOptions"),
+    "Tuning": ("pipeline", "Tuning"),
     "Gripper": ("gripper", "Gripper"),
     "load_gripper": ("gripper", "load_gripper"),
     "SimProtocol": ("protocol", "SimProtocol"),

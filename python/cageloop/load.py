@@ -392,20 +392,10 @@ def _scaled_plane(plane, scale: float) -> np.ndarray | None:
 SHADOW_DEPTHS = np.array([0.03, 0.06])
 #: Seen points behind which shadow constraints are placed (each depth).
 SHADOW_COUNT = 500
-#: Whether scans bound f from below where their cameras saw empty space
-#: (:func:`cageloop.cloud.free_space_bounds`; never for clouds noisy enough
-#: to have their strays filtered): None (default) for scans that record the
-#: support they rest on (:attr:`cageloop.cloud.Cloud.support`), True for
-#: every scan, False for none. A scan without its support cannot tell the
-#: space under a resting object from space it saw through: the rays passing
-#: under a mug's rim would open the space under it, where the table is, and
-#: its best loop would pass under it (docs/results/table1.md;
-#: docs/results/noise.md, "Free space seen by the cameras").
-FREE_SPACE: bool | None = None
 
 
 def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: int = 0,
-                  stray_noise: float | None = None, support=None) -> Surface:
+                  stray_noise: float | None = None, support=None, free_space: bool | None = None) -> Surface:
     """Surface of a point cloud (:class:`cageloop.cloud.Cloud`).
 
     The cloud is checked (:func:`cageloop.cloud.check_cloud`: enough
@@ -424,6 +414,17 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     replaces the one the cloud records (:attr:`cageloop.cloud.Cloud.support`);
     :class:`cageloop.cloud.FindTable` finds the table in the cloud and cuts
     it out (:func:`cageloop.cloud.find_table`).
+
+    ``free_space``: whether a scan bounds f from below where its cameras
+    saw empty space (:func:`cageloop.cloud.free_space_bounds`; never for
+    clouds noisy enough to have their strays filtered): None (default) for
+    scans that record the support they rest on
+    (:attr:`cageloop.cloud.Cloud.support`), True for every scan, False for
+    none. A scan without its support cannot tell the space under a resting
+    object from space it saw through: the rays passing under a mug's rim
+    would open the space under it, where the table is, and its best loop
+    would pass under it (docs/results/table1.md; docs/results/noise.md,
+    "Free space seen by the cameras").
     """
     from .cloud import far_field_constraints, prepare
 
@@ -433,7 +434,7 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     ready = prepare(cloud, seed=seed, stray_noise=stray_noise)
     points, normals, two_sided = ready.points, ready.normals, ready.two_sided
     constraints = [far_field_constraints(points)]
-    sensed, free_space = _sensor_constraints(cloud, ready, seed)
+    sensed, bounds_seen = _sensor_constraints(cloud, ready, seed, free_space)
     constraints += sensed
     info = {"points": int(len(cloud.points)), "neighbours": int(ready.neighbours), "noise": float(ready.noise),
             "stray_filter": ready.kept is not None,
@@ -442,7 +443,7 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
             "two_sided": int(0 if two_sided is None else np.count_nonzero(two_sided)),
             "far_field": int(len(constraints[0][1])),
             "shadow": int(len(constraints[1][1])) if len(constraints) > 1 else 0,
-            "free_space": 0 if free_space is None else int(len(free_space[1])),
+            "free_space": 0 if bounds_seen is None else int(len(bounds_seen[1])),
             "support": None if cloud.support is None else [float(v) for v in cloud.support],
             "table_cut": cut}
     constraints = (np.vstack([c[0] for c in constraints]), np.concatenate([c[1] for c in constraints]))
@@ -453,7 +454,7 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     if two_sided is not None and not two_sided.any():
         two_sided = None
     return Surface(points, normals, bounds, scale, cloud.source, "cloud", None, False,
-                   cloud.viewpoints, constraints, two_sided, info, free_space, cloud.support)
+                   cloud.viewpoints, constraints, two_sided, info, bounds_seen, cloud.support)
 
 
 def _placed_cloud(cloud, size: float | None, support, seed: int) -> tuple:
@@ -479,13 +480,13 @@ def _placed_cloud(cloud, size: float | None, support, seed: int) -> tuple:
     return cloud, cut, scale
 
 
-def _sensor_constraints(cloud, ready, seed: int) -> tuple:
+def _sensor_constraints(cloud, ready, seed: int, free_space: bool | None = None) -> tuple:
     """(constraints, free_space) of a scan that says which view point saw
     each point: the shadow constraints just behind what the cameras saw (a
-    list of one (points, values) pair) and, where :data:`FREE_SPACE` says so,
-    the free-space bounds of f along the cameras' rays (else None). Neither
-    for other clouds (an empty list, None). `ready` is
-    :func:`cageloop.cloud.prepare`'s result for `cloud`."""
+    list of one (points, values) pair) and, where `free_space` says so (as
+    for :func:`cloud_surface`), the free-space bounds of f along the
+    cameras' rays (else None). Neither for other clouds (an empty list,
+    None). `ready` is :func:`cageloop.cloud.prepare`'s result for `cloud`."""
     from .cloud import free_space_bounds, shadow_constraints
 
     if cloud.viewpoints is None or cloud.view is None:
@@ -495,11 +496,11 @@ def _sensor_constraints(cloud, ready, seed: int) -> tuple:
     extent = float(np.ptp(points, axis=0).max())
     shadow = shadow_constraints(points, view, cloud.viewpoints, SHADOW_DEPTHS * extent, SHADOW_COUNT, seed,
                                 cloud.support)
-    see_through = cloud.support is not None if FREE_SPACE is None else FREE_SPACE
-    free_space = None
+    see_through = cloud.support is not None if free_space is None else free_space
+    bounds = None
     if see_through and ready.kept is None:  # depths too noisy to filter are too noisy to see through
-        free_space = free_space_bounds(points, view, cloud.viewpoints, ready.noise, support=cloud.support)
-    return [shadow], free_space
+        bounds = free_space_bounds(points, view, cloud.viewpoints, ready.noise, support=cloud.support)
+    return [shadow], bounds
 
 
 def is_cloud_file(source) -> bool:
@@ -528,7 +529,7 @@ def _check_sampling(count, seed) -> None:
 
 
 def load_surface(source, size: float | None = None, count: int = 20000, seed: int = 0,
-                 stray_noise: float | None = None, support=None) -> Surface:
+                 stray_noise: float | None = None, support=None, free_space: bool | None = None) -> Surface:
     """The object of any supported input as a :class:`Surface`.
 
     ``source`` is a mesh file, a point-cloud file (PLY without faces, PCD,
@@ -541,7 +542,8 @@ def load_surface(source, size: float | None = None, count: int = 20000, seed: in
     stray points when noisier than ``stray_noise`` metres: :func:`cloud_surface`).
     ``support`` (4,): the plane of the table the object stands on, in the
     input frame (:attr:`Surface.support`; for a cloud it replaces the one
-    the cloud records).
+    the cloud records). ``free_space``: whether a scan's fit holds to the
+    space its cameras saw empty (:func:`cloud_surface`).
     """
     from .cloud import Cloud, read_cloud
     from .shapes import DEFAULT_OBJECTS, default_object
@@ -552,10 +554,10 @@ def load_surface(source, size: float | None = None, count: int = 20000, seed: in
         loaded.source = source
         return mesh_surface(loaded, count, seed, support)
     if isinstance(source, Cloud):
-        return cloud_surface(source, size, count, seed, stray_noise, support)
+        return cloud_surface(source, size, count, seed, stray_noise, support, free_space)
     if isinstance(source, trimesh.PointCloud):
         return cloud_surface(Cloud(np.asarray(source.vertices, dtype=np.float64)), size, count, seed, stray_noise,
-                             support)
+                             support, free_space)
     if isinstance(source, np.ndarray):
         if source.ndim != 2 or source.shape[1] not in (3, 6):
             raise CageloopInputError(f"cannot use an array of shape {source.shape}: expected N×3 or N×6")
@@ -563,8 +565,8 @@ def load_surface(source, size: float | None = None, count: int = 20000, seed: in
             raise CageloopInputError(f"cannot use an array of {source.dtype}: expected real numbers")
         array = np.asarray(source, dtype=np.float64)
         return cloud_surface(Cloud(array[:, :3], array[:, 3:] if array.shape[1] == 6 else None),
-                             size, count, seed, stray_noise, support)
+                             size, count, seed, stray_noise, support, free_space)
     if is_cloud_file(source):
         _check_size(size)
-        return cloud_surface(read_cloud(source), size, count, seed, stray_noise, support)
+        return cloud_surface(read_cloud(source), size, count, seed, stray_noise, support, free_space)
     return mesh_surface(load_mesh(source, size=size), count, seed, support)

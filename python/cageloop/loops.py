@@ -98,9 +98,10 @@ class Loop:
     repaired: bool = False        # moved out to keep r from the object itself (cageloop.verify.repair)
 
 
-@dataclass
+@dataclass(frozen=True)
 class LoopParams:
-    """Tuning of stages 5–8 (lengths in voxels unless said)."""
+    """Tuning of stages 5–8 (lengths in voxels unless said); a plan takes
+    it as ``cageloop.plan(tuning=Tuning(loops=LoopParams(...)))``."""
 
     min_separation_voxels: float = 2.5
     suppress_voxels: float = 2.0

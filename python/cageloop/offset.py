@@ -30,13 +30,13 @@ surface (:func:`cageloop.cloud.far_field_constraints`,
 :func:`cageloop.cloud.shadow_constraints`), and samples on sheets thinner
 than the noise are two-sided: offset points on both faces
 (:func:`cageloop.cloud.orient_without_views`; a back offset is kept only
-when at least :data:`BACK_OFFSET_MIN` of r is free behind the sample, so
+when at least :attr:`FitParams.back_offset_min` of r is free behind the sample, so
 thin parts sampled on both faces stay solid). For clouds the held-out accuracy
 is measured against the cloud's own (denoised) samples, not the unknown
 true surface; `benchmarks/noise.py` measures against the true mesh.
 
 Smoothing (λ of :func:`solve_rbf`): meshes interpolate exactly (λ = 0);
-clouds use λ = :data:`CLOUD_SMOOTHING` × their size, chosen by
+clouds use λ = :attr:`FitParams.cloud_smoothing` × their size, chosen by
 ``benchmarks/noise.py --smoothing`` on Kitten at 0.20 m (r = 12.5 mm): with
 noise 0.01 and 0.03 of the size, λ = 0, 0.001, 0.003, 0.01, 0.03 m moved the
 best loop 0.0051, 0.0050, 0.0050, 0.0065, 0.093 (0.01) and 0.036, 0.036,
@@ -48,7 +48,7 @@ On two-view scans it kept every reported loop of Torus, Kitten and
 Fertility (seeds 0–2) 8.8 mm or more from the true mesh (r − voxel = 8.0).
 Those close loops came from stray points (:func:`cageloop.cloud.stray_points`);
 clouds noisy enough to have them filtered out are not smoothed
-(:data:`FILTERED_CLOUD_SMOOTHING`, :func:`fit_surface_offset`).
+(:attr:`FitParams.filtered_cloud_smoothing`, :func:`fit_surface_offset`).
 """
 
 from __future__ import annotations
@@ -68,25 +68,38 @@ from .cloud import NORMAL_NEIGHBOURS, noise_level
 from .errors import CageloopInputError
 
 
-#: Default smoothing λ for point clouds, as a fraction of the object's size
-#: (longest bounding-box extent): 0.003 m at 0.20 m. Meshes use 0.
-CLOUD_SMOOTHING = 0.015
-#: Free-space bounds a scan's first fit breaks that its second fit is held
-#: to (:func:`broken_bounds`).
-FREE_SPACE_TERMS = 500
-#: The same for clouds whose stray points were filtered out (see
-#: :func:`fit_surface_offset`): they interpolate.
-FILTERED_CLOUD_SMOOTHING = 0.0
-#: ... and their offsets tolerate this many times the samples' roughness
-#: (:func:`offset_tolerance`). benchmarks/noise.py at 0.03, seeds 0–2:
-#: Fertility keeps its clean best loop in 3 seeds instead of 1 (Δ best
-#: median 0.109 → 0.019), every loop still r − voxel from the true mesh.
-FILTERED_ROUGHNESS_FACTOR = 2.0
+@dataclass(frozen=True)
+class FitParams:
+    """Tuning of the planner's fit of f (:func:`fit_surface_offset`).
 
+    Attributes
+    ----------
+    cloud_smoothing : float
+        Smoothing λ for point clouds, a fraction of the object's size
+        (longest bounding-box extent): 0.003 m at 0.20 m. Meshes use 0.
+    filtered_cloud_smoothing : float
+        The same for clouds whose stray points were filtered out: they
+        interpolate (see :func:`fit_surface_offset`).
+    filtered_roughness_factor : float
+        The offsets of such filtered clouds tolerate this many times the
+        samples' roughness (:func:`offset_tolerance`). benchmarks/noise.py at 0.03,
+        seeds 0–2: Fertility keeps its clean best loop in 3 seeds instead
+        of 1 (Δ best median 0.109 → 0.019), every loop still r − voxel from
+        the true mesh.
+    free_space_terms : int
+        Free-space bounds a scan's first fit breaks that its second fit is
+        held to (:func:`broken_bounds`).
+    back_offset_min : float
+        A two-sided sample's back offset is used only when at least this
+        fraction of r is free behind it (a sheet, not a thin part with two
+        sides).
+    """
 
-#: A two-sided sample's back offset is used only when at least this
-#: fraction of r is free behind it (a sheet, not a thin part with two sides).
-BACK_OFFSET_MIN = 0.5
+    cloud_smoothing: float = 0.015
+    filtered_cloud_smoothing: float = 0.0
+    filtered_roughness_factor: float = 2.0
+    free_space_terms: int = 500
+    back_offset_min: float = 0.5
 
 
 @dataclass
@@ -237,7 +250,8 @@ def solve_rbf(centres: np.ndarray, values: np.ndarray, smoothing: float = 0.0):
 
 def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres: int = 1000,
                      seed: int = 0, smoothing: float = 0.0, constraints=None,
-                     two_sided: np.ndarray | None = None, roughness_factor: float = 0.0) -> OffsetField:
+                     two_sided: np.ndarray | None = None, roughness_factor: float = 0.0,
+                     back_offset_min: float = FitParams.back_offset_min) -> OffsetField:
     """Fit f from dense oriented samples of the object's surface.
 
     Parameters
@@ -266,6 +280,9 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
         than d by the samples' spacing, or by this many times their
         roughness (:func:`cageloop.cloud.noise_level` of 30-point
         neighbourhoods) when that is more; 0 (default): the spacing.
+    back_offset_min : float
+        A two-sided sample's back offset is kept when at least this
+        fraction of r is free behind it (:attr:`FitParams.back_offset_min`).
     """
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
@@ -283,7 +300,7 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
         x, n, d = np.vstack([x, x_back]), np.vstack([n, n_back]), np.concatenate([d, d_back])
         # a back offset cut short by the far side of a part (thin, but with
         # two sampled sides) would put f > 0 inside it: only sheets get one
-        keep = np.concatenate([keep, d_back >= BACK_OFFSET_MIN * r])
+        keep = np.concatenate([keep, d_back >= back_offset_min * r])
     on_surface = points[chosen]
     all_centres = np.vstack([on_surface, x[keep] + d[keep, None] * n[keep]])
     values = np.concatenate([np.zeros(len(on_surface)), d[keep]])
@@ -320,12 +337,13 @@ def held_out_accuracy(f: OffsetField, points, normals, chosen, r, surface, toler
     }
 
 
-def fit_surface_offset(surface, r: float, centres: int = 1000, seed: int = 0) -> OffsetField:
+def fit_surface_offset(surface, r: float, centres: int = 1000, seed: int = 0,
+                       params: FitParams = FitParams()) -> OffsetField:
     """The planner's fit of f for a :class:`cageloop.load.Surface`: meshes
-    interpolate, clouds are smoothed (λ = :data:`CLOUD_SMOOTHING` × size)
-    unless their stray points were filtered out, and bring their
+    interpolate, clouds are smoothed (λ = ``params.cloud_smoothing`` ×
+    size) unless their stray points were filtered out, and bring their
     constraints and two-sided samples. ``centres`` is capped at a quarter
-    of the samples.
+    of the samples; `params` (:class:`FitParams`) holds the fit's tuning.
 
     Why filtered clouds interpolate: the smoothing kept the loops that
     noise let through from coming too close, and the strays were what let
@@ -334,18 +352,19 @@ def fit_surface_offset(surface, r: float, centres: int = 1000, seed: int = 0) ->
     0–2: without smoothing every loop still keeps r − voxel from the true
     mesh (worst 8.4 mm for 7.4 mm) and the Tweezers found their clean best
     loop in three seeds instead of one. Their offsets' rule tolerates the
-    roughness (:data:`FILTERED_ROUGHNESS_FACTOR`, :func:`offset_tolerance`).
+    roughness (:attr:`FitParams.filtered_roughness_factor`, :func:`offset_tolerance`).
     """
     size = float(np.ptp(surface.bounds, axis=0).max())
     filtered = bool((surface.cloud_info or {}).get("stray_filter"))
-    fraction = FILTERED_CLOUD_SMOOTHING if filtered else CLOUD_SMOOTHING
+    fraction = params.filtered_cloud_smoothing if filtered else params.cloud_smoothing
     smoothing = fraction * size if surface.kind == "cloud" else 0.0
     fit = functools.partial(fit_offset_field, surface.points, surface.normals, r,
                             min(centres, len(surface.points) // 4), seed, smoothing=smoothing,
                             two_sided=surface.two_sided,
-                            roughness_factor=FILTERED_ROUGHNESS_FACTOR if filtered else 0.0)
+                            roughness_factor=params.filtered_roughness_factor if filtered else 0.0,
+                            back_offset_min=params.back_offset_min)
     fitted = fit(constraints=surface.constraints)
-    broken = broken_bounds(fitted, surface.free_space, FREE_SPACE_TERMS)
+    broken = broken_bounds(fitted, surface.free_space, params.free_space_terms)
     if broken is None:
         return fitted
     extra = broken if surface.constraints is None else (

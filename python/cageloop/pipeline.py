@@ -36,7 +36,7 @@ from .grasp import ObjectDistance, configure
 from .gripper import Gripper, load_gripper
 from .load import Surface, is_cloud_file, load_surface
 from .loops import LoopParams, find_loops, min_loop_length, survives
-from .offset import OffsetField, fit_surface_offset
+from .offset import FitParams, OffsetField, fit_surface_offset
 from .outside import solid_centroid
 from .progress import Progress
 from .ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS, loop_terms, parse_gravity, parse_weights, score
@@ -106,9 +106,34 @@ MARGIN_STEPS = (0.08, 0.16, 0.24, 0.32, 0.48)
 SCAN_MIN_SLACK = MARGIN_STEPS[0]
 
 
+@dataclass(frozen=True)
+class Tuning:
+    """The stages' tuning for one plan (:func:`plan`'s ``tuning``): the
+    defaults are the planner's; benchmarks pass others to measure them.
+    Not recorded in the plan's JSON.
+
+    Attributes
+    ----------
+    loops : cageloop.loops.LoopParams
+        Tracing, tightening, merging and the stability probe (stages 5–8).
+    fit : cageloop.offset.FitParams
+        The fit of f (stage 2): smoothing of clouds, free-space terms,
+        back offsets.
+    free_space : bool or None
+        Whether a scan's fit holds to the space its cameras saw empty
+        (:func:`cageloop.load.cloud_surface`): None (default) for scans
+        that record their table, True for every scan, False for none.
+    """
+
+    loops: LoopParams = field(default_factory=LoopParams)
+    fit: FitParams = field(default_factory=FitParams)
+    free_space: bool | None = None
+
+
 @dataclass
 class PlanOptions:
-    """Options of :func:`plan` that shape the result (recorded in the JSON)."""
+    """Options of :func:`plan` that shape the result (recorded in the JSON,
+    ``tuning`` aside)."""
 
     resolution: int = 50
     base_points: int = 500
@@ -126,6 +151,7 @@ class PlanOptions:
     fixture: float | None = None
     obstacles: tuple = ()
     frame_id: str | None = None
+    tuning: Tuning = field(default_factory=Tuning)
 
     def to_dict(self) -> dict:
         d = {k: int(getattr(self, k)) for k in ("resolution", "base_points", "seed", "max_loops", "rbf_centres")}
@@ -173,6 +199,8 @@ class PlanOptions:
             if self.up == "none":
                 raise CageloopInputError("a fixture holds the object above a table: not with up 'none' (no table)")
         check_frame_id(self.frame_id)
+        if not isinstance(self.tuning, Tuning):
+            raise CageloopInputError(f"tuning must be a cageloop.Tuning, got {type(self.tuning).__name__}")
         self.obstacles = tuple(self.obstacles or ())
         for o in self.obstacles:
             if not isinstance(o, (str, os.PathLike, trimesh.Trimesh)):
@@ -478,7 +506,7 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
          margins: bool = False, min_margin: float | None = None, table_height: float | None = None,
          scan_clearance: float | None = None, clearance: float | None = None, up: str = "auto",
          fixture: float | None = None, obstacles=(), frame_id: str | None = None,
-         progress: bool = False) -> Plan:
+         tuning: Tuning | None = None, progress: bool = False) -> Plan:
     """Plan caging loops for an object and a gripper.
 
     Parameters
@@ -534,7 +562,7 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         (scaled with it by ``size``; ``options.table_height`` records it as
         given): loops that pass through it get no grasp
         (:func:`loop_through_scene`), and a scan's fit holds to the space
-        its cameras saw through down to it (:data:`cageloop.load.FREE_SPACE`).
+        its cameras saw through down to it (:attr:`Tuning.free_space`).
         ``"auto"``: find the table in a raw scan and cut it out
         (:func:`cageloop.cloud.find_table`; clouds only). None (default):
         the table a cloud file records, else none.
@@ -591,6 +619,8 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         :meth:`Plan.to_dict` and ``to_json()``, the file frame's in
         ``to_json(frame="file")``. None (default): ``"world"`` and
         ``"object_file"`` (:data:`DEFAULT_FRAME_IDS`).
+    tuning : Tuning, optional
+        The stages' tuning (:class:`Tuning`); None (default): the planner's.
     progress : bool
         Show progress on stderr.
 
@@ -601,7 +631,8 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
     options = PlanOptions(resolution, base_points, seed, max_loops, rbf_centres, gravity,
                           weights if weights is not None else dict(DEFAULT_WEIGHTS),
                           bool(margins) or min_margin is not None, min_margin, table_height, scan_clearance,
-                          clearance, up, fixture, tuple(obstacles or ()), frame_id)
+                          clearance, up, fixture, tuple(obstacles or ()), frame_id,
+                          Tuning() if tuning is None else tuning)
     options.validate()
     hand = gripper if isinstance(gripper, Gripper) else load_gripper(gripper)
     hand = hand.with_overrides(finger_radius, finger_length)
@@ -618,7 +649,7 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
     prog = Progress(progress)
     with prog.stage("load"):
         obj = load_surface(source, size, SURFACE_SAMPLES, seed, stray_noise=noisy_above(hand.finger_radius),
-                           support=options.table(kind=source_kind(source)))
+                           support=options.table(kind=source_kind(source)), free_space=options.tuning.free_space)
         obj, placement = place(obj, options)
     check_scale(obj, hand)
     check_table(obj)
@@ -710,7 +741,7 @@ def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, s
     (loops best first, OffsetField, GraspingSpace, BasePoints, the loop
     search's result)."""
     with prog.stage("offset surface"):
-        f = fit_surface_offset(obj, r_loops, options.rbf_centres, options.seed)
+        f = fit_surface_offset(obj, r_loops, options.rbf_centres, options.seed, options.tuning.fit)
     with prog.stage("grasping space"):
         space = build_grasping_space(f, obj.bounds, options.resolution,
                                      shell_voxels=SURFACE_SHELL_VOXELS if surface_mode else None)
@@ -718,15 +749,15 @@ def _search(obj: Surface, hand: Gripper, options: PlanOptions, r_loops: float, s
         bases = choose_base_points(f, obj.points, obj.normals, options.base_points, options.seed, obj.two_sided)
     with prog.stage("loops", total=len(bases.points)):
         cog = centre_of_gravity(obj)
-        search = find_loops(space, bases.points, hand.finger_length, LoopParams(), progress=prog.update,
+        search = find_loops(space, bases.points, hand.finger_length, options.tuning.loops, progress=prog.update,
                             centre=cog)
     with prog.stage("verify"):
         clearance = ObjectClearance(obj)
         if surface_mode:
             measure_clearances(search.loops, clearance, hand.finger_radius)
         else:
-            search.loops, verified = verify_loops(search.loops, space, clearance, hand.finger_radius, LoopParams(),
-                                                  min_loop_length(space.r))
+            search.loops, verified = verify_loops(search.loops, space, clearance, hand.finger_radius,
+                                                  options.tuning.loops, min_loop_length(space.r))
             search.stats.update(verified)
     with prog.stage("grasps", total=min(len(search.loops), 2 * options.max_loops)):
         loops = rank_and_configure(search.loops[: 2 * options.max_loops], obj, f, space, hand, options, prog.update,
@@ -751,12 +782,12 @@ def survive_growth(loops: list, obj: Surface, r: float, grown: float, options: P
     samples at r + grown, its grasping space built, and
     :func:`cageloop.loops.survives` asked. (len(loops),) bool, or None
     when the grown S_r leaves the grid (nothing to compare)."""
-    f = fit_surface_offset(obj, r + grown, options.rbf_centres, options.seed)
+    f = fit_surface_offset(obj, r + grown, options.rbf_centres, options.seed, options.tuning.fit)
     try:
         space = build_grasping_space(f, obj.bounds, options.resolution)
     except CageloopInputError:
         return None
-    return survives(space, loops, grown, LoopParams(), min_loop_length(r))
+    return survives(space, loops, grown, options.tuning.loops, min_loop_length(r))
 
 
 def drop_marginal(loops: list, obj: Surface, r: float, slack: float, options: PlanOptions) -> tuple:
