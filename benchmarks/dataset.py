@@ -39,7 +39,7 @@ wall it stands on). Families:
 
 Each object is turned by a seeded random rotation and written as
 ``OUT/meshes/NAME.obj`` (deterministic), then planned through
-:func:`cageloop.batch.run_batch` with the defaults, one batch folder per
+:func:`cageloop.cli.batch.run_batch` with the defaults, one batch folder per
 size (``OUT/plans-SIZE/ID.json`` and ``summary.csv``; ``BatchOptions(size=S,
 seed=0, workers=--jobs, backend=--backend)``, ``--resolution`` 50, gripper
 bh8-282, ``up="auto"``: the planner puts the object in a resting pose on a
@@ -59,7 +59,7 @@ Measured independently of the planner's verdicts, per plan:
 
 - each reported loop, resampled with spacing ≤ r/8 (the closing segment
   included), is measured against the exact triangle mesh
-  (:func:`cageloop.grasp.exact_distance`, signed: negative inside the
+  (:func:`cageloop.planner.grasp.exact_distance`, signed: negative inside the
   watertight mesh); a loop whose smallest clearance is below r − tol, tol =
   min(1 mm, 0.05 r), is a false positive. Counted over all loops and over
   those whose grasp the plan reports feasible, and, apart, the loops below
@@ -68,7 +68,7 @@ Measured independently of the planner's verdicts, per plan:
   closest point, and the dihedral angle there, ``feature_deg``: 0 on a
   face, 90 on a box's edge);
 - the Gauss linking number of each loop with each hole's core
-  (:func:`cageloop.topology.linking_number`): a loop is linked when one of
+  (:func:`cageloop.core.topology.linking_number`): a loop is linked when one of
   them rounds to a nonzero integer;
 - a plan failure: a batch ``failed`` row (an exception, CageloopInputError
   included: these objects are valid);
@@ -80,7 +80,7 @@ Measured independently of the planner's verdicts, per plan:
   planner gives it, else None; loops whose rope does not hold (``rope`` is
   False or ``rope["holds"]`` is False) are counted as spurious.
 
-``--simulate N``: grasp-and-lift trials (:func:`cageloop.sim.simulate`
+``--simulate N``: grasp-and-lift trials (:func:`cageloop.sim.trials.simulate`
 with the plan's own document, ``--sim-trials`` of them, at ``--sim-size``)
 of the first N objects that have a feasible loop at that size, taken in
 turn from each family; successes and failure kinds per object, kept in
@@ -114,8 +114,8 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 import cageloop
-from cageloop.grasp import exact_distance
-from cageloop.topology import circle, linking_number
+from cageloop.core.topology import circle, linking_number
+from cageloop.planner.grasp import exact_distance
 
 REPO = Path(__file__).resolve().parents[1]
 SIZES = [0.08, 0.15, 0.25]
@@ -747,9 +747,9 @@ def plans_folder(out: Path, size: float) -> Path:
 
 def batch_plans(paths: dict, out: Path, size: float, resolution: int, workers: int, backend: str,
                 resume: bool = True) -> dict:
-    """Plan every mesh of `paths` at `size` through :func:`cageloop.batch.run_batch`
+    """Plan every mesh of `paths` at `size` through :func:`cageloop.cli.batch.run_batch`
     into ``plans_folder(out, size)``; {name: (batch Row, plan document or None, plan file)}."""
-    from cageloop.batch import FAILED, BatchOptions, run_batch
+    from cageloop.cli.batch import FAILED, BatchOptions, run_batch
 
     folder = plans_folder(out, size)
     names = list(paths)
@@ -1075,10 +1075,10 @@ def sim_candidates(rows: list, size: float, count: int) -> list:
 
 
 def run_simulations(rows: list, paths: dict, out: Path, size: float, count: int, trials: int) -> list:
-    """Grasp-and-lift trials (:func:`cageloop.sim.simulate`, the plan's own
+    """Grasp-and-lift trials (:func:`cageloop.sim.trials.simulate`, the plan's own
     document, ``trials`` turns) of :func:`sim_candidates`; one record each,
     kept in ``out/sim-SIZE.jsonl`` and reused on the next run."""
-    from cageloop.sim import simulate
+    from cageloop.sim.trials import simulate
 
     store = out / f"sim-{size:g}.jsonl"
     done = {}
@@ -1247,7 +1247,7 @@ def main(argv=None) -> int:
     if ext_note:
         text.append(ext_note)
     if sim_records:
-        text += ["", f"Simulated grasp-and-lift trials (cageloop.sim.simulate with the plan's document, "
+        text += ["", f"Simulated grasp-and-lift trials (cageloop.sim.trials.simulate with the plan's document, "
                      f"{args.sim_trials} trials, {args.sim_size} m):", "", sim_table(sim_records)]
     print("\n".join(text))
     listing = details(all_rows)

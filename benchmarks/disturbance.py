@@ -6,11 +6,11 @@ Usage::
                                      [--trials 50] [--jobs 2] [--seed 0] [--out docs/results] [--quick]
 
 Every method plans once per object in its rest frame (as Table I's
-benchmark does, :mod:`cageloop.sim`), then runs ``--trials`` seeded trials
+benchmark does, :mod:`cageloop.sim.trials`), then runs ``--trials`` seeded trials
 under each protocol of :data:`PROTOCOLS`: the moderate protocol
 (perception level 2, μ = 0.5, shaking on), one disturbance at a time moved
 through its levels from it, and the hardest (level 3, μ = 0.2, shaking).
-The levels are :mod:`cageloop.protocol`'s, fixed before any measurement.
+The levels are :mod:`cageloop.sim.protocol`'s, fixed before any measurement.
 Each cell is the success rate over all trials of all objects, with its
 95% Wilson interval. Objects: the project's own (Table I's, from
 ``benchmarks/grasp_success.py``) and the dataset benchmark's generated
@@ -32,9 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cageloop import sim
-from cageloop.gripper import HandModel, load_gripper
-from cageloop.protocol import SimProtocol, wilson_interval
+from cageloop.planner.gripper import HandModel, load_gripper
+from cageloop.sim import trials as sim
+from cageloop.sim.protocol import SimProtocol, wilson_interval
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import dataset  # noqa: E402  (benchmarks/dataset.py, beside this script)
@@ -190,7 +190,7 @@ def tables(records, methods, trials, command: str, measured: str = "") -> str:
              f"Measured at {measured or provenance()} with {library_versions()}. Command: `{command}`.", "",
              f"{len(objects)} objects, {trials} trials per object, method and protocol; each cell is the success "
              "rate over all trials of the objects in it with its 95% Wilson interval. Protocols "
-             "(cageloop.protocol): moderate = perception level 2 (σ 10 mm, 10°), μ = 0.5, shaking on; each sweep "
+             "(cageloop.sim.protocol): moderate = perception level 2 (σ 10 mm, 10°), μ = 0.5, shaking on; each sweep "
              "moves one disturbance from it; hardest = level 3 (20 mm, 15°), μ = 0.2, shaking.", ""]
     groups = [("all objects", lambda r: True), ("small (0.08 m) objects of genus ≥ 1", small_holed)]
     for title, keep in groups:

@@ -8,7 +8,7 @@ Usage::
 For every object: the convex decomposition (cached; its fidelity printed),
 one plan per loop method in the object's rest frame, and ``--trials``
 grasp-and-lift trials (object turned by a new angle and shifted each time,
-the plan moved with it; see :mod:`cageloop.sim`) for cageloop, the
+the plan moved with it; see :mod:`cageloop.sim.trials`) for cageloop, the
 surface-shell loop baseline and a top-down power grasp at the centre of
 mass; ``--methods scan`` adds cageloop planned from a two-view scan of the
 object on its table or fixture (``cageloop scan --table``'s cameras, noise
@@ -36,10 +36,11 @@ import numpy as np
 import trimesh
 
 import cageloop
-from cageloop import shapes, sim
-from cageloop.cloud import Cloud
-from cageloop.decompose import mug_hole_probe
-from cageloop.scan import scan_mesh
+from cageloop.io import shapes
+from cageloop.io.clouds import Cloud
+from cageloop.sim import trials as sim
+from cageloop.sim.decompose import mug_hole_probe
+from cageloop.sim.scan import scan_mesh
 from noise import library_versions, noisy_cloud, plan_tuning  # benchmarks/noise.py, beside this script
 
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
@@ -84,7 +85,7 @@ NOISE_LEVEL = 0.03
 def scanned_candidates(obj, seed: int, clearance=None, tuning=None) -> list:
     """Candidates (rest frame) of cageloop planned from a two-view scan
     (front and back cameras, 30° above the object, Kinect-like depth noise:
-    :func:`cageloop.scan.scan_mesh`'s defaults with gravity −z) of the
+    :func:`cageloop.sim.scan.scan_mesh`'s defaults with gravity −z) of the
     object where it waits for the hand: the cameras see the table, under it
     or under its fixture, and the scan records the table's plane; `seed`
     seeds the scan and the plan; `clearance` (metres or None) and `tuning`

@@ -63,7 +63,7 @@ there). A fitted surface that errs outward by δ narrows the grasping space
 as a finger δ thicker does, so this is the accuracy a cloud's fit needs to
 keep that loop. The last column is the same loop's ``margin`` as
 ``cageloop plan --margins`` measures it (the loop kept in place, f fitted
-again at r + 1 … 6 mm: :func:`cageloop.pipeline.measure_margins`), and the
+again at r + 1 … 6 mm: :func:`cageloop.planner.pipeline.measure_margins`), and the
 part that loop wraps: the width and length (mm) of the mesh's section in
 the loop's plane inside the loop (a torus meridian wraps the tube: 40 × 40).
 
@@ -81,7 +81,7 @@ scan, one row, and per plan the loop within ``VERDICT_MATCH`` of the size
 those the stability probe dropped (:attr:`cageloop.Plan.unstable`): its
 rank, or "dropped", and the probe's largest shortening (the shortest of
 its shifted copies, small and girth shifts, relative to the loop:
-:func:`cageloop.loops.probe_stability`), or "–" when no loop is that
+:func:`cageloop.stages.loops.probe_stability`), or "–" when no loop is that
 near. A loop whose shortening sits near the probe's thresholds is a
 marginal one: its verdict, and with it the best loop, can flip with the
 seed or the noise, and the row shows it.
@@ -100,9 +100,9 @@ The figure shows the first seed's cloud of each run (grey) with its best
 loop (red) and the clean mesh's best loop (blue, dashed), each panel in a
 cube of the cloud's extent. Progress goes to stderr, the table to stdout.
 ``--smoothing`` repeats the cloud runs with RBF smoothing λ (metres, see
-:func:`cageloop.offset.solve_rbf`) to measure its effect.
+:func:`cageloop.surface.offset.solve_rbf`) to measure its effect.
 ``--check-from-resampled`` plans every run (any of the tables) with
-:attr:`cageloop.loops.LoopParams.check_from_resampled`, the tightening
+:attr:`cageloop.stages.loops.LoopParams.check_from_resampled`, the tightening
 convergence check that is measured but not yet the default, and
 ``--free-space`` fits the scans with :attr:`cageloop.Tuning.free_space` on (the
 bounds of f where the cameras saw empty space; by default only scans that
@@ -126,15 +126,15 @@ from matplotlib.path import Path as MplPath
 from scipy.spatial import ConvexHull, cKDTree
 
 import cageloop
-from cageloop.cloud import Cloud
-from cageloop.grasp import ObjectDistance, wrapped_penetration
-from cageloop.gripper import HandModel, load_gripper
-from cageloop.load import load_mesh
-from cageloop.loops import LoopParams
-from cageloop.pipeline import Tuning
-from cageloop.scan import scan_mesh
-from cageloop.shapes import torus
-from cageloop.topology import circle, linking_number
+from cageloop.core.topology import circle, linking_number
+from cageloop.io.clouds import Cloud
+from cageloop.io.shapes import torus
+from cageloop.planner.grasp import ObjectDistance, wrapped_penetration
+from cageloop.planner.gripper import HandModel, load_gripper
+from cageloop.planner.pipeline import Tuning
+from cageloop.sim.scan import scan_mesh
+from cageloop.stages.loops import LoopParams
+from cageloop.surface.load import load_mesh
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "shared" / "models"
 SHARED = ["fertility", "kitten", "yoga", "tweezers", "tucano"]
@@ -306,7 +306,7 @@ def loop_apart(name: str, loop: np.ndarray, ref: np.ndarray, planes=(), size: fl
 def hand_depth_in(mesh: trimesh.Trimesh, plan) -> float:
     """Metres the wrapped hand of the plan's best loop reaches into `mesh`
     (0 when clear): the planner's interference check of the fingers
-    (cageloop.grasp.check_interference) made against the true mesh."""
+    (cageloop.planner.grasp.check_interference) made against the true mesh."""
     return wrapped_penetration(plan.loops[0].grasp, HandModel(plan.gripper), ObjectDistance(mesh.vertices, mesh),
                                exact_within=np.inf)
 
@@ -348,7 +348,7 @@ def run_model(name: str, levels, smoothing, seed: int, symmetry: bool = True, mi
 
 def smoothed(tuning: Tuning, fraction: float) -> Tuning:
     """`tuning` with every cloud's fit smoothed by λ = `fraction` × its
-    size, its strays filtered or not (:class:`cageloop.offset.FitParams`)."""
+    size, its strays filtered or not (:class:`cageloop.surface.offset.FitParams`)."""
     fit = dataclasses.replace(tuning.fit, cloud_smoothing=fraction, filtered_cloud_smoothing=fraction)
     return dataclasses.replace(tuning, fit=fit)
 
@@ -816,7 +816,7 @@ def draw_slack(kept: np.ndarray, seeds: int, path: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from cageloop.pipeline import SLACK_PER_NOISE
+    from cageloop.planner.pipeline import SLACK_PER_NOISE
 
     sigmas, slacks = 1000 * np.array(SLACK_SIGMAS), 1000 * np.array(SLACKS)
     fig, ax = plt.subplots(figsize=(5.2, 3.6))
@@ -845,7 +845,7 @@ def draw_slack(kept: np.ndarray, seeds: int, path: str) -> None:
 
 def plan_tuning(check_from_resampled: bool = False, free_space: bool = False) -> Tuning:
     """The :class:`cageloop.Tuning` every plan of the benchmark takes:
-    :attr:`cageloop.loops.LoopParams.check_from_resampled` and
+    :attr:`cageloop.stages.loops.LoopParams.check_from_resampled` and
     :attr:`cageloop.Tuning.free_space` on when asked, the planner's
     defaults otherwise."""
     return Tuning(loops=LoopParams(check_from_resampled=check_from_resampled),

@@ -105,7 +105,7 @@ def request_body(upload: bool, resolution: int | None, folder: Path) -> tuple:
     if not upload:
         return json.dumps({"shape": "mug", "options": options}).encode(), "application/json"
     sys.path.insert(0, str(ROOT / "python"))
-    from cageloop.shapes import default_object
+    from cageloop.io.shapes import default_object
 
     path = folder / "mug.obj"
     default_object("mug").export(path)

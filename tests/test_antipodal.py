@@ -1,4 +1,4 @@
-"""The antipodal friction-grasp baseline (cageloop.antipodal) on real
+"""The antipodal friction-grasp baseline (cageloop.sim.antipodal) on real
 geometry: a box's best grasp is across two opposite faces with the hand's
 closing axis along it, a sphere's grasps go through its centre, the hand's
 span bounds the widths, the open hand clears the object, and the grasp
@@ -11,13 +11,13 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
-# cageloop.antipodal returns cageloop.sim.Candidate, and cageloop.sim imports mujoco
-pytest.importorskip("mujoco", reason="cageloop.antipodal uses cageloop.sim's Candidate, which needs mujoco")
+# cageloop.sim.antipodal returns cageloop.sim.trials.Candidate, and cageloop.sim.trials imports mujoco
+pytest.importorskip("mujoco", reason="cageloop.sim.antipodal uses cageloop.sim.trials's Candidate, which needs mujoco")
 
-from cageloop.antipodal import (antipodal_grasps, axis_offsets, clear_depth, close_finger, finger_chains,  # noqa: E402
+from cageloop.planner.gripper import HandModel, load_gripper  # noqa: E402
+from cageloop.planner.scene import APPROACH  # noqa: E402
+from cageloop.sim.antipodal import (antipodal_grasps, axis_offsets, clear_depth, close_finger, finger_chains,  # noqa: E402
                                 hand_span, open_hand, ranked_pairs)
-from cageloop.gripper import HandModel, load_gripper  # noqa: E402
-from cageloop.scene import APPROACH  # noqa: E402
 
 HAND = load_gripper("bh8-282")
 BOX = (0.06, 0.04, 0.10)
@@ -191,7 +191,7 @@ def test_reach_model_is_the_hand_models_kinematics():
 
 def test_antipodal_grasp_lifts_a_box_in_mujoco():
     pytest.importorskip("coacd", reason="the simulator's convex decomposition needs coacd")
-    from cageloop import sim
+    from cageloop.sim import trials as sim
 
     obj = sim.prepare_object(trimesh.creation.box([0.05, 0.05, 0.08]), up="z")
     cands = antipodal_grasps(obj.mesh, HAND, table=0.0)  # the rest frame: the table top is z = 0

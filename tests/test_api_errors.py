@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 import cageloop
-from cageloop.cloud import Cloud
-from cageloop.errors import CageloopInputError
-from cageloop.gripper import load_gripper
-from cageloop.load import load_surface
-from cageloop.scan import scan_mesh
-from cageloop.shapes import torus
+from cageloop.core.errors import CageloopInputError
+from cageloop.io.clouds import Cloud
+from cageloop.io.shapes import torus
+from cageloop.planner.gripper import load_gripper
+from cageloop.sim.scan import scan_mesh
+from cageloop.surface.load import load_surface
 
 POINTS = np.random.default_rng(0).normal(size=(500, 3))
 PROFILE = {"finger_radius": 0.0125, "finger_length": 0.13}
@@ -66,7 +66,7 @@ def test_numpy_scalars_and_profile_dicts_are_taken_as_plain_values():
 
 
 def test_simulate_refuses_bad_options_before_preparing_the_object():
-    sim = pytest.importorskip("cageloop.sim", reason="simulation needs mujoco and coacd")
+    sim = pytest.importorskip("cageloop.sim.trials", reason="simulation needs mujoco and coacd")
     for kwargs, words in ((dict(seed=-1), "seed must be"), (dict(plan_doc="plan.json"), "as a dict"),
                           (dict(bogus=3), "unknown planning option")):
         with pytest.raises(CageloopInputError, match=words):

@@ -14,13 +14,13 @@ import pytest
 import trimesh
 
 import cageloop
-from cageloop.batch import BatchOptions, Job, finished_plan, gather, job_id, plan_one
-from cageloop.gripper import load_gripper
+from cageloop.cli.batch import BatchOptions, Job, finished_plan, gather, job_id, plan_one
+from cageloop.planner.gripper import load_gripper
 
 FAST = ["--resolution", "24", "--base-points", "60"]
 FAST_KWARGS = dict(resolution=24, base_points=60)
 # a subprocess that cannot import Ray, as on a machine without it
-NO_RAY = ["-c", "import sys; sys.modules['ray'] = None\nfrom cageloop.cli import main; sys.exit(main(sys.argv[1:]))"]
+NO_RAY = ["-c", "import sys; sys.modules['ray'] = None\nfrom cageloop.cli.main import main; sys.exit(main(sys.argv[1:]))"]
 
 
 def run_cli(*args, python_args=("-m", "cageloop")):

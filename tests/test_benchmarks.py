@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from cageloop.shapes import torus
-from cageloop.topology import circle
+from cageloop.core.topology import circle
+from cageloop.io.shapes import torus
 
 NOISE_SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "noise.py"
 
@@ -160,7 +160,7 @@ def test_perturbed_meshes_move_along_their_normals_by_the_rms_asked(noise_bench)
     mesh, and the field is smooth (neighbours 2 mm apart on a 50 mm sphere
     move alike: a tenth of the RMS apart on average, where a field drawn
     vertex by vertex would put them more than the RMS apart)."""
-    from cageloop.shapes import sphere
+    from cageloop.io.shapes import sphere
 
     mesh = sphere(0.05)
     out, largest = noise_bench.perturbed(mesh, 0.0005, seed=3)
@@ -187,7 +187,7 @@ def test_with_a_clearance_fertilitys_noisy_cloud_keeps_the_clean_meshs_best_loop
     is at least r plus the clearance used, less one voxel, from the true
     mesh."""
     import cageloop
-    from cageloop.cloud import Cloud
+    from cageloop.io.clouds import Cloud
     from conftest import model_path
 
     model_path("fertility.obj")

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cageloop.cli import main
+from cageloop.cli.main import main
 
 FAST = ["--resolution", "30", "--base-points", "100", "--quiet"]
 

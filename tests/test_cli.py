@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from cageloop.cli import main
-from cageloop.loops import LoopParams
-from cageloop.shapes import torus
+from cageloop.cli.main import main
+from cageloop.io.shapes import torus
+from cageloop.stages.loops import LoopParams
 
 FAST = ["--resolution", "30", "--base-points", "150", "--quiet"]
 
@@ -150,8 +150,8 @@ def test_bad_input_ends_in_one_line_and_exit_2(tmp_path):
 
 
 def test_a_grid_too_large_for_memory_is_refused_before_any_work(tmp_path):
-    from cageloop.errors import CageloopInputError
-    from cageloop.space import check_memory
+    from cageloop.core.errors import CageloopInputError
+    from cageloop.stages.space import check_memory
 
     with pytest.raises(CageloopInputError, match="lower --resolution"):
         check_memory((2000, 2000, 2000), limit_bytes=8 << 30)
@@ -220,7 +220,7 @@ def test_an_object_smaller_than_the_finger_is_warned_about():
     """A 10 mm sphere (a 10 cm one in a file in centimetres) is less than the
     BH8's finger radius, 12.5 mm, across."""
     import cageloop
-    from cageloop.shapes import sphere
+    from cageloop.io.shapes import sphere
 
     plan = cageloop.plan(sphere(0.005), resolution=30, base_points=50)
     assert len(plan.warnings) == 1 and "10 mm across, less than the finger radius (12.5 mm)" in plan.warnings[0]

@@ -1,4 +1,4 @@
-"""docs/cli.md is generated from the argparse parser (python -m cageloop.cli_docs
+"""docs/cli.md is generated from the argparse parser (python -m cageloop.cli.docs
 > docs/cli.md). These tests fail when the committed page is not the generator's
 output, so an option added, removed or reworded without regenerating the page
 is caught."""
@@ -9,11 +9,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-from cageloop import cli_docs
-from cageloop.cli import build_parser
+from cageloop.cli import docs as cli_docs
+from cageloop.cli.main import build_parser
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "cli.md"
-REGENERATE = "regenerate it: python -m cageloop.cli_docs > docs/cli.md"
+REGENERATE = "regenerate it: python -m cageloop.cli.docs > docs/cli.md"
 
 
 def test_the_committed_page_is_the_generators_output():
@@ -22,7 +22,7 @@ def test_the_committed_page_is_the_generators_output():
 
 def test_the_module_prints_the_page():
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-    out = subprocess.run([sys.executable, "-m", "cageloop.cli_docs"], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-m", "cageloop.cli.docs"], capture_output=True, text=True,
                          env=env, check=True, timeout=120).stdout
     assert out == PAGE.read_text(encoding="utf-8"), f"docs/cli.md is out of date: {REGENERATE}"
 

@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 import trimesh
 
-from cageloop.cli import main
-from cageloop.cloud import (MIN_POINTS, Cloud, check_cloud, estimate_normals, neighbourhood_size, noise_level,
+from cageloop.cli.main import main
+from cageloop.core.errors import CageloopInputError
+from cageloop.core.topology import circle, linking_number
+from cageloop.io.clouds import (MIN_POINTS, Cloud, check_cloud, estimate_normals, neighbourhood_size, noise_level,
                             orient_by_propagation, orient_toward_viewpoints, ply_has_faces,
                             project_to_planes, read_cloud, stray_points, undo_shrinkage, write_cloud)
-from cageloop.errors import CageloopInputError
-from cageloop.load import load_mesh, load_surface
-from cageloop.ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
-from cageloop.shapes import sphere, torus
-from cageloop.topology import circle, linking_number
+from cageloop.io.shapes import sphere, torus
+from cageloop.planner.ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
+from cageloop.surface.load import load_mesh, load_surface
 
 
 def torus_cloud(count=4000, seed=0, noise=0.0, core=0.05, tube=0.02):
@@ -317,7 +317,7 @@ def test_a_hole_the_noise_closed_is_named_in_the_no_loop_message():
     noise may be why, with the slack it closes. If a better fit ever keeps
     this hole, take a narrower one: the message is what is tested."""
     import cageloop
-    from cageloop.pipeline import SLACK_PER_NOISE
+    from cageloop.planner.pipeline import SLACK_PER_NOISE
 
     mesh, points = slack_torus_cloud(0.0025, 0.003)
     assert cageloop.plan(mesh).loops
@@ -359,9 +359,9 @@ def test_a_hand_posed_from_a_tucano_cloud_stays_within_tolerance_of_the_true_mes
     loop's hand is checked, those the rope test drops too (configured
     here as the planner configures the ones it reports)."""
     import cageloop
-    from cageloop.gripper import HandModel
-    from cageloop.grasp import ObjectDistance, wrapped_penetration
-    from cageloop.pipeline import rank_and_configure
+    from cageloop.planner.grasp import ObjectDistance, wrapped_penetration
+    from cageloop.planner.gripper import HandModel
+    from cageloop.planner.pipeline import rank_and_configure
     from conftest import model_path
 
     mesh = load_mesh(model_path("tucano.obj"), size=0.25).mesh
@@ -387,7 +387,7 @@ def rough_sheet(z=0.0, seed=0):
 
 def test_offsets_tolerating_roughness_reach_r_but_still_stop_between_plates():
     from scipy.spatial import cKDTree
-    from cageloop.offset import offset_tolerance, safe_offsets
+    from cageloop.surface.offset import offset_tolerance, safe_offsets
 
     r, sheet = 0.0125, rough_sheet()
     inner = np.all(np.abs(sheet[:, :2] - 0.06) < 0.03, axis=1)  # away from the edges
@@ -530,7 +530,7 @@ def test_load_surface_thins_large_clouds_deterministically():
 
 
 def test_large_cloud_uses_the_reduced_centre_set_and_fits_the_true_offset():
-    from cageloop.offset import fit_offset_field
+    from cageloop.surface.offset import fit_offset_field
 
     points, _ = torus_cloud(100000, seed=3)  # no normals: estimated
     surface = load_surface(points)
@@ -563,7 +563,7 @@ def test_plan_on_a_cloud_file_through_the_cli(tmp_path):
     assert offset["constraints"] == 300
     assert offset["surface"] + offset["offset"] + offset["constraints"] == offset["centres"]
     assert doc["loops"]
-    from cageloop.topology import circle, linking_number
+    from cageloop.core.topology import circle, linking_number
     best = np.asarray(doc["loops"][0]["points"])
     assert round(abs(linking_number(best, circle([0, 0, 0], [0, 0, 1], 0.05, 400)))) == 1
 
@@ -674,7 +674,7 @@ def test_bad_clouds_end_in_one_line_and_exit_2_on_the_command_line(tmp_path, cap
 
 def other_warnings(warnings: list) -> list:
     """The warnings besides the one every cloud without normals or view
-    points gets (:func:`cageloop.pipeline.orientation_warnings`)."""
+    points gets (:func:`cageloop.planner.pipeline.orientation_warnings`)."""
     return [w for w in warnings if "no normals and no view points" not in w]
 
 

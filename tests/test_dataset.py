@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from cageloop.shapes import torus
-from cageloop.topology import circle
+from cageloop.core.topology import circle
+from cageloop.io.shapes import torus
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "dataset.py"
 GENERATED = ["torus", "pretzel", "plate", "mug", "thin", "knot", "flat", "box", "blob", "nut"]

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from cageloop.grasp import FRAME_TURNS, ObjectDistance, exact_distance
-from cageloop.gripper import HandModel
-from cageloop.ranking import DEFAULT_WEIGHTS
+from cageloop.planner.grasp import FRAME_TURNS, ObjectDistance, exact_distance
+from cageloop.planner.gripper import HandModel
+from cageloop.planner.ranking import DEFAULT_WEIGHTS
 
 from conftest import cached_plan, model_path
 
@@ -86,7 +86,7 @@ def test_exact_mesh_distance_is_the_nearest_triangle_of_all():
     """The Rust BVH query against brute force over every triangle, for
     points near and far from a torus mesh, and its closest points lie at
     the distances it reports."""
-    from cageloop.shapes import torus
+    from cageloop.io.shapes import torus
     from trimesh.triangles import closest_point
 
     mesh = torus(0.05, 0.02)
@@ -131,9 +131,9 @@ def test_raising_a_weight_puts_that_criterion_first():
 
 
 def test_a_weight_change_swaps_a_horizontal_offset_loop_and_a_tilted_centred_one():
-    from cageloop.gripper import load_gripper
-    from cageloop.ranking import loop_terms, score
-    from cageloop.topology import circle
+    from cageloop.core.topology import circle
+    from cageloop.planner.gripper import load_gripper
+    from cageloop.planner.ranking import loop_terms, score
 
     hand = load_gripper("bh8-282")
     g = np.array([0.0, 0.0, -1.0])
@@ -150,8 +150,8 @@ def test_a_weight_change_swaps_a_horizontal_offset_loop_and_a_tilted_centred_one
 
 
 def test_bad_weights_and_gravity_are_input_errors():
-    from cageloop.errors import CageloopInputError
-    from cageloop.ranking import parse_gravity, parse_weights
+    from cageloop.core.errors import CageloopInputError
+    from cageloop.planner.ranking import parse_gravity, parse_weights
 
     for bad in ("speed=1", "tilt=-1", "tilt=nan", "tilt"):
         with pytest.raises(CageloopInputError):
@@ -166,8 +166,8 @@ def test_bad_weights_and_gravity_are_input_errors():
 def test_finger_chains_that_cross_are_found_crossing():
     """Behind a part thinner than the gap between the fingers the two sides'
     chains cross, which closes the cage though their fingertips end far
-    apart (:func:`cageloop.grasp.check_enclosure`)."""
-    from cageloop.grasp import polylines_cross
+    apart (:func:`cageloop.planner.grasp.check_enclosure`)."""
+    from cageloop.planner.grasp import polylines_cross
 
     assert polylines_cross(np.array([[0.0, 0.0], [1.0, 1.0]]), np.array([[0.0, 1.0], [1.0, 0.0]]))
     assert not polylines_cross(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[0.0, 1.0], [1.0, 1.0]]))
@@ -192,8 +192,8 @@ def test_a_hand_stands_back_only_as_far_as_its_palm_needs():
     """On Yoga at 0.25 m the palm at o meets the body for some loops: the
     same grasp with the hand at o is infeasible for the palm alone, and
     stood back by the reported stand-off its palm holds no mesh point."""
-    from cageloop.grasp import configure_standing_off
-    from cageloop.pipeline import grasp_checks
+    from cageloop.planner.grasp import configure_standing_off
+    from cageloop.planner.pipeline import grasp_checks
 
     plan = planned("yoga.obj", 0.25)
     stood = [l for l in plan.loops if l.grasp.feasible and l.grasp.standoff > 0]
@@ -226,10 +226,10 @@ def test_grown_distance_counts_each_sample_as_a_ball_of_its_uncertainty():
 def test_the_guess_is_uncertain_only_far_from_the_cloud_s_samples():
     """0 at the samples; half the distance beyond a voxel 10 mm off the
     sphere; the cap 0.1 m off; meshes have no guesses."""
-    from cageloop.cloud import Cloud
-    from cageloop.load import load_surface
-    from cageloop.pipeline import GUESS_GROWTH, GUESS_MAX_FRACTION, guess_uncertainty
-    from cageloop.shapes import sphere
+    from cageloop.io.clouds import Cloud
+    from cageloop.io.shapes import sphere
+    from cageloop.planner.pipeline import GUESS_GROWTH, GUESS_MAX_FRACTION, guess_uncertainty
+    from cageloop.surface.load import load_surface
 
     obj = load_surface(Cloud(trimesh.sample.sample_surface(sphere(0.03), 5000, seed=0)[0]))
     r, voxel = 0.0125, 0.004

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from cageloop.errors import CageloopInputError
-from cageloop.load import load_mesh
-from cageloop.shapes import DEFAULT_OBJECTS, default_object, mug, sphere, torus
+from cageloop.core.errors import CageloopInputError
+from cageloop.io.shapes import DEFAULT_OBJECTS, default_object, mug, sphere, torus
+from cageloop.surface.load import load_mesh
 
 # shared/ sits beside the checkout: /work/shared next to /work/main
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
@@ -213,7 +213,7 @@ BAD_INPUTS = {
 
 
 def test_load_surface_reads_a_ply_without_faces_as_a_cloud(tmp_path):
-    from cageloop.load import load_surface
+    from cageloop.surface.load import load_surface
 
     path = tmp_path / "cloud.ply"
     trimesh.PointCloud(trimesh.sample.sample_surface(torus(), 3000, seed=0)[0]).export(path)

@@ -1,14 +1,14 @@
-"""The empty space outside a cloud (cageloop.outside): normal signs,
+"""The empty space outside a cloud (cageloop.cloud.outside): normal signs,
 two-sided sheets, and the centre of the enclosed solid."""
 
 import numpy as np
 import trimesh
 
-from cageloop.cloud import Cloud, estimate_normals, orient_without_views
-from cageloop.load import load_surface
-from cageloop.offset import fit_surface_offset
-from cageloop.outside import classify_sides, solid_centroid
-from cageloop.shapes import torus
+from cageloop.cloud.outside import classify_sides, solid_centroid
+from cageloop.io.clouds import Cloud, estimate_normals, orient_without_views
+from cageloop.io.shapes import torus
+from cageloop.surface.load import load_surface
+from cageloop.surface.offset import fit_surface_offset
 
 R_FINGER = 0.0125
 
@@ -101,8 +101,8 @@ def test_a_thin_part_sampled_on_both_faces_is_not_a_sheet():
 
 
 def test_back_offsets_cut_short_by_a_far_face_are_not_used():
-    from cageloop.load import Surface
-    from cageloop.offset import FitParams
+    from cageloop.surface.load import Surface
+    from cageloop.surface.offset import FitParams
 
     points, faces = slab_cloud()
     normals = trimesh.creation.box((0.10, 0.06, 0.005)).face_normals[faces]
@@ -121,7 +121,7 @@ def test_tucano_cloud_is_no_longer_turned_inside_out():
     from conftest import cached_plan, model_path
 
     import cageloop
-    from cageloop.load import load_mesh
+    from cageloop.surface.load import load_mesh
 
     path = model_path("tucano.obj")
     mesh = load_mesh(path, size=0.25).mesh

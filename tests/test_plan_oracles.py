@@ -8,10 +8,10 @@ import pytest
 import trimesh
 
 import cageloop
-from cageloop.errors import CageloopInputError
-from cageloop.loops import LoopParams
-from cageloop.shapes import sphere, torus
-from cageloop.topology import circle, linking_number
+from cageloop.core.errors import CageloopInputError
+from cageloop.core.topology import circle, linking_number
+from cageloop.io.shapes import sphere, torus
+from cageloop.stages.loops import LoopParams
 
 from conftest import cached_plan, model_path
 
@@ -175,7 +175,7 @@ def test_a_loops_margin_is_the_slack_of_the_hole_it_threads(slack, low, high):
 def test_prefer_margin_ranks_thin_loops_after_the_others_and_keeps_the_rest_of_the_order():
     from types import SimpleNamespace
 
-    from cageloop.pipeline import prefer_margin
+    from cageloop.planner.pipeline import prefer_margin
 
     def loop(name, margin, feasible=True, unseen=False, reaches=True):
         return SimpleNamespace(name=name, margin=margin, unseen=unseen,
@@ -223,7 +223,7 @@ def test_a_minimum_margin_puts_first_the_loop_that_survives_a_fatter_object():
 
 def test_a_hole_far_wider_than_the_finger_gives_the_largest_margin():
     # the benchmark torus: hole radius 30 mm, 17.5 mm of slack for r = 12.5 mm
-    from cageloop.pipeline import MARGIN_STEPS
+    from cageloop.planner.pipeline import MARGIN_STEPS
 
     plan = cageloop.plan("torus", margins=True)
     assert [l.margin for l in plan.loops] == [MARGIN_STEPS[-1] * R_BH8] * len(plan.loops)

@@ -2,7 +2,7 @@
 
 import io
 
-from cageloop.progress import Progress
+from cageloop.core.progress import Progress
 
 
 class Terminal(io.StringIO):
@@ -25,7 +25,7 @@ def test_a_stage_run_twice_counts_both_runs(monkeypatch):
     tick of a clock that advances by one second per reading)."""
     import itertools
 
-    from cageloop import progress
+    from cageloop.core import progress
 
     clock = itertools.count()
     monkeypatch.setattr(progress.time, "perf_counter", lambda: float(next(clock)))

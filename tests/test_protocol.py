@@ -1,4 +1,4 @@
-"""The simulation protocol (cageloop.protocol) and how trials apply it.
+"""The simulation protocol (cageloop.sim.protocol) and how trials apply it.
 
 Wilson intervals against their closed form, the named levels as the issue
 of the benchmark fixes them, the perceived pose moved exactly by the drawn
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cageloop.protocol import (FRICTION_LEVELS, PERCEPTION_LEVELS, SHAKE, Perception, SimProtocol,
+from cageloop.sim.protocol import (FRICTION_LEVELS, PERCEPTION_LEVELS, SHAKE, Perception, SimProtocol,
                                perception_level, wilson_interval)
 
 
@@ -51,7 +51,7 @@ def test_nonsense_protocols_are_refused(bad):
 
 
 def test_perceived_pose_moves_the_centre_of_mass_by_the_drawn_error():
-    from cageloop import sim
+    from cageloop.sim import trials as sim
 
     com = np.array([0.01, -0.02, 0.05])
     true = sim.rigid(sim.rot_z(30.0), [0.1, 0.2, 0.0])
@@ -67,7 +67,7 @@ def test_perceived_pose_moves_the_centre_of_mass_by_the_drawn_error():
 
 
 def test_trial_motions_tilt_only_standing_objects_and_keep_the_other_draws():
-    from cageloop import sim
+    from cageloop.sim import trials as sim
 
     proto = SimProtocol().with_levels(perception=3)
     lying, standing = sim.trial_motions(20, 5, proto, stands=False), sim.trial_motions(20, 5, proto, stands=True)
@@ -102,14 +102,14 @@ def box():
     pytest.importorskip("coacd", reason="CoACD is not installed")
     import trimesh
 
-    from cageloop import sim
+    from cageloop.sim import trials as sim
 
     return sim.prepare_object(trimesh.creation.box([0.04, 0.06, 0.20]), up="z", mass=0.2)  # taller than the fingers reach
 
 
 def _topdown_trial(box, protocol):
-    from cageloop import sim
-    from cageloop.gripper import load_gripper
+    from cageloop.planner.gripper import load_gripper
+    from cageloop.sim import trials as sim
 
     hand = load_gripper("bh8-282")
     cand = sim.topdown_candidate(box, hand)
@@ -127,7 +127,7 @@ def test_the_hand_s_contacts_use_the_protocol_s_friction(box, mu):
 
 
 def test_a_shaking_trial_moves_and_turns_the_wrist_and_ends_still(box):
-    from cageloop import sim
+    from cageloop.sim import trials as sim
 
     protocol = SimProtocol(shake=SHAKE)
     trial, _ = _topdown_trial(box, protocol)
@@ -196,8 +196,8 @@ def test_a_friction_grasp_that_holds_at_mu_1_drops_the_box_when_slippery(box):
 
 
 def test_a_trial_that_goes_numerically_unstable_is_not_judged_as_a_grasp(box):
-    from cageloop import sim
-    from cageloop.gripper import load_gripper
+    from cageloop.planner.gripper import load_gripper
+    from cageloop.sim import trials as sim
 
     hand = load_gripper("bh8-282")
     cand = sim.topdown_candidate(box, hand)

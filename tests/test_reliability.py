@@ -101,7 +101,7 @@ def test_a_full_standard_output_ends_with_one_line(tmp_path):
 
 
 def test_a_closed_standard_output_ends_with_one_line():
-    run = subprocess.run([sys.executable, "-c", "import sys; sys.stdout = None; from cageloop.cli import main; "
+    run = subprocess.run([sys.executable, "-c", "import sys; sys.stdout = None; from cageloop.cli.main import main; "
                           "sys.exit(main(['plan', 'torus', '--resolution', '30']))"],
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 2

@@ -1,4 +1,4 @@
-"""Poses and joint targets in ROS's conventions (cageloop.ros, the
+"""Poses and joint targets in ROS's conventions (cageloop.planner.ros, the
 plan's stamped fields, the profiles' [joints] and tcp_offset), and the
 plan document against docs/plan.schema.json."""
 
@@ -17,9 +17,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import cageloop
-from cageloop.cli import main
-from cageloop.errors import CageloopInputError
-from cageloop.gripper import PROFILE_DIR, HandPose, load_gripper
+from cageloop.cli.main import main
+from cageloop.core.errors import CageloopInputError
+from cageloop.planner.gripper import PROFILE_DIR, HandPose, load_gripper
 
 SCHEMA = json.loads((Path(__file__).resolve().parents[1] / "docs" / "plan.schema.json").read_text())
 #: off the hand frame's origin on every axis, so a wrong sign or axis shows
@@ -239,8 +239,8 @@ def test_a_profile_without_joints_uses_cageloop_names(tmp_path):
 def test_older_plans_are_still_read(mug_plan, tmp_path):
     """A cageloop.plan/2 document (no stamped fields) converts between the
     frames without them; the viewer takes /1, /2 and /3."""
-    from cageloop.pipeline import READABLE_SCHEMAS, document_in_frame
-    from cageloop.view import SCHEMAS
+    from cageloop.cli.view import SCHEMAS
+    from cageloop.planner.pipeline import READABLE_SCHEMAS, document_in_frame
 
     assert set(READABLE_SCHEMAS) == set(SCHEMAS) == {"cageloop.plan/1", "cageloop.plan/2", "cageloop.plan/3"}
     doc = json.loads(mug_plan.to_json(frame="file"))
@@ -257,7 +257,7 @@ def test_older_plans_are_still_read(mug_plan, tmp_path):
     for a, b in zip(grasps(world), grasps(current)):
         np.testing.assert_allclose(a["pose"], b["pose"], atol=1e-12)
     # the simulator's reader takes both, and refuses a schema it does not know
-    from cageloop.sim import candidates_from_json
+    from cageloop.sim.trials import candidates_from_json
 
     hand = mug_plan.gripper
     for a, b in zip(candidates_from_json(old, hand, np.eye(4)), candidates_from_json(doc, hand, np.eye(4))):

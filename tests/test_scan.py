@@ -10,12 +10,12 @@ import pytest
 import trimesh
 
 import cageloop
-from cageloop.cli import main
-from cageloop.cloud import read_cloud
-from cageloop.load import load_mesh
-from cageloop.scan import NoiseModel, camera_ring, look_at, render, scan_mesh
-from cageloop.shapes import sphere, torus
-from cageloop.topology import circle, linking_number
+from cageloop.cli.main import main
+from cageloop.core.topology import circle, linking_number
+from cageloop.io.clouds import read_cloud
+from cageloop.io.shapes import sphere, torus
+from cageloop.sim.scan import NoiseModel, camera_ring, look_at, render, scan_mesh
+from cageloop.surface.load import load_mesh
 
 from conftest import mean_distance, model_path
 
@@ -122,7 +122,7 @@ def test_a_table_under_the_object_is_fitted_recorded_and_cut_out(tmp_path):
     mug's bottom) and survives PLY (binary, ascii) and PCD round trips, and
     the returns nearest it, the mug's bottom millimetres, are cut out with
     it as a plane segmentation cuts them."""
-    from cageloop.shapes import mug
+    from cageloop.io.shapes import mug
 
     mesh = mug()
     bare, tabled = scan_mesh(mesh, views=2, seed=0), scan_mesh(mesh, views=2, seed=0, table=0.0)
@@ -212,7 +212,7 @@ def test_a_scans_loops_keep_the_extra_clearance_and_a_mesh_ignores_it(tmp_path):
     given = cageloop.plan(mesh, scan_clearance=0.003)
     assert given.offset.r == r and any("scan-clearance applies to scans" in w for w in given.warnings)
     # margins are growths beyond r + δ, in steps of the finger's r
-    from cageloop.pipeline import MARGIN_STEPS
+    from cageloop.planner.pipeline import MARGIN_STEPS
     measured = cageloop.plan(cloud, margins=True, max_loops=3)
     steps = [0.0] + [k * r for k in MARGIN_STEPS]
     assert measured.loops and all(min(abs(l.margin - g) for g in steps) < 1e-12 for l in measured.loops)
@@ -262,7 +262,7 @@ def test_free_space_bounds_are_lower_bounds_reaching_under_the_object():
     distance to the torus (within 1 mm, a third of a cell: the sensor's
     noise), every bounded point is outside it, and some lie below it,
     where no camera saw the surface."""
-    from cageloop.cloud import free_space_bounds
+    from cageloop.io.clouds import free_space_bounds
 
     mesh = torus(0.05, 0.02)
     scan = scan_mesh(mesh, views=2, seed=0)
@@ -278,8 +278,8 @@ def test_free_space_bounds_with_the_table_close_the_space_under_a_resting_mug():
     it and the mug ends at it, so the bounds stay at most the true distance
     to the mug (within 0.5 mm) and reach under its bottom, below the
     table top, where without the plane only a few grazing rays passed."""
-    from cageloop.cloud import free_space_bounds
-    from cageloop.shapes import mug
+    from cageloop.io.clouds import free_space_bounds
+    from cageloop.io.shapes import mug
 
     mesh = mug()
     under = {}
@@ -296,8 +296,8 @@ def test_loops_through_the_table_a_scan_saw_get_no_grasp():
     """Planned from the scan of a mug on a table, loops that pass under it,
     through the table top, are refused (each finger along them would be in
     the table) and the best loop, which has a grasp, stays above it."""
-    from cageloop.pipeline import TABLE_TOLERANCE
-    from cageloop.shapes import mug
+    from cageloop.io.shapes import mug
+    from cageloop.planner.pipeline import TABLE_TOLERANCE
 
     scan = scan_mesh(mug(), views=2, seed=0, table=0.0)
     plan = cageloop.plan(scan.to_cloud(), gripper="bh8-282", seed=0)
@@ -315,8 +315,8 @@ def test_a_table_height_refuses_loops_through_the_table_under_a_mesh():
     height is recorded in the plan's options."""
     import json
 
-    from cageloop.pipeline import TABLE_TOLERANCE
-    from cageloop.shapes import mug
+    from cageloop.io.shapes import mug
+    from cageloop.planner.pipeline import TABLE_TOLERANCE
 
     bottom = float(mug().bounds[0, 2])
     plain = cageloop.plan("mug", seed=0, up="none")  # free-floating: no table
@@ -334,7 +334,7 @@ def test_a_table_height_gives_a_scan_without_one_its_free_space():
     """A scan file that records no table, planned with the table's height:
     the fit gets the free space the cameras saw down to the table, as a
     scan that records it does; without the height it gets none."""
-    from cageloop.shapes import mug
+    from cageloop.io.shapes import mug
 
     cloud = scan_mesh(mug(), views=2, seed=0).to_cloud()
     bottom = float(mug().bounds[0, 2])
@@ -352,9 +352,9 @@ def test_the_table_in_a_raw_scan_is_found_and_cut_out():
     leaves (within 1%); planned with table_height='auto' the plan has the
     plane, a feasible best loop and the free space; a scan with no table
     in it has none to find."""
-    from cageloop.cloud import find_table
-    from cageloop.errors import CageloopInputError
-    from cageloop.shapes import mug
+    from cageloop.core.errors import CageloopInputError
+    from cageloop.io.clouds import find_table
+    from cageloop.io.shapes import mug
 
     mesh = mug()
     raw = scan_mesh(mesh, views=2, seed=0, table=0.0, cut_table=False)
@@ -380,8 +380,8 @@ def test_hands_that_reach_their_loop_come_before_hands_that_meet_the_object_on_t
     size, 2.3 mm) closes the scanned handle's passage, 2 mm narrower than
     the true one: the plan says so and is made at r alone; the same
     clearance asked for by name is kept, and no loop is left."""
-    from cageloop.pipeline import extra_scan_clearance, reachable
-    from cageloop.shapes import kettle
+    from cageloop.io.shapes import kettle
+    from cageloop.planner.pipeline import extra_scan_clearance, reachable
 
     cloud = scan_mesh(kettle(), views=2, seed=0, table=0.0).to_cloud()
     plan = cageloop.plan(cloud, gripper="bh8-282", seed=0)
@@ -405,7 +405,7 @@ def test_free_space_gives_the_pliers_scan_its_loops_clear_of_the_true_pliers():
     cameras saw under the pliers (Tuning.free_space's default): the scan gets
     loops (without it none: the test above), each r − voxel from the true
     pliers."""
-    from cageloop.shapes import pliers
+    from cageloop.io.shapes import pliers
 
     mesh = pliers()
     mesh.apply_scale(0.25 / mesh.extents.max())
@@ -440,8 +440,8 @@ def test_grasps_judged_feasible_on_a_scan_are_clear_of_the_unseen_underside():
     check and hit the true torus from below."""
     import copy
 
-    from cageloop.grasp import ObjectDistance, check_interference
-    from cageloop.gripper import HandModel
+    from cageloop.planner.grasp import ObjectDistance, check_interference
+    from cageloop.planner.gripper import HandModel
 
     mesh = torus(0.05, 0.02)
     scan = scan_mesh(mesh, views=2, seed=0)
@@ -488,7 +488,7 @@ def test_loops_that_close_when_the_object_grows_are_dropped_as_marginal():
     finger: its loops through the hole survive 1 mm of growth (the fit's
     hole reads a little wide, a voxel of tightening tolerance) and none
     survives 4 mm, which closes the hole; meshes are not filtered."""
-    from cageloop.pipeline import drop_marginal
+    from cageloop.planner.pipeline import drop_marginal
 
     r = 0.0125
     mesh = torus(0.05, 0.05 - (r + 0.0015))
@@ -627,8 +627,8 @@ def test_fingers_closed_round_a_limb_no_camera_saw_stay_within_tolerance_of_the_
     hand reached 11.2 mm into the true mesh (the check allows r/2). With
     the guess grown by its uncertainty for the wrapped fingers
     (plan.guess_uncertainty): 4.4 mm."""
-    from cageloop.grasp import ObjectDistance, wrapped_penetration
-    from cageloop.gripper import HandModel
+    from cageloop.planner.grasp import ObjectDistance, wrapped_penetration
+    from cageloop.planner.gripper import HandModel
 
     mesh = load_mesh(model_path("yoga.obj"), size=0.20).mesh
     scan = scan_mesh(mesh, views=2, seed=1, up=OBJ_UP, front=OBJ_FRONT)
@@ -647,9 +647,9 @@ def test_a_hand_that_cannot_close_from_the_loops_centre_approaches_turned():
     object, and the plan ranked first a loop 0.55 of the size away. With
     Dir1 turned in the loop plane (grasp.FRAME_TURNS; -20° here) the hand
     closes round it, within r/2 of the true mesh."""
-    from cageloop.grasp import ObjectDistance, configure, wrapped_penetration
-    from cageloop.gripper import HandModel
-    from cageloop.pipeline import grasp_checks
+    from cageloop.planner.grasp import ObjectDistance, configure, wrapped_penetration
+    from cageloop.planner.gripper import HandModel
+    from cageloop.planner.pipeline import grasp_checks
     from conftest import mean_distance
 
     mesh = load_mesh(model_path("kitten.obj"), size=0.20).mesh

@@ -1,5 +1,5 @@
 """Which way is up, the table and obstacles in the hand check
-(cageloop.scene), and the same scene in plan and simulate."""
+(cageloop.planner.scene), and the same scene in plan and simulate."""
 
 import json
 import math
@@ -11,10 +11,10 @@ import pytest
 import trimesh
 
 import cageloop
-from cageloop import sim
-from cageloop.gripper import HandModel, load_gripper
-from cageloop.scene import APPROACH, rest_rotation, rests_upright
-from cageloop.shapes import mug, sphere, torus
+from cageloop.io.shapes import mug, sphere, torus
+from cageloop.planner.gripper import HandModel, load_gripper
+from cageloop.planner.scene import APPROACH, rest_rotation, rests_upright
+from cageloop.sim import trials as sim
 
 HAND = load_gripper("bh8-282")
 
@@ -108,12 +108,12 @@ def test_an_obstacle_where_the_hand_would_be_turns_it_away():
     blocked = cageloop.plan("mug", seed=0, up="none", obstacles=[wall])
     same = [l for l in blocked.loops if l.points.shape == best.points.shape and np.allclose(l.points, best.points)]
     assert same and not (same[0].grasp.feasible and np.allclose(same[0].grasp.pose, best.grasp.pose))
-    check = cageloop.scene.Obstacle.of("wall", wall)
+    check = cageloop.planner.scene.Obstacle.of("wall", wall)
     for loop in blocked.loops:
         if loop.grasp.feasible:
             axes, radii, palm_pts = HandModel(HAND).sample_points(loop.grasp.wrapped, loop.grasp.pose)
             assert (check.distance(axes) - radii).min() >= 0
-            for frame in cageloop.scene.approach_frames(loop.grasp.pose):
+            for frame in cageloop.planner.scene.approach_frames(loop.grasp.pose):
                 axes, radii, palm_pts = HandModel(HAND).sample_points(loop.grasp.pregrasp, frame)
                 assert (check.distance(axes) - radii).min() >= 0 and check.distance(palm_pts).min() >= 0
     doc = blocked.to_dict(timings=False)

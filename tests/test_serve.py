@@ -251,8 +251,8 @@ def test_the_network_options_are_the_planners():
     """Every option a request may give is a parameter of cageloop.plan
     (but ``frame``, of Plan.to_json); the server's files and terminal
     (obstacles, progress) are not among them."""
-    from cageloop.pipeline import Plan, plan
-    from cageloop.serve import OPTIONS
+    from cageloop.cli.serve import OPTIONS
+    from cageloop.planner.pipeline import Plan, plan
 
     parameters = set(inspect.signature(plan).parameters)
     assert set(OPTIONS) - {"frame"} <= parameters
@@ -262,7 +262,7 @@ def test_the_network_options_are_the_planners():
 
 def test_serve_without_fastapi_says_what_to_install():
     code = ("import sys; sys.modules['fastapi'] = None\n"
-            "from cageloop.cli import main\nsys.exit(main(['serve']))")
+            "from cageloop.cli.main import main\nsys.exit(main(['serve']))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=environment(),
                           timeout=120)
     assert done.returncode == 2
@@ -300,7 +300,7 @@ def test_health(server):
 
 @needs_serve
 def test_grippers(server):
-    from cageloop.gripper import builtin_names, load_gripper
+    from cageloop.planner.gripper import builtin_names, load_gripper
 
     status, answer = server.get("/grippers")
     assert status == 200
@@ -338,7 +338,7 @@ def test_a_plan_of_the_bundled_torus_is_the_plan_cageloop_makes(server):
 
 @needs_serve
 def test_a_plan_of_the_mug_uploaded_as_an_obj_file(server, tmp_path):
-    from cageloop.shapes import default_object
+    from cageloop.io.shapes import default_object
 
     path = tmp_path / "mug.obj"
     default_object("mug").export(path)
@@ -353,9 +353,9 @@ def test_a_plan_of_the_mug_uploaded_as_an_obj_file(server, tmp_path):
 
 @needs_serve
 def test_a_plan_of_a_scanned_cloud_uploaded_as_a_ply_file(server, tmp_path):
-    from cageloop.cloud import write_cloud
-    from cageloop.scan import scan_mesh
-    from cageloop.shapes import default_object
+    from cageloop.io.clouds import write_cloud
+    from cageloop.io.shapes import default_object
+    from cageloop.sim.scan import scan_mesh
 
     path = tmp_path / "mug-scan.ply"
     write_cloud(path, scan_mesh(default_object("mug"), views=2, stride=2, table=0.0).to_cloud())
@@ -381,7 +381,7 @@ def test_the_python_client_of_docs_serve_md_runs(server, tmp_path):
 @needs_serve
 def test_a_plan_of_a_point_cloud_sent_as_json_arrays(server):
     import trimesh
-    from cageloop.shapes import default_object
+    from cageloop.io.shapes import default_object
 
     sphere = default_object("sphere")
     points, faces = trimesh.sample.sample_surface(sphere, 3000, seed=0)

@@ -1,4 +1,4 @@
-"""Stage 11: the MuJoCo grasp-and-lift simulator (cageloop.sim).
+"""Stage 11: the MuJoCo grasp-and-lift simulator (cageloop.sim.trials).
 
 The simulator must be able to say yes (the mug's best cageloop grasp
 holds) and no (the same hand placed beside the mug closes on nothing); its
@@ -16,12 +16,12 @@ import pytest
 pytest.importorskip("mujoco")
 pytest.importorskip("coacd")
 
-from cageloop import sim  # noqa: E402
-from cageloop.decompose import Decomposition, mug_hole_probe, probe_points  # noqa: E402
-from cageloop.errors import CageloopInputError  # noqa: E402
-from cageloop.gripper import HandModel, load_gripper  # noqa: E402
-from cageloop.protocol import SimProtocol  # noqa: E402
-from cageloop.sim_scene import ObjectBody, scene_model, scene_spec  # noqa: E402
+from cageloop.core.errors import CageloopInputError  # noqa: E402
+from cageloop.planner.gripper import HandModel, load_gripper  # noqa: E402
+from cageloop.sim import trials as sim  # noqa: E402
+from cageloop.sim.decompose import Decomposition, mug_hole_probe, probe_points  # noqa: E402
+from cageloop.sim.protocol import SimProtocol  # noqa: E402
+from cageloop.sim.scene import ObjectBody, scene_model, scene_spec  # noqa: E402
 
 HAND = load_gripper("bh8-282")
 
@@ -101,7 +101,7 @@ def test_fidelity_measures_the_parts_outer_surface_not_where_they_meet():
     but the union's outer surface is the box's own."""
     import trimesh
 
-    from cageloop.decompose import fidelity
+    from cageloop.sim.decompose import fidelity
 
     box = trimesh.creation.box([0.10, 0.06, 0.06])
     halves = []
@@ -120,8 +120,8 @@ def test_pliers_decomposition_leaves_the_finger_holes_free():
     between the handles (parts' volume +41.6% of the mesh's)."""
     import trimesh
 
-    from cageloop import shapes
-    from cageloop.decompose import decompose
+    from cageloop.io import shapes
+    from cageloop.sim.decompose import decompose
 
     mesh = shapes.pliers()
     mesh.apply_scale(0.25 / mesh.extents.max())
@@ -231,7 +231,7 @@ def test_grasp_planned_from_a_scan_lifts_the_true_mug(mug):
     noise, the table's plane fitted and cut out) and executed on the true
     mug (benchmarks/grasp_success.py --methods scan: 10 of 10 trials)."""
     from cageloop import plan
-    from cageloop.scan import scan_mesh
+    from cageloop.sim.scan import scan_mesh
 
     scanned = plan(scan_mesh(mug.mesh, views=2, seed=0, table=0.0).to_cloud(), gripper=HAND, seed=0)
     assert scanned.object.kind == "cloud" and scanned.loops
@@ -299,9 +299,9 @@ def test_a_grasp_with_a_finger_that_cannot_flex_gives_way_to_one_whose_fingers_a
     origin's, where all three wrap, and it holds the pliers in ten lift
     trials (the idle-finger grasp let them sag 34–35 mm in two of ten)."""
     import cageloop
-    from cageloop import shapes
-    from cageloop.grasp import configure
-    from cageloop.pipeline import grasp_checks
+    from cageloop.io import shapes
+    from cageloop.planner.grasp import configure
+    from cageloop.planner.pipeline import grasp_checks
 
     obj = sim.prepare_object(shapes.pliers(), 0.25, mass=0.3, name="big-pliers", stand=(0.02, 0.25))
     plan = cageloop.plan(obj.mesh.copy(), gripper=HAND, seed=0, up="z", table_height=0.0)  # the simulated table

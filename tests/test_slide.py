@@ -1,4 +1,4 @@
-"""Stage 8's slide towards the centre of gravity (cageloop.loops.slide_towards)
+"""Stage 8's slide towards the centre of gravity (cageloop.stages.loops.slide_towards)
 on a capped bar, where every loop round the bar is as short as any other:
 lengths against 2π(a + r), positions against the bar's middle and ends."""
 
@@ -9,8 +9,8 @@ import pytest
 import trimesh
 
 import cageloop
-from cageloop.loops import Loop, LoopParams, min_loop_length, slide_towards
-from cageloop.topology import circle
+from cageloop.core.topology import circle
+from cageloop.stages.loops import Loop, LoopParams, min_loop_length, slide_towards
 
 BAR_RADIUS, BAR_HALF_LENGTH = 0.015, 0.08
 R_BH8 = 0.0125

@@ -1,4 +1,4 @@
-"""Stage 7's tightening (cageloop.loops.tighten, Rust tighten.rs) through the
+"""Stage 7's tightening (cageloop.stages.loops.tighten, Rust tighten.rs) through the
 Python wrapper, and stage 8's stability probe, on closed-form fields: a loop
 round a cylinder of f against its closed-form length, a loop in a field
 that cannot hold it given up with a bounded size, a contractible circle on
@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from cageloop.loops import (Loop, LoopParams, bends_like_a_parabola, finish_tightening, is_loop, is_stable,
+from cageloop.core.topology import circle
+from cageloop.stages.loops import (Loop, LoopParams, bends_like_a_parabola, finish_tightening, is_loop, is_stable,
                             min_loop_length, peaks_between, probe_stability, shifted_lengths, tighten)
-from cageloop.space import GraspingSpace
-from cageloop.topology import circle
+from cageloop.stages.space import GraspingSpace
 
 R = 0.0125
 
@@ -196,13 +196,13 @@ def fertility_plan_loop_changes(check_from_resampled: bool) -> list:
     from conftest import model_path
 
     import cageloop
-    from cageloop.load import load_mesh
+    from cageloop.surface.load import load_mesh
 
     mesh = load_mesh(model_path("fertility.obj"), size=0.20).mesh
     p = LoopParams(check_from_resampled=check_from_resampled)
     plan = cageloop.plan(mesh, seed=3, gravity=(0, -1, 0), tuning=cageloop.Tuning(loops=p))
     # a repaired loop was tightened in the field corrected by the exact
-    # distance (cageloop.verify.repair), so it is no fixed point of this one
+    # distance (cageloop.stages.verify.repair), so it is no fixed point of this one
     loops = [l for l in plan.loops if not l.repaired]
     assert loops
     space = plan.space

@@ -1,6 +1,6 @@
 """Loops checked against the object itself: exact clearance of densely
-resampled loops (cageloop.verify) and the rope test of stability
-(cageloop.loops.rope_test), on shapes whose answers are known."""
+resampled loops (cageloop.stages.verify) and the rope test of stability
+(cageloop.stages.loops.rope_test), on shapes whose answers are known."""
 
 import math
 
@@ -9,9 +9,9 @@ import pytest
 import trimesh
 
 import cageloop
-from cageloop.loops import LoopParams, min_loop_length, rope_test
-from cageloop.topology import circle, linking_number
-from cageloop.verify import ObjectClearance, clearance_tolerance, required_clearance, resample_closed
+from cageloop.core.topology import circle, linking_number
+from cageloop.stages.loops import LoopParams, min_loop_length, rope_test
+from cageloop.stages.verify import ObjectClearance, clearance_tolerance, required_clearance, resample_closed
 
 from conftest import cached_plan
 
@@ -40,7 +40,7 @@ def test_a_segment_through_a_thin_wall_between_clear_vertices_is_caught():
     # a 2 mm wall; the loop's vertices are all 40 mm from it, but the long
     # segments between them cross it
     wall = trimesh.creation.box([0.002, 0.2, 0.2])
-    obj = cageloop.load.load_surface(wall, None, 2000, 0)
+    obj = cageloop.surface.load.load_surface(wall, None, 2000, 0)
     loop = np.array([[-0.04, 0.0, -0.04], [-0.04, 0.0, 0.04], [0.04, 0.0, 0.04], [0.04, 0.0, -0.04]])
     check = ObjectClearance(obj)
     assert check(loop).min() > 0.038  # vertices alone look clear
@@ -78,7 +78,7 @@ def test_the_tolerance_is_at_most_a_millimetre_and_five_percent_of_r():
 
 
 def test_a_cloud_loop_is_measured_to_its_samples_with_room_for_the_noise():
-    obj = cageloop.load.load_surface("sphere", None, 4000, 0)
+    obj = cageloop.surface.load.load_surface("sphere", None, 4000, 0)
     obj.kind, obj.mesh, obj.cloud_info = "cloud", None, {"noise": 0.001}
     check = ObjectClearance(obj)
     centre = obj.points.mean(axis=0)
@@ -115,7 +115,7 @@ def test_ropes_through_the_mug_handle_hold_and_round_its_body_slide_off():
     plan = cached_plan("mug")
     loops, verdicts = rope_verdicts(plan)
     t = np.linspace(0, 2 * np.pi, 300, endpoint=False)
-    # the handle's core circle (cageloop.shapes.mug's defaults: radius 0.04, handle (0.03, 0.007))
+    # the handle's core circle (cageloop.io.shapes.mug's defaults: radius 0.04, handle (0.03, 0.007))
     handle = np.stack([0.05 + 0.03 * np.cos(t), 0 * t, 0.03 * np.sin(t)], axis=1)
     linked = [round(abs(linking_number(l.points, handle))) == 1 for l in loops]
     assert sum(linked) >= 3 and sum(not k for k in linked) >= 3
@@ -126,7 +126,7 @@ def test_ropes_through_the_mug_handle_hold_and_round_its_body_slide_off():
 
 
 def test_a_rope_round_the_kettle_spout_slides_off_and_round_its_top_handle_holds():
-    from cageloop.shapes import kettle
+    from cageloop.io.shapes import kettle
 
     plan = cageloop.plan(kettle(), up="none")
     loops, verdicts = rope_verdicts(plan)

@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from cageloop import viz
-from cageloop.cli import main
-from cageloop.space import level_surface
+from cageloop.cli.main import main
+from cageloop.stages.space import level_surface
+from cageloop.viz import pictures as viz
 
 FAST = ["--resolution", "30", "--base-points", "100", "--quiet"]
 
@@ -71,7 +71,7 @@ def test_html_is_self_contained_with_one_trace_per_loop(drawn):
 
 
 def test_html_figure_has_one_toggleable_trace_per_item(drawn):
-    from cageloop.view import read_plan, scene_from_document
+    from cageloop.cli.view import read_plan, scene_from_document
 
     scene = scene_from_document(read_plan(str(drawn["json"])), str(drawn["json"]))
     fig = viz.html_figure(scene)
@@ -97,7 +97,7 @@ def test_view_redraws_the_same_pictures_from_the_saved_plan(drawn, tmp_path):
 
 
 def test_view_finds_a_relative_input_beside_the_plan(tmp_path, monkeypatch):
-    from cageloop.shapes import torus
+    from cageloop.io.shapes import torus
 
     torus(0.04, 0.012).export(tmp_path / "ring.obj")
     monkeypatch.chdir(tmp_path)
@@ -177,7 +177,7 @@ def test_plan_refuses_an_unwritable_picture_before_planning(tmp_path, capsys):
 
 
 def test_decimate_reduces_faces_deterministically():
-    from cageloop.shapes import torus
+    from cageloop.io.shapes import torus
 
     mesh = torus()
     v, f = viz.decimate(mesh.vertices, mesh.faces, 2000)
@@ -216,7 +216,7 @@ def test_camera_is_a_rotation_looking_from_its_direction():
 
 
 def test_cloud_scene_draws_points(drawn):
-    from cageloop.view import read_plan, scene_from_document
+    from cageloop.cli.view import read_plan, scene_from_document
 
     scene = scene_from_document(read_plan(str(drawn["json"])), str(drawn["json"]))
     scene.vertices = scene.faces = None  # as for a point cloud: no mesh
@@ -228,7 +228,7 @@ def test_cloud_scene_draws_points(drawn):
 def test_loop_labels_carry_the_margin_when_the_plan_measured_it():
     doc = {"loops": [{"points": [[0, 0, 0], [1, 0, 0], [0, 1, 0]], "length": 3.414, "margin": 0.003},
                      {"points": [[0, 0, 0], [1, 0, 0], [0, 1, 0]], "margin": None}]}
-    from cageloop.gripper import load_gripper
+    from cageloop.planner.gripper import load_gripper
 
     measured, unmeasured = viz.scene_loops(doc, load_gripper("bh8-282"))
     assert viz.loop_label(0, measured) == "loop 1: 3.414 m, stable, no grasp, margin 3.0 mm"

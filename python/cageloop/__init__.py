@@ -7,17 +7,18 @@ The public names load their modules on first use (PEP 562), so that the
 command line starts without importing trimesh and scipy.
 """
 
-from .errors import CageloopInputError
+from .core.errors import CageloopInputError
 
 #: public name -> (module, attribute)
 _PUBLIC = {
-    "plan": ("pipeline", "plan"),
-    "Plan": ("pipeline", "Plan"),
-    "PlanOptions": ("pipeline", "PlanOptions"),
-    "Tuning": ("pipeline", "Tuning"),
-    "Gripper": ("gripper", "Gripper"),
-    "load_gripper": ("gripper", "load_gripper"),
-    "SimProtocol": ("protocol", "SimProtocol"),
+    "plan": ("planner.pipeline", "plan"),
+    "Plan": ("planner.pipeline", "Plan"),
+    "PlanOptions": ("planner.pipeline", "PlanOptions"),
+    "Tuning": ("planner.pipeline", "Tuning"),
+    "Gripper": ("planner.gripper", "Gripper"),
+    "load_gripper": ("planner.gripper", "load_gripper"),
+    "simulate": ("sim.trials", "simulate"),
+    "SimProtocol": ("sim.protocol", "SimProtocol"),
 }
 
 __all__ = [*_PUBLIC, "CageloopInputError"]

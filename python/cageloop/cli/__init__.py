@@ -1,0 +1,1 @@
+"""The command line and the programs behind it: plan, view, scan, simulate, batch, serve."""

@@ -1,0 +1,1 @@
+"""Point-cloud processing: normals, orientation, stray points, the table, the fit's constraints."""

@@ -1,0 +1,1 @@
+"""Base modules every layer may use: errors, progress, loop topology."""

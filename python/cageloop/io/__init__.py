@@ -1,0 +1,1 @@
+"""What comes in and goes out: mesh and point-cloud files, the bundled shapes, atomic file writing."""

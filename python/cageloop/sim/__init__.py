@@ -1,0 +1,1 @@
+"""Simulation: depth-camera scans and grasp-and-lift trials in MuJoCo, with their baselines."""

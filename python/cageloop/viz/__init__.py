@@ -1,0 +1,1 @@
+"""Pictures of a plan: a static figure and an interactive page."""
