@@ -5,7 +5,9 @@ import numpy as np
 import trimesh
 
 from cageloop.cloud.outside import classify_sides, solid_centroid
-from cageloop.io.clouds import Cloud, estimate_normals, orient_without_views
+from cageloop.io.clouds import Cloud
+from cageloop.cloud.normals import estimate_normals
+from cageloop.cloud.orient import orient_without_views
 from cageloop.io.shapes import torus
 from cageloop.surface.load import load_surface
 from cageloop.surface.offset import fit_surface_offset

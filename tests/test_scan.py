@@ -262,7 +262,7 @@ def test_free_space_bounds_are_lower_bounds_reaching_under_the_object():
     distance to the torus (within 1 mm, a third of a cell: the sensor's
     noise), every bounded point is outside it, and some lie below it,
     where no camera saw the surface."""
-    from cageloop.io.clouds import free_space_bounds
+    from cageloop.cloud.constraints import free_space_bounds
 
     mesh = torus(0.05, 0.02)
     scan = scan_mesh(mesh, views=2, seed=0)
@@ -278,7 +278,7 @@ def test_free_space_bounds_with_the_table_close_the_space_under_a_resting_mug():
     it and the mug ends at it, so the bounds stay at most the true distance
     to the mug (within 0.5 mm) and reach under its bottom, below the
     table top, where without the plane only a few grazing rays passed."""
-    from cageloop.io.clouds import free_space_bounds
+    from cageloop.cloud.constraints import free_space_bounds
     from cageloop.io.shapes import mug
 
     mesh = mug()
@@ -353,7 +353,7 @@ def test_the_table_in_a_raw_scan_is_found_and_cut_out():
     plane, a feasible best loop and the free space; a scan with no table
     in it has none to find."""
     from cageloop.core.errors import CageloopInputError
-    from cageloop.io.clouds import find_table
+    from cageloop.cloud.table import find_table
     from cageloop.io.shapes import mug
 
     mesh = mug()

@@ -1,6 +1,6 @@
 """Which side of a point cloud is outside: a flood fill of empty space.
 
-Orienting normals by propagation (:func:`cageloop.io.clouds.orient_by_propagation`)
+Orienting normals by propagation (:func:`cageloop.cloud.orient.orient_by_propagation`)
 needs one seed whose sign is right, and flips whole regions where a part is
 thinner than a neighbourhood (both sides look like one sheet). A cloud that
 samples a closed object all round says more than that: the empty space

@@ -32,7 +32,8 @@ from threadpoolctl import threadpool_limits
 from ..cloud.outside import solid_centroid
 from ..core.errors import MAX_SEED, CageloopInputError, is_finite_number, is_whole_number
 from ..core.progress import Progress
-from ..io.clouds import FindTable, undo_shrinkage
+from ..cloud.table import FindTable
+from ..cloud.normals import undo_shrinkage
 from ..io.files import compact_json
 from ..stages.loops import LoopParams, find_loops, min_loop_length, survives
 from ..stages.sampling import BasePoints
@@ -59,9 +60,9 @@ SURFACE_OFFSET_FRACTION = 0.2
 #: object's size (extra_scan_clearance).
 SCAN_CLEARANCE_FRACTION = 0.01
 SURFACE_SHELL_VOXELS = 2.0
-#: A cloud whose noise (cageloop.io.clouds.noise_level) exceeds this fraction of
+#: A cloud whose noise (cageloop.cloud.normals.noise_level) exceeds this fraction of
 #: the finger radius gets a warning, and its stray points are dropped before
-#: the fit (cageloop.io.clouds.stray_points). benchmarks/noise.py at r = 12.5 mm: every
+#: the fit (cageloop.cloud.stray.stray_points). benchmarks/noise.py at r = 12.5 mm: every
 #: model kept its clean best loop at estimated noise 1.1–2.5 mm (≤ 0.2 r);
 #: at 3.5–5.8 mm (≥ 0.28 r) Yoga lost its loop round a limb 6 mm in radius
 #: in two seeds of three (before the stray filter, the smoothing-off, the
@@ -208,7 +209,7 @@ class PlanOptions:
 
     def table(self, kind: str = "cloud"):
         """The table's plane (4,) in the input frame (unit normal against
-        gravity, offset ``table_height``), a :class:`cageloop.io.clouds.FindTable`
+        gravity, offset ``table_height``), a :class:`cageloop.cloud.table.FindTable`
         for ``"auto"``, or None. For a mesh turned to rest (``up`` not
         ``"none"``, `kind` ``"mesh"``) None: :func:`place` sets it in the
         world frame."""
@@ -564,7 +565,7 @@ def plan(source, gripper: str | dict | Gripper = "bh8-282", finger_radius: float
         (:func:`loop_through_scene`), and a scan's fit holds to the space
         its cameras saw through down to it (:attr:`Tuning.free_space`).
         ``"auto"``: find the table in a raw scan and cut it out
-        (:func:`cageloop.io.clouds.find_table`; clouds only). None (default):
+        (:func:`cageloop.cloud.table.find_table`; clouds only). None (default):
         the table a cloud file records, else none.
     scan_clearance : float, optional
         Metres: for a scan (a cloud that records its view points), keep
@@ -1063,7 +1064,7 @@ def known_surface(obj: Surface, space: GraspingSpace, r: float) -> np.ndarray:
     grasps passed the check but hit the true mesh (3 seeds); with them none.
 
     A cloud's samples are also moved back out by the shrinkage of its
-    denoising (:func:`cageloop.io.clouds.undo_shrinkage`) unless it is very
+    denoising (:func:`cageloop.cloud.normals.undo_shrinkage`) unless it is very
     noisy for the finger radius r (metres, :func:`is_very_noisy`). Without
     that the hands posed on Tucano at noise 0.01 (benchmarks/noise.py)
     reached 7.2–8.4 mm into the true mesh where the check measured

@@ -35,7 +35,7 @@ cloud. Here a triangle mesh stands in for the object:
    pixels × depth / focal length, i.e. 1.1 mm at 0.8 m face-on; disparity
    quantisation is not modelled;
 5. normals estimated per view from the noisy points (PCA of the nearest
-   neighbours, :func:`cageloop.io.clouds.estimate_normals`) and turned toward
+   neighbours, :func:`cageloop.cloud.normals.estimate_normals`) and turned toward
    that view's camera: a real sensor gives no normals either.
 
 Everything is in metres and in the mesh's frame; the same seed gives the
@@ -51,7 +51,11 @@ import numpy as np
 import trimesh
 
 from ..core.errors import CageloopInputError, check_seed, is_finite_number, is_whole_number
-from ..io.clouds import Cloud, estimate_normals, fit_plane, neighbourhood_size, orient_toward_viewpoints, plane_range
+from ..io.clouds import Cloud
+from ..cloud.normals import estimate_normals, neighbourhood_size
+from ..cloud.table import fit_plane
+from ..cloud.orient import orient_toward_viewpoints
+from ..cloud.constraints import plane_range
 
 #: Image size (pixels) and field of view (degrees) of an Xtion Pro / Kinect v1.
 IMAGE_SIZE = (640, 480)
@@ -356,7 +360,7 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
     normal_neighbours : int or None
         Neighbourhood of the per-view normal estimation, points; None
         (default): :data:`SCAN_NORMAL_NEIGHBOURS`, or more when the view's
-        noise asks for it (:func:`cageloop.io.clouds.neighbourhood_size`).
+        noise asks for it (:func:`cageloop.cloud.normals.neighbourhood_size`).
     seed : int
         Seed of the noise.
     up, front : (3,) float
@@ -371,14 +375,14 @@ def scan_mesh(mesh: trimesh.Trimesh, views: int = 2, distance: float = 0.8, elev
         it up), a disc of :data:`TABLE_RADIUS` round the object; None (the
         default): the object floats in empty space. The cameras see the
         table with the same noise; its plane is fitted to those returns
-        (:func:`cageloop.io.clouds.fit_plane`) and recorded as the scan's ``support``, and
+        (:func:`cageloop.cloud.table.fit_plane`) and recorded as the scan's ``support``, and
         returns within :data:`TABLE_BAND` times the fit's residual above it
         are dropped, as segmenting the table out of a real scan drops them.
         A fixture itself is not drawn.
     cut_table : bool
         With ``table``: False keeps the table's returns in the cloud, with
         their views and estimated normals, and records no support, as a
-        raw scan holds them (:func:`cageloop.io.clouds.find_table` finds it).
+        raw scan holds them (:func:`cageloop.cloud.table.find_table` finds it).
 
     Raises CageloopInputError for invalid options or when no camera sees
     the object.

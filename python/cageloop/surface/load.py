@@ -295,23 +295,23 @@ class Surface:
     constraints : tuple or None
         For clouds, extra values of the offset field that close what no
         sensor saw: (points (m, 3), values (m,)), metres (see
-        :func:`cageloop.io.clouds.far_field_constraints` and
-        :func:`cageloop.io.clouds.shadow_constraints`); None for meshes.
+        :func:`cageloop.cloud.constraints.far_field_constraints` and
+        :func:`cageloop.cloud.constraints.shadow_constraints`); None for meshes.
     two_sided : (n,) bool or None
         Samples on sheets with empty space on both sides (a cloud's thin
-        parts, :func:`cageloop.io.clouds.orient_without_views`): the offset
+        parts, :func:`cageloop.cloud.orient.orient_without_views`): the offset
         surface lies on both sides of them. None: every sample one-sided.
     cloud_info : dict or None
         For clouds, how they were prepared: ``points`` read, ``neighbours``
         (denoising and normals), ``noise`` (metres, before denoising:
-        :func:`cageloop.io.clouds.noise_level`), ``stray_filter`` (whether
-        :func:`cageloop.io.clouds.stray_points` ran) and the ``strays`` it
+        :func:`cageloop.cloud.normals.noise_level`), ``stray_filter`` (whether
+        :func:`cageloop.cloud.stray.stray_points` ran) and the ``strays`` it
         dropped, ``normals_from``, ``two_sided`` samples, ``far_field`` and
         ``shadow`` constraints and ``free_space`` bounds.
     free_space : tuple or None
         For scans, lower bounds of the distance to the object where the
         cameras saw empty space: (points (m, 3), bounds (m,)), metres
-        (:func:`cageloop.io.clouds.free_space_bounds`); the fit holds to those
+        (:func:`cageloop.cloud.constraints.free_space_bounds`); the fit holds to those
         it would break. None otherwise.
     support : (4,) float or None
         The table the object stands on (or is held above), metres, scaled
@@ -362,7 +362,7 @@ def mesh_surface(loaded: LoadedObject, count: int, seed: int, support=None) -> S
     """Surface of a loaded mesh: `count` area-uniform seeded samples with
     their face normals; `support` (4,), the table's plane in the input
     frame (scaled here with the mesh), or None."""
-    from ..io.clouds import FindTable
+    from ..cloud.table import FindTable
 
     if isinstance(support, FindTable):
         raise CageloopInputError("the table is found in a point cloud only: give a mesh's table as a height")
@@ -404,19 +404,19 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     longest bounding-box extent is ``size``; view points too), denoised by
     projection onto neighbourhood planes sized to its noise and given
     normals when it has none (estimated from those neighbourhoods, oriented
-    toward its view points, else by propagation: :func:`cageloop.io.clouds.prepare`),
+    toward its view points, else by propagation: :func:`cageloop.cloud.prepare.prepare`),
     rid of the points denoising left off the surface when its noise exceeds
-    ``stray_noise`` (metres; :func:`cageloop.io.clouds.stray_points`), given the
+    ``stray_noise`` (metres; :func:`cageloop.cloud.stray.stray_points`), given the
     offset fit's ``constraints`` (far field always, shadows when it says
     which view point saw each point), and thinned to a seeded random
     subset of ``count`` points when larger. ``bounds`` are those of all its
     points as read. ``support`` (4,), a table's plane in the cloud's frame,
     replaces the one the cloud records (:attr:`cageloop.io.clouds.Cloud.support`);
-    :class:`cageloop.io.clouds.FindTable` finds the table in the cloud and cuts
-    it out (:func:`cageloop.io.clouds.find_table`).
+    :class:`cageloop.cloud.table.FindTable` finds the table in the cloud and cuts
+    it out (:func:`cageloop.cloud.table.find_table`).
 
     ``free_space``: whether a scan bounds f from below where its cameras
-    saw empty space (:func:`cageloop.io.clouds.free_space_bounds`; never for
+    saw empty space (:func:`cageloop.cloud.constraints.free_space_bounds`; never for
     clouds noisy enough to have their strays filtered): None (default) for
     scans that record the support they rest on
     (:attr:`cageloop.io.clouds.Cloud.support`), True for every scan, False for
@@ -426,7 +426,8 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
     would pass under it (docs/results/table1.md; docs/results/noise.md,
     "Free space seen by the cameras").
     """
-    from ..io.clouds import far_field_constraints, prepare
+    from ..cloud.constraints import far_field_constraints
+    from ..cloud.prepare import prepare
 
     _check_size(size)
     cloud, cut, scale = _placed_cloud(cloud, size, support, seed)
@@ -459,11 +460,12 @@ def cloud_surface(cloud, size: float | None = None, count: int = 20000, seed: in
 
 def _placed_cloud(cloud, size: float | None, support, seed: int) -> tuple:
     """(cloud, cut, scale): the cloud checked, with its table found and cut
-    out (``support`` a :class:`cageloop.io.clouds.FindTable`; ``cut`` the
+    out (``support`` a :class:`cageloop.cloud.table.FindTable`; ``cut`` the
     points removed) or replaced by ``support`` (4,), and scaled uniformly
     about the origin so its longest extent is ``size`` (view points and
     table plane too)."""
-    from ..io.clouds import FindTable, check_cloud, without_table
+    from ..cloud.table import FindTable, without_table
+    from ..io.clouds import check_cloud
 
     cut = 0
     if isinstance(support, FindTable):
@@ -486,8 +488,8 @@ def _sensor_constraints(cloud, ready, seed: int, free_space: bool | None = None)
     list of one (points, values) pair) and, where `free_space` says so (as
     for :func:`cloud_surface`), the free-space bounds of f along the
     cameras' rays (else None). Neither for other clouds (an empty list,
-    None). `ready` is :func:`cageloop.io.clouds.prepare`'s result for `cloud`."""
-    from ..io.clouds import free_space_bounds, shadow_constraints
+    None). `ready` is :func:`cageloop.cloud.prepare.prepare`'s result for `cloud`."""
+    from ..cloud.constraints import free_space_bounds, shadow_constraints
 
     if cloud.viewpoints is None or cloud.view is None:
         return [], None

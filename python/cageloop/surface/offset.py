@@ -24,12 +24,12 @@ fits the exact torus to 0.07 mm and its exact offset to 0.05 mm, p95).
 Noise is removed before the fit, by projecting every point onto the plane
 of a neighbourhood
 sized to the cloud's own noise, and on very noisy clouds the points left
-far off the surface are dropped (:func:`cageloop.io.clouds.prepare`); clouds
+far off the surface are dropped (:func:`cageloop.cloud.prepare.prepare`); clouds
 also bring extra ``constraints`` that close S_r where no sensor saw the
-surface (:func:`cageloop.io.clouds.far_field_constraints`,
-:func:`cageloop.io.clouds.shadow_constraints`), and samples on sheets thinner
+surface (:func:`cageloop.cloud.constraints.far_field_constraints`,
+:func:`cageloop.cloud.constraints.shadow_constraints`), and samples on sheets thinner
 than the noise are two-sided: offset points on both faces
-(:func:`cageloop.io.clouds.orient_without_views`; a back offset is kept only
+(:func:`cageloop.cloud.orient.orient_without_views`; a back offset is kept only
 when at least :attr:`FitParams.back_offset_min` of r is free behind the sample, so
 thin parts sampled on both faces stay solid). For clouds the held-out accuracy
 is measured against the cloud's own (denoised) samples, not the unknown
@@ -46,7 +46,7 @@ smallest clearance of any reported loop from the true mesh went from 5.4 mm
 λ = 0.003 m removes the loops that noise lets too close for little shift.
 On two-view scans it kept every reported loop of Torus, Kitten and
 Fertility (seeds 0–2) 8.8 mm or more from the true mesh (r − voxel = 8.0).
-Those close loops came from stray points (:func:`cageloop.io.clouds.stray_points`);
+Those close loops came from stray points (:func:`cageloop.cloud.stray.stray_points`);
 clouds noisy enough to have them filtered out are not smoothed
 (:attr:`FitParams.filtered_cloud_smoothing`, :func:`fit_surface_offset`).
 """
@@ -65,7 +65,7 @@ from threadpoolctl import threadpool_limits
 
 from .. import _core
 from ..core.errors import CageloopInputError
-from ..io.clouds import NORMAL_NEIGHBOURS, noise_level
+from ..cloud.normals import NORMAL_NEIGHBOURS, noise_level
 
 
 @dataclass(frozen=True)
@@ -177,7 +177,7 @@ def offset_tolerance(points: np.ndarray, surface: cKDTree, roughness_factor: flo
     """How much nearer than d another sample may come to an offset point
     x + d·n (:func:`safe_offsets`), metres: the median spacing of the
     samples (n, 3), or ``roughness_factor`` × their roughness (the
-    :func:`cageloop.io.clouds.noise_level` of 30-point neighbourhoods) when
+    :func:`cageloop.cloud.normals.noise_level` of 30-point neighbourhoods) when
     that is more. ``surface`` is the k-d tree of the samples.
 
     Why the roughness: a denoised noisy cloud stays rough (1.1–1.7 mm at
@@ -278,7 +278,7 @@ def fit_offset_field(points: np.ndarray, normals: np.ndarray, r: float, centres:
     roughness_factor : float
         The offsets' rule (:func:`safe_offsets`) tolerates samples nearer
         than d by the samples' spacing, or by this many times their
-        roughness (:func:`cageloop.io.clouds.noise_level` of 30-point
+        roughness (:func:`cageloop.cloud.normals.noise_level` of 30-point
         neighbourhoods) when that is more; 0 (default): the spacing.
     back_offset_min : float
         A two-sided sample's back offset is kept when at least this
