@@ -134,7 +134,7 @@ from cageloop.planner.gripper import HandModel, load_gripper
 from cageloop.planner.pipeline import Tuning
 from cageloop.sim.scan import scan_mesh
 from cageloop.stages.loops import LoopParams
-from cageloop.surface.load import load_mesh
+from cageloop.io.meshes import load_mesh
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "shared" / "models"
 SHARED = ["fertility", "kitten", "yoga", "tweezers", "tucano"]

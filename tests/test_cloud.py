@@ -21,7 +21,8 @@ from cageloop.cloud.orient import orient_by_propagation, orient_toward_viewpoint
 from cageloop.cloud.stray import stray_points
 from cageloop.io.shapes import sphere, torus
 from cageloop.planner.ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
-from cageloop.surface.load import load_mesh, load_surface
+from cageloop.io.meshes import load_mesh
+from cageloop.surface.load import load_surface
 
 
 def torus_cloud(count=4000, seed=0, noise=0.0, core=0.05, tube=0.02):

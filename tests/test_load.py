@@ -9,7 +9,7 @@ import trimesh
 
 from cageloop.core.errors import CageloopInputError
 from cageloop.io.shapes import DEFAULT_OBJECTS, default_object, mug, sphere, torus
-from cageloop.surface.load import load_mesh
+from cageloop.io.meshes import load_mesh
 
 # shared/ sits beside the checkout: /work/shared next to /work/main
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"

@@ -123,7 +123,7 @@ def test_tucano_cloud_is_no_longer_turned_inside_out():
     from conftest import cached_plan, model_path
 
     import cageloop
-    from cageloop.surface.load import load_mesh
+    from cageloop.io.meshes import load_mesh
 
     path = model_path("tucano.obj")
     mesh = load_mesh(path, size=0.25).mesh

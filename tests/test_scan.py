@@ -15,7 +15,7 @@ from cageloop.core.topology import circle, linking_number
 from cageloop.io.clouds import read_cloud
 from cageloop.io.shapes import sphere, torus
 from cageloop.sim.scan import NoiseModel, camera_ring, look_at, render, scan_mesh
-from cageloop.surface.load import load_mesh
+from cageloop.io.meshes import load_mesh
 
 from conftest import mean_distance, model_path
 

@@ -196,7 +196,7 @@ def fertility_plan_loop_changes(check_from_resampled: bool) -> list:
     from conftest import model_path
 
     import cageloop
-    from cageloop.surface.load import load_mesh
+    from cageloop.io.meshes import load_mesh
 
     mesh = load_mesh(model_path("fertility.obj"), size=0.20).mesh
     p = LoopParams(check_from_resampled=check_from_resampled)

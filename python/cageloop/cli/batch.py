@@ -103,9 +103,9 @@ class BatchOptions:
     def validate(self) -> Gripper:
         """Raise CageloopInputError for a bad option, before any work; return the gripper."""
         self.plan_options().validate()
-        from ..surface.load import _check_size
+        from ..io.meshes import check_size
 
-        _check_size(self.size)
+        check_size(self.size)
         if self.workers is not None and not is_whole_number(self.workers, 1, MAX_WORKERS):
             raise CageloopInputError(f"workers must be a whole number from 1 to {MAX_WORKERS}, got {self.workers!r}")
         if self.backend not in BACKENDS:

@@ -511,7 +511,7 @@ def upload_request(job: dict, max_points: int) -> tuple:
     check_option_names(fields)
     options = {name: form_value(name, text) for name, text in fields.items()}
     check_gripper(options.get("gripper"), json_mode=False)
-    from ..surface.load import is_cloud_file
+    from ..io.clouds import is_cloud_file
 
     path = job["path"]
     if not is_cloud_file(path):

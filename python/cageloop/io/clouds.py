@@ -4,7 +4,7 @@ File formats (chosen by the extension, checked against the content):
 
 - PLY (``.ply``), ascii, binary_little_endian or binary_big_endian, with or
   without normals (``nx ny nz``). A PLY whose header declares faces is a
-  mesh and is read by :func:`cageloop.surface.load.load_mesh` instead
+  mesh and is read by :func:`cageloop.io.meshes.load_mesh` instead
   (:func:`ply_has_faces` tells which). View points are stored in an extra
   element ``viewpoint`` (``x y z``), and which view point saw each point in
   the vertex property ``view``, the plane of the table a scan saw
@@ -37,6 +37,7 @@ Units are those of the file (metres in the pipeline); arrays are float64.
 
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,6 +46,7 @@ import numpy as np
 
 from ..core.errors import CageloopInputError
 from .files import check_input_file, write_atomically
+from .meshes import CLOUD_TYPES, check_magnitude, check_spans
 
 #: The most points (or PLY vertices) a cloud file may declare: 20 M points are
 #: 480 MB of float64 coordinates before normals, neighbourhoods and the grid.
@@ -57,8 +59,9 @@ LZF_MAX_RATIO = 90
 CLOUD_FORMATS = {".ply": "PLY", ".pcd": "PCD", ".xyz": "XYZ", ".npy": "NPY"}
 
 #: Fewest points accepted: normal estimation needs a neighbourhood of
-#: :data:`cageloop.cloud.normals.NORMAL_NEIGHBOURS`, and the offset surface of fewer points has no detail
-#: at any size where a loop could be found.
+#: :data:`cageloop.cloud.normals.NORMAL_NEIGHBOURS` points, and the offset
+#: surface of fewer points has no detail at any size where a loop could be
+#: found.
 MIN_POINTS = 100
 
 
@@ -173,6 +176,21 @@ def _read_bytes(path: Path, name: str, limit: int = -1) -> bytes:
     except OSError as exc:
         raise CageloopInputError(f"cannot read '{name}': {(exc.strerror or str(exc)).lower()}") from None
     return data
+
+
+def is_cloud_file(source) -> bool:
+    """Whether ``source`` is a path to a point-cloud file: ``.xyz``, ``.pcd``,
+    ``.npy``, or a ``.ply`` whose header declares no faces. Raises
+    CageloopInputError for a ``.ply`` whose header cannot be read."""
+    if not isinstance(source, (str, os.PathLike)):
+        return False
+    path = Path(source)
+    ext = path.suffix.lower()
+    if ext in CLOUD_TYPES:
+        return True
+    if ext == ".ply" and path.is_file():
+        return not ply_has_faces(path)
+    return False
 
 
 # ---------------------------------------------------------------- PLY
@@ -702,7 +720,6 @@ def check_cloud(cloud: Cloud, name: str | None = None) -> Cloud:
     if bad:
         raise CageloopInputError(
             f"invalid cloud '{name}': NaN or infinite coordinates in {bad} of {len(pts)} points")
-    from ..surface.load import check_magnitude, check_spans  # load imports this module lazily too
 
     check_magnitude(pts, name, "cloud")
     nrm, vps, view = _checked_extras(cloud, len(pts), name)

@@ -40,7 +40,8 @@ from ..stages.sampling import BasePoints
 from ..stages.sampling import base_points as choose_base_points
 from ..stages.space import GraspingSpace, build_grasping_space, level_surface
 from ..stages.verify import ObjectClearance, measure_clearances, verify_loops
-from ..surface.load import Surface, is_cloud_file, load_surface
+from ..surface.load import Surface, load_surface
+from ..io.clouds import is_cloud_file
 from ..surface.offset import FitParams, OffsetField, fit_surface_offset
 from .grasp import ObjectDistance, configure
 from .grasp import SCENE_TURNS

@@ -258,7 +258,7 @@ def path_conflict(model, pose: np.ndarray, pregrasp, distance_to_object, distanc
 def load_obstacles(paths, scale: float, rotation: np.ndarray) -> tuple:
     """Obstacles from mesh files (input frame and units, like the object),
     scaled by `scale` and turned by `rotation` (3, 3) into the world frame."""
-    from ..surface.load import load_mesh
+    from ..io.meshes import load_mesh
 
     out = []
     for k, source in enumerate(paths or ()):

@@ -470,7 +470,7 @@ def _check_inputs(mesh, sensor, normal_neighbours) -> None:
     faces, `sensor` None or a :class:`NoiseModel`, and `normal_neighbours`
     None or a whole number from 3 to 1000."""
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise CageloopInputError(f"scan_mesh needs a trimesh.Trimesh with faces (cageloop.surface.load.load_mesh reads one), "
+        raise CageloopInputError(f"scan_mesh needs a trimesh.Trimesh with faces (cageloop.io.meshes.load_mesh reads one), "
                                  f"got {type(mesh).__name__}")
     if sensor is not None and not isinstance(sensor, NoiseModel):
         raise CageloopInputError(f"sensor must be a cageloop.sim.scan.NoiseModel, got {type(sensor).__name__}")
