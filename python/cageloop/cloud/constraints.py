@@ -15,6 +15,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..core.spread import spread_subset
 from .normals import NORMAL_NEIGHBOURS, estimate_normals
 
 
@@ -66,8 +67,6 @@ def shadow_constraints(points: np.ndarray, view: np.ndarray, viewpoints: np.ndar
 
     Returns (points (m, 3), values (m,)), metres; empty arrays without views.
     """
-    from ..surface.offset import spread_subset
-
     points = np.asarray(points, dtype=np.float64)
     view = np.asarray(view, dtype=np.int64)
     vps = np.asarray(viewpoints, dtype=np.float64).reshape(-1, 3)

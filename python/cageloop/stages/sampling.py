@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..surface.offset import OffsetField, spread_subset
+from ..core.spread import spread_subset
+from ..surface.offset import OffsetField
 
 
 @dataclass

@@ -64,8 +64,9 @@ from scipy.spatial.distance import cdist
 from threadpoolctl import threadpool_limits
 
 from .. import _core
-from ..core.errors import CageloopInputError
 from ..cloud.normals import NORMAL_NEIGHBOURS, noise_level
+from ..core.errors import CageloopInputError
+from ..core.spread import spread_subset
 
 
 @dataclass(frozen=True)
@@ -152,25 +153,6 @@ class OffsetField:
             gg = np.maximum(np.einsum("ij,ij->i", g, g), 1e-18)
             x += ((self.r - f) / gg)[:, None] * g
         return x
-
-
-def farthest_point_indices(points: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
-    """Indices of `count` evenly spread points of `points` (n, 3), greedy
-    farthest-point order (Rust) starting from a seeded random point."""
-    n = len(points)
-    if count >= n:
-        return np.arange(n)
-    first = int(np.random.default_rng(seed).integers(n))
-    return _core.farthest_points(np.ascontiguousarray(points, dtype=np.float64), count, first)
-
-
-def spread_subset(points: np.ndarray, count: int, seed: int = 0, oversample: int = 4) -> np.ndarray:
-    """Indices of `count` evenly spread points: farthest-point sampling over
-    a seeded random pool of `oversample`·count candidates (the pool keeps
-    the greedy loop linear in `count`)."""
-    rng = np.random.default_rng(seed)
-    pool = rng.permutation(len(points))[: oversample * count]
-    return np.sort(pool[farthest_point_indices(points[pool], count, seed)])
 
 
 def offset_tolerance(points: np.ndarray, surface: cKDTree, roughness_factor: float = 0.0, seed: int = 0) -> float:
