@@ -39,6 +39,7 @@ import cageloop
 from cageloop.io import shapes
 from cageloop.io.clouds import Cloud
 from cageloop.sim import trials as sim
+from cageloop.sim.candidates import candidates_from_plan
 from cageloop.sim.decompose import mug_hole_probe
 from cageloop.sim.scan import scan_mesh
 from noise import library_versions, noisy_cloud, plan_tuning  # benchmarks/noise.py, beside this script
@@ -93,7 +94,7 @@ def scanned_candidates(obj, seed: int, clearance=None, tuning=None) -> list:
     scan = scan_mesh(obj.mesh, views=2, seed=seed, table=0.0 if obj.stand is None else float(obj.stand[1]))
     plan = cageloop.plan(scan.to_cloud(), gripper="bh8-282", seed=seed,  # simulate()'s default hand
                          clearance=clearance, tuning=tuning)
-    return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
+    return candidates_from_plan(plan, "cageloop", np.eye(4))
 
 
 def noisy_candidates(obj, seed: int, level: float = NOISE_LEVEL, clearance=None, tuning=None) -> list:
@@ -104,7 +105,7 @@ def noisy_candidates(obj, seed: int, level: float = NOISE_LEVEL, clearance=None,
     noise and the plan; `clearance` and `tuning` as for :func:`scanned_candidates`."""
     plan = cageloop.plan(Cloud(noisy_cloud(obj.mesh, level, seed)), gripper="bh8-282", seed=seed,
                          clearance=clearance, tuning=tuning)
-    return sim.candidates_from_plan(plan, "cageloop", np.eye(4))
+    return candidates_from_plan(plan, "cageloop", np.eye(4))
 
 
 def scale_of(source, size):

@@ -11,7 +11,7 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
-# cageloop.sim.antipodal returns cageloop.sim.trials.Candidate, and cageloop.sim.trials imports mujoco
+# cageloop.sim.antipodal returns cageloop.sim.candidates.Candidate, and cageloop.sim.trials imports mujoco
 pytest.importorskip("mujoco", reason="cageloop.sim.antipodal uses cageloop.sim.trials's Candidate, which needs mujoco")
 
 from cageloop.planner.gripper import HandModel, load_gripper  # noqa: E402

@@ -257,7 +257,7 @@ def test_older_plans_are_still_read(mug_plan, tmp_path):
     for a, b in zip(grasps(world), grasps(current)):
         np.testing.assert_allclose(a["pose"], b["pose"], atol=1e-12)
     # the simulator's reader takes both, and refuses a schema it does not know
-    from cageloop.sim.trials import candidates_from_json
+    from cageloop.sim.candidates import candidates_from_json
 
     hand = mug_plan.gripper
     for a, b in zip(candidates_from_json(old, hand, np.eye(4)), candidates_from_json(doc, hand, np.eye(4))):

@@ -15,6 +15,7 @@ from cageloop.io.shapes import mug, sphere, torus
 from cageloop.planner.gripper import HandModel, load_gripper
 from cageloop.planner.scene import APPROACH, rest_rotation, rests_upright
 from cageloop.sim import trials as sim
+from cageloop.sim.candidates import candidates_from_plan
 
 HAND = load_gripper("bh8-282")
 
@@ -139,7 +140,7 @@ def test_the_simulator_refuses_nothing_the_planner_called_feasible_for_the_table
 def test_simulate_does_not_execute_an_infeasible_grasp_unless_asked(tmp_path):
     obj = sim.prepare_object("mug")
     plan = cageloop.plan(obj.mesh.copy(), seed=0, up="z", table_height=0.0)
-    cands = [c for c in sim.candidates_from_plan(plan, "cageloop", np.eye(4)) if not c.feasible]
+    cands = [c for c in candidates_from_plan(plan, "cageloop", np.eye(4)) if not c.feasible]
     assert cands
     refused = sim.simulate(None, trials=2, obj=obj, candidates=cands)
     assert refused.success_rate == 0.0

@@ -19,6 +19,7 @@ pytest.importorskip("coacd")
 from cageloop.core.errors import CageloopInputError  # noqa: E402
 from cageloop.planner.gripper import HandModel, load_gripper  # noqa: E402
 from cageloop.sim import trials as sim  # noqa: E402
+from cageloop.sim.candidates import Candidate, candidates_from_plan  # noqa: E402
 from cageloop.sim.decompose import Decomposition, mug_hole_probe, probe_points  # noqa: E402
 from cageloop.sim.protocol import SimProtocol  # noqa: E402
 from cageloop.sim.scene import ObjectBody, scene_model, scene_spec  # noqa: E402
@@ -147,7 +148,7 @@ def test_sensible_mug_grasp_succeeds(mug, mug_candidates):
 
 def test_hand_beside_the_mug_fails(mug, mug_candidates):
     cand, _ = sim.choose(HandModel(HAND), mug, mug_candidates)
-    beside = sim.Candidate(cand.index, cand.pose.copy(), cand.pregrasp, cand.wrapped, cand.length)
+    beside = Candidate(cand.index, cand.pose.copy(), cand.pregrasp, cand.wrapped, cand.length)
     beside.pose[:3, 3] += 0.20 * cand.pose[:3, 1]  # 20 cm along Dir2: the fingers close on nothing
     result = sim.run_trial(mug, HAND, beside, angle=40.0)
     assert not result.success
@@ -156,7 +157,7 @@ def test_hand_beside_the_mug_fails(mug, mug_candidates):
 
 def test_executing_a_grasp_the_planner_failed_says_so(mug, mug_candidates):
     cand, _ = sim.choose(HandModel(HAND), mug, mug_candidates)
-    failed = sim.Candidate(cand.index, cand.pose, cand.pregrasp, cand.wrapped, cand.length, feasible=False,
+    failed = Candidate(cand.index, cand.pose, cand.pregrasp, cand.wrapped, cand.length, feasible=False,
                            label="cageloop loop 0")
     res = sim.simulate(None, trials=1, obj=mug, candidates=[failed])
     assert res.message.endswith("the grasp executed (cageloop loop 0) is one the planner's interference check failed")
@@ -165,7 +166,7 @@ def test_executing_a_grasp_the_planner_failed_says_so(mug, mug_candidates):
 
 def test_pushing_through_the_mug_is_a_collision(mug, mug_candidates):
     cand, _ = sim.choose(HandModel(HAND), mug, mug_candidates)
-    inside = sim.Candidate(cand.index, cand.pose.copy(), cand.pregrasp, cand.wrapped, cand.length)
+    inside = Candidate(cand.index, cand.pose.copy(), cand.pregrasp, cand.wrapped, cand.length)
     inside.pose[:3, 3] -= 0.05 * cand.pose[:3, 0]  # grasp pose 5 cm into the mug
     result = sim.run_trial(mug, HAND, inside)
     assert not result.success and result.failure == "collision on approach"
@@ -218,7 +219,7 @@ def test_a_hand_planned_with_a_clearance_still_lifts_the_mug(mug):
 
     looser = plan(mug.mesh.copy(), gripper=HAND, seed=0, clearance=0.004)
     assert looser.offset.r == pytest.approx(HAND.finger_radius + 0.004)
-    cand, reason = sim.choose(HandModel(HAND), mug, sim.candidates_from_plan(looser, "cageloop", np.eye(4)))
+    cand, reason = sim.choose(HandModel(HAND), mug, candidates_from_plan(looser, "cageloop", np.eye(4)))
     assert reason == "" and cand.feasible
     for angle in (0.0, 200.0):
         result = sim.run_trial(mug, HAND, cand, angle=angle, shift=(-0.01, 0.005))
@@ -235,7 +236,7 @@ def test_grasp_planned_from_a_scan_lifts_the_true_mug(mug):
 
     scanned = plan(scan_mesh(mug.mesh, views=2, seed=0, table=0.0).to_cloud(), gripper=HAND, seed=0)
     assert scanned.object.kind == "cloud" and scanned.loops
-    cand, reason = sim.choose(HandModel(HAND), mug, sim.candidates_from_plan(scanned, "cageloop", np.eye(4)))
+    cand, reason = sim.choose(HandModel(HAND), mug, candidates_from_plan(scanned, "cageloop", np.eye(4)))
     assert reason == "" and cand.feasible
     for angle in (0.0, 200.0):
         result = sim.run_trial(mug, HAND, cand, angle=angle, shift=(-0.01, 0.005))
@@ -283,7 +284,7 @@ def test_a_hand_approaching_turned_lifts_the_mug_by_its_handle():
     assert turned, [(l.length, l.grasp.turn, l.grasp.reason) for l in planned.loops]
     loop = planned.loops[turned[0]]
     assert loop.length < 0.2  # round the handle, not the body (0.33 m)
-    cand = sim.candidates_from_plan(planned, "cageloop", np.eye(4))[turned[0]]
+    cand = candidates_from_plan(planned, "cageloop", np.eye(4))[turned[0]]
     chosen, reason = sim.choose(HandModel(HAND), on_stand, [cand])
     assert chosen is cand and reason == ""  # clear of the table, free approach
     for angle in (0.0, 200.0):
@@ -313,6 +314,6 @@ def test_a_grasp_with_a_finger_that_cannot_flex_gives_way_to_one_whose_fingers_a
     assert widest.feasible and widest.checks["fingers_open"] == ["F1"]
     assert widest.origin_index != best.grasp.origin_index
     result = sim.simulate(None, method="cageloop", trials=10, seed=0, obj=obj,
-                          candidates=sim.candidates_from_plan(plan, "cageloop", np.eye(4)))
+                          candidates=candidates_from_plan(plan, "cageloop", np.eye(4)))
     assert result.success_rate == 1.0, result.message
     assert max(t.displacement_norm for t in result.trials) < SimProtocol().max_slip

@@ -63,7 +63,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from ..planner.gripper import Gripper, HandModel, HandPose
-from .trials import Candidate
+from .candidates import Candidate
 
 
 # ---------------------------------------------------------------- contact pairs
