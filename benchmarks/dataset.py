@@ -59,7 +59,7 @@ Measured independently of the planner's verdicts, per plan:
 
 - each reported loop, resampled with spacing ≤ r/8 (the closing segment
   included), is measured against the exact triangle mesh
-  (:func:`cageloop.planner.grasp.exact_distance`, signed: negative inside the
+  (:func:`cageloop.stages.verify.exact_distance`, signed: negative inside the
   watertight mesh); a loop whose smallest clearance is below r − tol, tol =
   min(1 mm, 0.05 r), is a false positive. Counted over all loops and over
   those whose grasp the plan reports feasible, and, apart, the loops below
@@ -115,7 +115,7 @@ from scipy.spatial.transform import Rotation
 
 import cageloop
 from cageloop.core.topology import circle, linking_number
-from cageloop.planner.grasp import exact_distance
+from cageloop.stages.verify import exact_distance
 
 REPO = Path(__file__).resolve().parents[1]
 SIZES = [0.08, 0.15, 0.25]

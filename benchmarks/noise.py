@@ -128,13 +128,13 @@ from scipy.spatial import ConvexHull, cKDTree
 import cageloop
 from cageloop.core.topology import circle, linking_number
 from cageloop.io.clouds import Cloud
+from cageloop.io.meshes import load_mesh
 from cageloop.io.shapes import torus
 from cageloop.planner.grasp import ObjectDistance, wrapped_penetration
 from cageloop.planner.gripper import HandModel, load_gripper
 from cageloop.planner.pipeline import Tuning
 from cageloop.sim.scan import scan_mesh
 from cageloop.stages.loops import LoopParams
-from cageloop.io.meshes import load_mesh
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "shared" / "models"
 SHARED = ["fertility", "kitten", "yoga", "tweezers", "tucano"]

@@ -11,17 +11,17 @@ import pytest
 import trimesh
 
 from cageloop.cli.main import main
-from cageloop.core.errors import CageloopInputError
-from cageloop.core.topology import circle, linking_number
-from cageloop.io.clouds import MIN_POINTS, Cloud, check_cloud, ply_has_faces, read_cloud, write_cloud
 from cageloop.cloud.normals import (
     estimate_normals, neighbourhood_size, noise_level, project_to_planes, undo_shrinkage,
 )
 from cageloop.cloud.orient import orient_by_propagation, orient_toward_viewpoints
 from cageloop.cloud.stray import stray_points
+from cageloop.core.errors import CageloopInputError
+from cageloop.core.topology import circle, linking_number
+from cageloop.io.clouds import MIN_POINTS, Cloud, check_cloud, ply_has_faces, read_cloud, write_cloud
+from cageloop.io.meshes import load_mesh
 from cageloop.io.shapes import sphere, torus
 from cageloop.planner.ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
-from cageloop.io.meshes import load_mesh
 from cageloop.surface.load import load_surface
 
 

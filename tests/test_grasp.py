@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from cageloop.planner.grasp import FRAME_TURNS, ObjectDistance, exact_distance
+from cageloop.planner.grasp import FRAME_TURNS, ObjectDistance
 from cageloop.planner.gripper import HandModel
 from cageloop.planner.ranking import DEFAULT_WEIGHTS
+from cageloop.stages.verify import exact_distance
 
 from conftest import cached_plan, model_path
 

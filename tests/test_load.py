@@ -8,8 +8,8 @@ import pytest
 import trimesh
 
 from cageloop.core.errors import CageloopInputError
-from cageloop.io.shapes import DEFAULT_OBJECTS, default_object, mug, sphere, torus
 from cageloop.io.meshes import load_mesh
+from cageloop.io.shapes import DEFAULT_OBJECTS, default_object, mug, sphere, torus
 
 # shared/ sits beside the checkout: /work/shared next to /work/main
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"

@@ -4,10 +4,10 @@ two-sided sheets, and the centre of the enclosed solid."""
 import numpy as np
 import trimesh
 
-from cageloop.cloud.outside import classify_sides, solid_centroid
-from cageloop.io.clouds import Cloud
 from cageloop.cloud.normals import estimate_normals
 from cageloop.cloud.orient import orient_without_views
+from cageloop.cloud.outside import classify_sides, solid_centroid
+from cageloop.io.clouds import Cloud
 from cageloop.io.shapes import torus
 from cageloop.surface.load import load_surface
 from cageloop.surface.offset import fit_surface_offset

@@ -13,9 +13,9 @@ import cageloop
 from cageloop.cli.main import main
 from cageloop.core.topology import circle, linking_number
 from cageloop.io.clouds import read_cloud
+from cageloop.io.meshes import load_mesh
 from cageloop.io.shapes import sphere, torus
 from cageloop.sim.scan import NoiseModel, camera_ring, look_at, render, scan_mesh
-from cageloop.io.meshes import load_mesh
 
 from conftest import mean_distance, model_path
 
@@ -352,8 +352,8 @@ def test_the_table_in_a_raw_scan_is_found_and_cut_out():
     leaves (within 1%); planned with table_height='auto' the plan has the
     plane, a feasible best loop and the free space; a scan with no table
     in it has none to find."""
-    from cageloop.core.errors import CageloopInputError
     from cageloop.cloud.table import find_table
+    from cageloop.core.errors import CageloopInputError
     from cageloop.io.shapes import mug
 
     mesh = mug()

@@ -288,9 +288,9 @@ def run_plan(args) -> int:
 
 def run_scan(args) -> int:
     from ..io.clouds import cloud_format, write_cloud  # heavy imports only when needed
+    from ..io.meshes import load_mesh
     from ..io.shapes import DEFAULT_OBJECTS, default_object
     from ..sim.scan import parse_direction, scan_mesh
-    from ..io.meshes import load_mesh
 
     if cloud_format(args.out) is None:
         raise CageloopInputError(f"cannot write '{args.out}': expected a .ply, .pcd, .xyz or .npy file")

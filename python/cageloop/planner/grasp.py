@@ -52,10 +52,10 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from . import ros
-from .. import _core
 from ..core.topology import plane_normal
+from ..stages.verify import exact_distance
 from ..surface.offset import OffsetField
+from . import ros
 from .gripper import Gripper, HandModel, HandPose
 from .scene import APPROACH, Scene, path_conflict, pregrasp_pose, scene_conflict
 
@@ -151,18 +151,6 @@ class Grasp:
             "approach_vector": ros.vector3(-self.pose[:3, 0]), "approach_distance": APPROACH,
             "joint_state": self.joint_state(hand),
         }
-
-
-def exact_distance(mesh: trimesh.Trimesh):
-    """The exact closest-point query of `mesh` (Rust BVH over its
-    triangles, built once): ``.closest(points (n, 3))`` gives (closest
-    points (n, 3), distances (n,), face indices (n,)), metres. Why not
-    trimesh.proximity.closest_point: 36× slower on Fertility's 10,000 faces,
-    and it misses the nearest face for 2–3% of points round Fertility,
-    Kitten and Yoga (distances up to 0.03 mm too long; this query agrees
-    with brute force to 1e-12 m)."""
-    return _core.MeshDistance(np.ascontiguousarray(mesh.vertices, dtype=np.float64),
-                              np.ascontiguousarray(mesh.faces, dtype=np.int64))
 
 
 class ObjectDistance:

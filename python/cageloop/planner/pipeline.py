@@ -29,11 +29,12 @@ import trimesh
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
+from ..cloud.normals import undo_shrinkage
 from ..cloud.outside import solid_centroid
+from ..cloud.table import FindTable
 from ..core.errors import MAX_SEED, CageloopInputError, is_finite_number, is_whole_number
 from ..core.progress import Progress
-from ..cloud.table import FindTable
-from ..cloud.normals import undo_shrinkage
+from ..io.clouds import is_cloud_file
 from ..io.files import compact_json
 from ..stages.loops import LoopParams, find_loops, min_loop_length, survives
 from ..stages.sampling import BasePoints
@@ -41,7 +42,6 @@ from ..stages.sampling import base_points as choose_base_points
 from ..stages.space import GraspingSpace, build_grasping_space, level_surface
 from ..stages.verify import ObjectClearance, measure_clearances, verify_loops
 from ..surface.load import Surface, load_surface
-from ..io.clouds import is_cloud_file
 from ..surface.offset import FitParams, OffsetField, fit_surface_offset
 from .grasp import ObjectDistance, configure
 from .grasp import SCENE_TURNS

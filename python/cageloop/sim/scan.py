@@ -50,12 +50,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
+from ..cloud.constraints import plane_range
+from ..cloud.normals import estimate_normals, neighbourhood_size
+from ..cloud.orient import orient_toward_viewpoints
+from ..cloud.table import fit_plane
 from ..core.errors import CageloopInputError, check_seed, is_finite_number, is_whole_number
 from ..io.clouds import Cloud
-from ..cloud.normals import estimate_normals, neighbourhood_size
-from ..cloud.table import fit_plane
-from ..cloud.orient import orient_toward_viewpoints
-from ..cloud.constraints import plane_range
 
 #: Image size (pixels) and field of view (degrees) of an Xtion Pro / Kinect v1.
 IMAGE_SIZE = (640, 480)

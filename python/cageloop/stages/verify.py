@@ -12,7 +12,7 @@ Each loop is resampled so that
 no two checked points are more than r/8 apart (a segment between checked
 points cannot cross a wall without one of them lying within r/16 of it)
 and its distance to the object is measured: to the exact triangle mesh
-(the Rust BVH of :func:`cageloop.planner.grasp.exact_distance`, negative inside a
+(the Rust BVH of :func:`exact_distance`, negative inside a
 watertight mesh) for mesh input; to the nearest sample for a cloud, whose
 samples scatter about the surface, so that the nearest of them lies up to
 about twice the noise nearer than the surface (the tolerance grows by
@@ -31,9 +31,10 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+import trimesh
 from scipy.spatial import cKDTree
 
-from ..planner.grasp import exact_distance
+from .. import _core
 from .loops import LoopParams, is_loop, tighten
 from .space import GraspingSpace
 
@@ -63,6 +64,18 @@ def resample_closed(points: np.ndarray, spacing: float) -> np.ndarray:
     steps = np.repeat(seg, counts, axis=0)
     frac = np.concatenate([np.arange(n) / n for n in counts])
     return starts + frac[:, None] * steps
+
+
+def exact_distance(mesh: trimesh.Trimesh):
+    """The exact closest-point query of `mesh` (Rust BVH over its
+    triangles, built once): ``.closest(points (n, 3))`` gives (closest
+    points (n, 3), distances (n,), face indices (n,)), metres. Why not
+    trimesh.proximity.closest_point: 36× slower on Fertility's 10,000 faces,
+    and it misses the nearest face for 2–3% of points round Fertility,
+    Kitten and Yoga (distances up to 0.03 mm too long; this query agrees
+    with brute force to 1e-12 m)."""
+    return _core.MeshDistance(np.ascontiguousarray(mesh.vertices, dtype=np.float64),
+                              np.ascontiguousarray(mesh.faces, dtype=np.int64))
 
 
 class ObjectClearance:
