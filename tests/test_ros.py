@@ -240,7 +240,7 @@ def test_older_plans_are_still_read(mug_plan, tmp_path):
     """A cageloop.plan/2 document (no stamped fields) converts between the
     frames without them; the viewer takes /1, /2 and /3."""
     from cageloop.cli.view import SCHEMAS
-    from cageloop.planner.pipeline import READABLE_SCHEMAS, document_in_frame
+    from cageloop.planner.report import READABLE_SCHEMAS, document_in_frame
 
     assert set(READABLE_SCHEMAS) == set(SCHEMAS) == {"cageloop.plan/1", "cageloop.plan/2", "cageloop.plan/3"}
     doc = json.loads(mug_plan.to_json(frame="file"))

@@ -251,7 +251,7 @@ def finished_plan(folder: Path, job: Job, options: BatchOptions, hand: Gripper) 
 
 
 def _same_plan(doc: dict, job: Job, options: BatchOptions, hand: Gripper) -> bool:
-    from ..planner.pipeline import SCHEMA
+    from ..planner.report import SCHEMA
     from ..planner.ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
 
     expected = options.plan_options().to_dict()

@@ -84,7 +84,7 @@ def read_plan(path: str) -> dict:
                                  f"expected one of {', '.join(SCHEMAS)}")
     check_document(doc, path)
     if doc.get("frame", "world") != "world":
-        from ..planner.pipeline import document_in_frame
+        from ..planner.report import document_in_frame
 
         recorded_rotation(doc, path)  # checked before it is used
         doc = document_in_frame(doc, "world")

@@ -47,10 +47,12 @@ from .grasp import ObjectDistance, configure
 from .grasp import SCENE_TURNS
 from .gripper import Gripper, load_gripper
 from .ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS, loop_terms, parse_gravity, parse_weights, score
-from .ros import OBJECT_FRAME, restamp, transform_matrix, transform_stamped
-from .scene import APPROACH, UP_AXES, Scene, check_up, file_type_of, load_obstacles, rest_rotation
+from .report import (
+    DEFAULT_FRAME_IDS, SCHEMA, check_frame_id, document_in_frame, loop_dict, number, rounded, scene_dict,
+)
+from .ros import OBJECT_FRAME, transform_stamped
+from .scene import UP_AXES, Scene, check_up, file_type_of, load_obstacles, rest_rotation
 
-SCHEMA = "cageloop.plan/3"
 SURFACE_SAMPLES = 20000
 GRASPING_SPACES = ("embedding", "surface")
 #: the surface-loop baseline: loops at this fraction of r from the surface,
@@ -285,13 +287,13 @@ class Plan:
             "object_transform_stamped": transform_stamped(placement.transform, frame_id, OBJECT_FRAME),
             "input": {"source": self.object.source, "kind": self.object.kind},
             "object": {
-                "scale": _num(self.object.scale),
-                "transform": _round(placement.transform),
+                "scale": number(self.object.scale),
+                "transform": rounded(placement.transform),
                 "up": self.options.up,
                 "pose": placement.how,
-                "bounds": _round(self.object.bounds),
+                "bounds": rounded(self.object.bounds),
                 "watertight": bool(self.object.watertight),
-                **({"cloud": {k: _num(v) if isinstance(v, float) else v for k, v in self.object.cloud_info.items()}}
+                **({"cloud": {k: number(v) if isinstance(v, float) else v for k, v in self.object.cloud_info.items()}}
                    if self.object.cloud_info else {}),
             },
             "gripper": {
@@ -305,19 +307,19 @@ class Plan:
             "options": self.options.to_dict(),
             "scene": scene_dict(self.placement.scene if self.placement else Scene()),
             "grasping_space": self.grasping_space,
-            "offset": {"r": _num(self.offset.r), "centres": int(len(self.offset.centres)),
-                       **{k: (_num(v) if isinstance(v, float) else int(v)) for k, v in self.offset.terms.items()},
-                       "accuracy": {k: _num(v) for k, v in self.offset.accuracy.items()}},
-            "space": {"shape": [int(n) for n in self.space.shape], "voxel": _num(self.space.spacing),
+            "offset": {"r": number(self.offset.r), "centres": int(len(self.offset.centres)),
+                       **{k: (number(v) if isinstance(v, float) else int(v)) for k, v in self.offset.terms.items()},
+                       "accuracy": {k: number(v) for k, v in self.offset.accuracy.items()}},
+            "space": {"shape": [int(n) for n in self.space.shape], "voxel": number(self.space.spacing),
                       "voxels": self.space.voxel_count, "hull_planes": int(len(self.space.hull)),
                       "grown": [[int(n) for n in row] for row in self.space.grown]},
             "base_points": {"candidates": self.bases.candidates, "dropped_concave": self.bases.dropped,
                             "used": int(self.counts.get("bases_used", 0)),
-                            "points": _round(self.bases.points)},
+                            "points": rounded(self.bases.points)},
             "counts": {k: int(v) for k, v in self.counts.items()},
             "message": self.message,
             "warnings": list(self.warnings),
-            "loops": [_loop_dict(l, self.gripper, frame_id) for l in self.loops],
+            "loops": [loop_dict(l, self.gripper, frame_id) for l in self.loops],
         }
         if timings:
             doc["timings"] = {k: round(v, 4) for k, v in self.timings.items()}
@@ -336,157 +338,6 @@ class Plan:
         ``options.frame_id`` when given, else as :data:`DEFAULT_FRAME_IDS` says."""
         doc = document_in_frame(self.to_dict(timings), frame, self.options.frame_id)
         return compact_json(json.dumps(doc, indent=1) + "\n")
-
-
-FRAMES = ("world", "file")
-#: The name (``frame_id``) of each frame in the stamped poses when none is
-#: given: the input's scaled frame is not the object's own frame
-#: (``object``, whose transform the plan gives) but the frame the file's
-#: coordinates are in.
-DEFAULT_FRAME_IDS = {"world": "world", "file": "object_file"}
-#: Schemas whose documents the readers (``cageloop view``, ``simulate
-#: --plan``, :func:`document_in_frame`) take.
-READABLE_SCHEMAS = ("cageloop.plan/1", "cageloop.plan/2", SCHEMA)
-
-
-def check_frame_id(frame_id) -> None:
-    """Refuse a frame name tf2 would not take: empty, with spaces or
-    control characters, starting with '/', or the object's own frame's
-    name (:data:`cageloop.planner.ros.OBJECT_FRAME`). None: the default name."""
-    if frame_id is None:
-        return
-    if (not isinstance(frame_id, str) or not frame_id or not frame_id.isprintable()
-            or any(c.isspace() for c in frame_id)):
-        raise CageloopInputError(f"frame-id must be a frame name without spaces, got {frame_id!r}")
-    if frame_id.startswith("/"):
-        raise CageloopInputError(f"frame-id must not start with '/' (tf2 refuses such names), got {frame_id!r}")
-    if frame_id == OBJECT_FRAME:
-        raise CageloopInputError(f"frame-id '{OBJECT_FRAME}' names the object's own frame "
-                                 "(object_transform_stamped.child_frame_id): give the frame the poses are in")
-
-
-def document_in_frame(doc: dict, frame: str, frame_id: str | None = None) -> dict:
-    """The plan document `doc` with its loops, base points, grasp poses and
-    support plane in `frame`: ``"world"`` (the frame ``object.transform``
-    maps the input's scaled frame to) or ``"file"`` (the input's scaled
-    frame); ``frame`` records which. ``object.bounds`` and the obstacles'
-    bounds stay the world's (axis-aligned there). The stamped poses
-    (schema ``cageloop.plan/3``) are recomputed in that frame and headed
-    `frame_id`; None: the document's own ``frame_id`` when it is in
-    `frame` already, else :data:`DEFAULT_FRAME_IDS` of `frame`."""
-    if frame not in FRAMES:
-        raise CageloopInputError(f"frame must be one of {', '.join(FRAMES)}, got {frame!r}")
-    check_frame_id(frame_id)
-    now = doc.get("frame", "world")
-    if now == frame:
-        out = dict(doc, frame=frame)
-    else:
-        transform = np.asarray(doc["object"]["transform"], float)
-        move = transform if frame == "world" else np.linalg.inv(transform)
-        out = dict(moved_document(doc, move), frame=frame)
-        if "object_transform_stamped" in out:  # exactly, not through its rounded quaternion
-            stamped = out["object_transform_stamped"]
-            out["object_transform_stamped"] = transform_stamped(transform if frame == "world" else np.eye(4),
-                                                                stamped["header"]["frame_id"], OBJECT_FRAME)
-    if "frame_id" not in doc:  # an older schema: no stamped poses to name
-        return out
-    name = frame_id or (doc["frame_id"] if now == frame else DEFAULT_FRAME_IDS[frame])
-    return out if name == out["frame_id"] and now == frame else renamed_document(out, name)
-
-
-def renamed_document(doc: dict, frame_id: str) -> dict:
-    """A copy of the plan document (schema ``cageloop.plan/3``) whose
-    stamped poses and object transform are headed `frame_id`."""
-    out = json.loads(json.dumps(doc))
-    out["frame_id"] = frame_id
-    out["object_transform_stamped"]["header"]["frame_id"] = frame_id
-    for loop in out["loops"]:
-        g = loop.get("grasp")
-        if g and "pose_stamped" in g:
-            for key in ("pose_stamped", "pregrasp_pose_stamped"):
-                g[key]["header"]["frame_id"] = frame_id
-    return out
-
-
-def moved_document(doc: dict, move: np.ndarray) -> dict:
-    """A copy of the plan document with every position and direction moved
-    by the rigid transform `move` (4, 4)."""
-    rotation, shift = move[:3, :3], move[:3, 3]
-    point = lambda p: _round(np.asarray(p, float) @ rotation.T + shift)  # noqa: E731
-    vector = lambda v: _round(np.asarray(v, float) @ rotation.T)  # noqa: E731
-    pose = lambda m: _round(move @ np.asarray(m, float))  # noqa: E731
-    out = json.loads(json.dumps(doc))
-    if out["base_points"]["points"]:
-        out["base_points"]["points"] = point(out["base_points"]["points"])
-    support = out.get("scene", {}).get("support")
-    if support is not None:
-        normal = rotation @ np.asarray(support[:3], float)
-        out["scene"]["support"] = _round(np.append(normal, support[3] + normal @ shift))
-    for loop in out["loops"]:
-        loop["points"] = point(loop["points"])
-        for key in ("critical_point", "base_point"):
-            if key in loop:
-                loop[key] = point(loop[key])
-        g = loop.get("grasp")
-        if g:
-            g["origin"] = point(g["origin"])
-            for key in ("dir1", "dir2", "normal"):
-                g[key] = vector(g[key])
-            g["pose"], g["pregrasp_pose"] = pose(g["pose"]), pose(g["pregrasp_pose"])
-            g["approach"]["direction"] = vector(g["approach"]["direction"])
-            restamp(g, out.get("frame_id", ""))
-    stamped = out.get("object_transform_stamped")
-    if stamped is not None:
-        out["object_transform_stamped"] = transform_stamped(move @ transform_matrix(stamped),
-                                                            stamped["header"]["frame_id"], stamped["child_frame_id"])
-    return out
-
-
-def scene_dict(scene: Scene) -> dict:
-    """The scene of a plan for the JSON: the support plane (4,) or None,
-    the obstacles' names and bounds (world frame, metres), the margin and
-    the approach distance."""
-    return {"support": None if scene.support is None else _round(scene.support),
-            "obstacles": [{"name": o.name, "bounds": _round(o.mesh.bounds)} for o in scene.obstacles],
-            "margin": _num(scene.margin), "approach": _num(APPROACH)}
-
-
-def _num(x: float) -> float:
-    return float(f"{float(x):.9g}")
-
-
-def _round(a) -> list:
-    """Nested lists of floats rounded to 1e-7 m (0.1 µm): stable bytes."""
-    return np.round(np.asarray(a, dtype=float), 7).tolist()
-
-
-def _loop_dict(loop, hand: Gripper, frame_id: str = "world") -> dict:
-    out = {
-        "points": _round(loop.points),
-        "length": _num(loop.length),
-        "stable": bool(loop.stable),
-        "support": int(loop.support),
-        "critical": "maximum" if loop.from_maximum else "saddle",
-        "clearance": None if np.isnan(loop.clearance) else _num(loop.clearance),
-        "repaired": bool(loop.repaired),
-        "rope": None if loop.rope is None else {"holds": bool(loop.rope["holds"]),
-                                                "length": _num(loop.rope["length"]),
-                                                "reason": loop.rope["reason"]},
-    }
-    out["stability_probe"] = None if loop.probe is None else {
-        k: None if loop.probe[k] is None else [_num(v) for v in loop.probe[k]] for k in ("small", "girth", "half")}
-    if loop.critical is not None:
-        out["critical_point"] = _round(loop.critical)
-        out["base_point"] = _round(loop.base)
-    if loop.grasp is not None:
-        out["feasible"] = bool(loop.grasp.feasible)
-        out["reach"] = _num(loop.reach)
-        out["unseen"] = bool(loop.unseen)
-        out["score"] = _num(loop.score)
-        out["score_terms"] = {k: _num(v) for k, v in loop.score_terms.items()}
-        out["margin"] = None if np.isnan(loop.margin) else _num(loop.margin)
-        out["grasp"] = loop.grasp.to_dict(hand, frame_id)
-    return out
 
 
 def single_blas_thread(func):

@@ -12,6 +12,7 @@ import trimesh
 
 from ..core.errors import CageloopInputError
 from ..planner.gripper import Gripper, HandPose
+from ..planner.report import READABLE_SCHEMAS
 
 
 @dataclass
@@ -111,8 +112,6 @@ def check_plan_object(doc: dict, obj) -> None:
 
 def candidates_from_json(doc: dict, hand: Gripper, transform: np.ndarray, method: str = "cageloop") -> list:
     """Candidates from a ``cageloop plan`` JSON document (input frame)."""
-    from ..planner.pipeline import READABLE_SCHEMAS
-
     if not isinstance(doc, dict) or not isinstance(doc.get("loops"), list):
         raise CageloopInputError("the plan JSON has no 'loops' list (is it the output of 'cageloop plan'?)")
     if doc.get("schema", READABLE_SCHEMAS[-1]) not in READABLE_SCHEMAS:  # a hand-written plan may give none
