@@ -1,11 +1,23 @@
-"""Shared fixtures: the project's test models live in ../shared/models,
-beside the checkout; tests that need them skip where that folder is absent."""
+"""Shared by tests/unit and tests/e2e: the project's test models live in
+../shared/models, beside the checkout (tests that need them skip where that
+folder is absent), plans shared between tests, and the markers ``unit`` and
+``e2e`` given by each test's folder (``pytest -m unit``: the fast tests)."""
 
 from pathlib import Path
 
 import pytest
 
 MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+#: Test folders and their markers (registered in pyproject.toml).
+KINDS = ("unit", "e2e")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test ``unit`` or ``e2e`` by the folder it is in."""
+    for item in items:
+        kind = item.path.parent.name
+        if kind in KINDS:
+            item.add_marker(kind)
 
 
 def model_path(name: str) -> Path:

@@ -1,5 +1,5 @@
 """Typed stubs of the Rust core (rust/py/src/lib.rs), checked against the
-compiled module by tests/test_core_stub.py.
+compiled module by tests/unit/test_core_stub.py.
 
 Every array is float64 unless stated; lengths are metres. Functions release
 the GIL while they compute and run in parallel over their items (rayon).

@@ -3,7 +3,7 @@ of :mod:`cageloop.cli.main`: ``python -m cageloop.cli.docs > docs/cli.md``.
 
 Every command, argument and option comes from :func:`cageloop.cli.main.build_parser`,
 so the page cannot describe an option the parser does not have.
-``tests/test_cli_docs.py`` checks that the committed docs/cli.md is this
+``tests/unit/test_cli_docs.py`` checks that the committed docs/cli.md is this
 module's output, which fails when an option is added, removed or reworded
 without regenerating the page.
 

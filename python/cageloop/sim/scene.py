@@ -12,7 +12,7 @@ inspection.
 The hand is generated from the gripper profile, with the kinematics of
 :class:`cageloop.planner.gripper.HandModel` (the interference check's): for the same
 joint angles the MuJoCo bodies reproduce ``HandModel.finger_points``
-exactly (tests/test_sim.py compares them).
+exactly (tests/e2e/test_sim.py compares them).
 
 Kinematic tree, hand frame as in :mod:`cageloop.planner.gripper` (x = Dir1 away
 from the object, palm face in x = 0, palm body towards +x)::

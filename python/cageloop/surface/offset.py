@@ -13,7 +13,7 @@ narrow holes would stay open.
 Centres are a farthest-point subset of the samples (``centres`` of them, on
 and off the surface: 2×centres RBF terms), because the dense solve is cubic.
 The fit's accuracy on held-out samples is measured on every fit and stored
-in :attr:`OffsetField.accuracy`; `tests/test_offset.py` checks it on a torus
+in :attr:`OffsetField.accuracy`; `tests/unit/test_cloud.py` checks it on a torus
 against the exact offset distance.
 
 Point clouds (issue 4) use the same fit, with the same reduced centre set
