@@ -7,7 +7,7 @@ PYTHON ?= python3
 MATURIN ?= maturin>=1.9,<2
 WHEEL_DIR ?= dist
 
-.PHONY: install install-test demo test wheel
+.PHONY: install install-test demo test test-fast wheel
 
 install:
 	$(PYTHON) -m pip install -e .
@@ -19,7 +19,7 @@ install-test:
 demo: install
 	$(PYTHON) -m cageloop plan mug --gripper bh8-282 --out mug-plan.json
 
-# Rust core unit tests, then the Python test suite.
+# Rust core unit tests, then the Python test suite: tests/unit and tests/e2e.
 test: install-test
 	cargo test -p cageloop-core --quiet
 	$(PYTHON) -m pytest -q
@@ -30,3 +30,8 @@ test: install-test
 wheel:
 	$(PYTHON) -m pip install --quiet "$(MATURIN)"
 	$(PYTHON) -m maturin build --release --out $(WHEEL_DIR)
+
+# The fast Python tests alone (tests/unit: no MuJoCo, no shared models, no
+# whole plan), about a minute.
+test-fast: install-test
+	$(PYTHON) -m pytest -q tests/unit
