@@ -47,14 +47,16 @@ def stubbed_functions(tree) -> dict:
 
 
 def stub_parameters(node: ast.FunctionDef) -> list:
-    """[(name, has default)] without self."""
+    """[(name, has default, keyword-only)] without self."""
     args = node.args.args
     defaults = [False] * (len(args) - len(node.args.defaults)) + [True] * len(node.args.defaults)
-    return [(a.arg, d) for a, d in zip(args, defaults) if a.arg != "self"]
+    out = [(a.arg, d, False) for a, d in zip(args, defaults) if a.arg != "self"]
+    return out + [(a.arg, d is not None, True) for a, d in zip(node.args.kwonlyargs, node.args.kw_defaults)]
 
 
 def runtime_parameters(obj) -> list:
-    return [(p.name, p.default is not inspect.Parameter.empty) for p in inspect.signature(obj).parameters.values()]
+    return [(p.name, p.default is not inspect.Parameter.empty, p.kind is inspect.Parameter.KEYWORD_ONLY)
+            for p in inspect.signature(obj).parameters.values() if p.name != "self"]
 
 
 def test_every_public_name_of_the_core_has_a_stub_and_no_more():
@@ -78,6 +80,17 @@ def test_mesh_distance_matches_the_runtime():
     points, distance, face = box.closest(np.array([[0.2, 0.2, 0.5]]))
     assert points.shape == (1, 3) and distance.dtype == np.float64 and face.dtype == np.int64
     assert distance[0] == pytest.approx(0.5) and face[0] == 0
+
+
+@pytest.mark.parametrize("name", ["SampleDistance", "Hand"])
+def test_class_parameters_match_the_runtime(name):
+    stubs = stubbed_functions(stub_tree())
+    cls = getattr(_core, name)
+    assert stub_parameters(stubs[f"{name}.__init__"]) == runtime_parameters(cls)
+    methods = [m for m in stubs if m.startswith(f"{name}.") and m != f"{name}.__init__"]
+    assert sorted(m.split(".")[1] for m in methods) == sorted(n for n in dir(cls) if not n.startswith("_"))
+    for m in methods:
+        assert stub_parameters(stubs[m]) == runtime_parameters(getattr(cls, m.split(".")[1])), m
 
 
 def test_returned_dicts_have_the_stub_s_keys():

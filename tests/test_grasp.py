@@ -239,3 +239,113 @@ def test_the_guess_is_uncertain_only_far_from_the_cloud_s_samples():
     assert u[10] == pytest.approx(GUESS_GROWTH * (0.010 - voxel), abs=5e-4)
     assert u[11] == pytest.approx(GUESS_MAX_FRACTION * r)
     assert guess_uncertainty(load_surface(sphere(0.03)), known, voxel, r) is None
+
+
+def box_samples(lo, hi, step=0.002):
+    """Samples on the surface of the box lo..hi (3,), metres, about `step` apart."""
+    axes = [np.arange(lo[a], hi[a] + 1e-12, step) for a in range(3)]
+    out = []
+    for a in range(3):
+        b, c = [k for k in range(3) if k != a]
+        grid = np.stack(np.meshgrid(axes[b], axes[c], indexing="ij"), -1).reshape(-1, 2)
+        for face in (lo[a], hi[a]):
+            pts = np.empty((len(grid), 3))
+            pts[:, a], pts[:, b], pts[:, c] = face, grid[:, 0], grid[:, 1]
+            out.append(pts)
+    return np.vstack(out)
+
+
+def test_a_straight_finger_reaches_into_a_box_by_its_closed_form_depth():
+    """F3 of the BH8-282 (base y = -0.025 m) straight out of the palm (90°,
+    distal 0) runs along -x to its tip at x = -0.128 m. A box whose face is
+    at x = -0.133 m lies 5 mm beyond the tip: the capsule (r = 12.5 mm)
+    reaches r - 5 mm = 7.5 mm into it; open (0°) the finger lies in the palm
+    plane, 0.133 m from the face, and clears it; and the closing search
+    from 90° stops where the link's depth is no more than the threshold."""
+    from cageloop.gripper import load_gripper
+    from cageloop.grasp import finger_penetration
+
+    hand = load_gripper("bh8-282")
+    model = HandModel(hand)
+    box = box_samples(np.array([-0.20, -0.10, -0.05]), np.array([-0.133, 0.05, 0.05]), step=0.0025)
+    distance = ObjectDistance(box)
+    assert finger_penetration(model, 2, [90.0, 0.0], np.eye(4), distance) == pytest.approx(0.0075, abs=1e-9)
+    assert finger_penetration(model, 2, [0.0, 0.0], np.eye(4), distance) == 0.0
+    # the proximal link alone (0.070 m) ends 0.063 m short of the face
+    assert finger_penetration(model, 2, [90.0], np.eye(4), distance) == 0.0
+
+
+def test_the_closing_search_stops_each_finger_at_a_wall():
+    """A wall of samples at x = -0.05 m in front of the palm: every finger's
+    proximal link (0.070 m) swings towards it from the open hand and stops
+    where its far end is r - threshold from the wall,
+    0.070·sin(a) = 0.05 - (r - threshold), within the angle search's
+    bisection (5° steps, three halvings) and the wall's 2.5 mm sampling.
+    There every distal angle (0-100°) leads into the wall, so the distal
+    links stay at their lower limit."""
+    from cageloop.gripper import load_gripper
+    from cageloop.grasp import finger_penetration, wrap_pose
+
+    hand = load_gripper("bh8-282")
+    model = HandModel(hand)
+    ys, zs = np.meshgrid(np.arange(-0.2, 0.2, 0.0025), np.arange(-0.1, 0.1, 0.0025))
+    wall = np.column_stack([np.full(ys.size, -0.05), ys.ravel(), zs.ravel()])
+    distance = ObjectDistance(wall)
+    # a loop far beyond the wall: nothing stops the fingers but the wall
+    loop = np.array([[0.0, 0.0, 0.0], [-1.0, 1.0, 0.0], [-2.0, 0.0, 0.0], [-1.0, -1.0, 0.0]])
+    threshold = 0.003
+    wrapped = wrap_pose(model, loop, 0, np.eye(4), distance, threshold)
+    expected = math.degrees(math.asin((0.05 - (hand.finger_radius - threshold)) / hand.links[0]))
+    for finger, (proximal, distal) in zip(hand.finger_layout, wrapped.fingers):
+        assert expected - 5.0 / 8 - 1.0 <= proximal <= expected + 1.0, finger.name
+        index = hand.finger_layout.index(finger)
+        assert finger_penetration(model, index, [proximal], np.eye(4), distance) <= threshold
+        assert finger_penetration(model, index, [proximal + 1.0], np.eye(4), distance) > threshold
+        assert distal == hand.distal_limits[0]
+
+
+def test_the_core_sample_distance_is_scipy_s_ckdtree_bit_for_bit():
+    """The closing search's nearest-sample distances (Rust k-d tree) are
+    the numbers cKDTree gives, also grown by per-sample uncertainties."""
+    from scipy.spatial import cKDTree
+
+    from cageloop import _core
+
+    rng = np.random.default_rng(3)
+    samples = rng.normal(scale=0.05, size=(5000, 3))
+    points = rng.normal(scale=0.06, size=(2000, 3))
+    tree = cKDTree(samples)
+    assert np.array_equal(_core.SampleDistance(samples).distance(points), tree.query(points)[0])
+    uncertainty = rng.uniform(0.0, 0.004, len(samples))
+    dist, rows = tree.query(points, k=8)
+    grown = _core.SampleDistance(samples, uncertainty).distance(points, grown=True)
+    assert np.array_equal(grown, (dist - uncertainty[rows]).min(axis=1))
+
+
+def test_hand_samples_lie_on_the_finger_axes_and_fill_the_palm():
+    """The interference check's points: every axis sample lies on a finger
+    link of the posed hand, at most the spacing from the next, and the palm
+    points lie within the palm cylinder behind its face."""
+    from cageloop.gripper import HandPose, load_gripper
+
+    hand = load_gripper("bh8-282")
+    model = HandModel(hand)
+    pose = np.eye(4)
+    pose[:3, :3] = trimesh.transformations.rotation_matrix(0.7, [1.0, 2.0, 3.0])[:3, :3]
+    pose[:3, 3] = [0.1, -0.2, 0.3]
+    posture = HandPose(30.0, [(40.0, 20.0), (60.0, 10.0), (80.0, 0.0)])
+    axes, radii, palm = model.sample_points(posture, pose, spacing=0.004)
+    assert np.all(radii == hand.finger_radius) and len(radii) == len(axes)
+    caps = model.capsules(posture, pose)
+    def to_link(p):
+        return min(np.linalg.norm(np.cross(p - a, b - a)) / np.linalg.norm(b - a) for a, b, _ in caps)
+    assert max(to_link(p) for p in axes) < 1e-12
+    gaps = np.linalg.norm(np.diff(axes, axis=0), axis=1)
+    # a finger's links join (the distal starts where the proximal ends):
+    # farther apart only from one finger's tip to the next finger's base
+    assert np.sum(gaps > 0.004 + 1e-12) == len(hand.finger_layout) - 1
+    centre, axis, radius, thickness = model.palm(pose)
+    along = (palm - centre) @ axis
+    across = np.linalg.norm((palm - centre) - along[:, None] * axis, axis=1)
+    assert along.min() == pytest.approx(0.0, abs=1e-12) and along.max() == pytest.approx(thickness)
+    assert across.max() <= radius + 1e-12

@@ -78,3 +78,60 @@ class MeshDistance:
                                                             NDArray[np.int64]]:
         """(closest points (n, 3), distances (n,) metres, face indices (n,),
         -1 where none) for points (n, 3)."""
+
+class SampleDistance:
+    """The object's surface samples (n, 3) for the hand's checks, each with
+    an optional uncertainty (n,) metres: how far outside the sample the
+    true surface may lie. A k-d tree answers nearest-sample queries with
+    the arithmetic of scipy's cKDTree (the same distances bit for bit)."""
+
+    def __init__(self, samples: NDArray[np.float64], uncertainty: NDArray[np.float64] | None = None) -> None: ...
+    def distance(self, points: NDArray[np.float64], grown: bool = False) -> NDArray[np.float64]:
+        """(m,) metres from points (m, 3) to the nearest sample; with
+        `grown` (and uncertainties) to the nearest of the 8 nearest
+        samples' balls, distance less uncertainty."""
+
+class Hand:
+    """A hand's kinematics (cageloop.gripper.HandModel): `links` lengths per
+    finger (metres, base first), capsule `finger_radius` (m), finger
+    `bases` (f, 2) as (y, z) on the palm face (m), `spreads` (f,) whether
+    each finger's flexion plane turns with the spread, joint limits
+    (low, high) in degrees for the proximal and for every other link."""
+
+    def __init__(self, *, links: list[float], finger_radius: float, bases: NDArray[np.float64],
+                 spreads: list[bool], proximal_limits: tuple[float, float],
+                 distal_limits: tuple[float, float]) -> None: ...
+    def finger_points(self, finger: int, spread: float, angles: list[float]) -> NDArray[np.float64]:
+        """(links + 1, 3) joint positions of finger `finger` in the hand
+        frame, base first, for the spread and relative link angles
+        (degrees; links without an angle at 0)."""
+    def axis_samples(self, *, spread: float, angles: NDArray[np.float64], frames: NDArray[np.float64],
+                     spacing: float) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """(points (N, 3), counts (m,) int64): the finger link axes of the
+        posture (spread, angles (f, links) degrees) placed by each frame
+        (m, 4, 4) or a single (4, 4), at most `spacing` metres apart along
+        each link with both ends, fingers and links in order, frame after
+        frame."""
+    def finger_penetration(self, finger: int, angles: list[float], pose: NDArray[np.float64],
+                           object: SampleDistance, spacing: float = ...) -> float:
+        """Metres, 0 when clear: how far the capsules of the first
+        len(angles) links of finger `finger` (spread 0), placed by `pose`
+        (4, 4), reach into `object`'s grown samples (capsule radius less
+        distance, largest over the axis sampled every `spacing` m)."""
+    def wrap(self, *, plus: NDArray[np.float64], minus: NDArray[np.float64], pose: NDArray[np.float64],
+             object: SampleDistance, threshold: float, spacing: float = ..., step: float = ...,
+             refine: int = ...) -> NDArray[np.float64]:
+        """(f, links) relative joint angles, degrees, of the hand at `pose`
+        (4, 4) wrapped round a loop: each finger closes along its branch
+        (`plus` (k, 2) for the fingers at y ≥ 0, `minus` (k, 2) for the
+        others; hand-frame x, y from the origin o, half way round) until
+        its penetration passes `threshold` metres; angles are scanned from
+        the target back in `step` degrees, then bisected `refine` times."""
+
+def palm_points(*, frames: NDArray[np.float64], disc: NDArray[np.float64], thickness: float,
+                layers: int) -> NDArray[np.float64]:
+    """(m, p · layers, 3) points filling the palm cylinder of each frame
+    (m, 4, 4) or (4, 4): the face disc `disc` (p, 3), per point its ring
+    radius (m) and the cosine and sine of its angle about Dir1, in the
+    plane through the frame's origin normal to Dir1, repeated in `layers`
+    (at least 2) evenly spaced layers to `thickness` metres along Dir1."""

@@ -174,7 +174,8 @@ class ObjectDistance:
     distance to the surface so grown (``grown=True``), each sample counts
     as a ball of that radius (among its 8 nearest samples to a point)."""
 
-    #: Samples searched for the nearest grown ball.
+    #: Samples searched for the nearest grown ball (``GROWN_NEIGHBOURS`` of
+    #: rust/core/src/hand.rs, which answers the queries).
     GROWN_NEIGHBOURS = 8
 
     def __init__(self, samples: np.ndarray, mesh: trimesh.Trimesh | None = None,
@@ -188,17 +189,15 @@ class ObjectDistance:
         self.uncertainty = None
         if uncertainty is not None and np.any(np.asarray(uncertainty) > 0):
             self.uncertainty = np.asarray(uncertainty, float).reshape(len(self.samples))
+        #: the same samples in the Rust core, for the hand's closing search
+        self.near = _core.SampleDistance(np.ascontiguousarray(self.samples), self.uncertainty)
 
     def approximate(self, points: np.ndarray, grown: bool = False) -> np.ndarray:
         """Distance to the nearest surface sample (n,): fast, unsigned,
         within about a sample spacing of the true distance near the surface;
         to the nearest sample's ball of its uncertainty when `grown`."""
-        points = np.asarray(points, float).reshape(-1, 3)
-        if grown and self.uncertainty is not None:
-            k = min(self.GROWN_NEIGHBOURS, len(self.samples))
-            dist, rows = self.tree.query(points, k=k)
-            return (dist.reshape(len(points), k) - self.uncertainty[rows.reshape(len(points), k)]).min(axis=1)
-        return self.tree.query(points)[0]
+        points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        return self.near.distance(points, grown=bool(grown and self.uncertainty is not None))
 
     def __call__(self, points: np.ndarray, exact_within: float = np.inf, grown: bool = False) -> np.ndarray:
         """Distance (n,) from points (n, 3); exact (mesh) for the points whose
@@ -316,92 +315,26 @@ def loop_branches(loop: np.ndarray, index: int, pose: np.ndarray):
     return forward, backward
 
 
-def place_link(start: np.ndarray, length: float, branch: np.ndarray, from_index: int):
-    """First point on the branch polyline (2-D, x and y), at or after vertex
-    `from_index`, at distance `length` from `start`: (point (2,), index) or
-    None when the branch never gets that far from start."""
-    d = np.linalg.norm(branch - start, axis=1)
-    for i in range(max(from_index, 0), len(branch) - 1):
-        if d[i] <= length <= d[i + 1] or d[i] >= length >= d[i + 1]:
-            a, b = branch[i], branch[i + 1]
-            # solve |a + t(b−a) − start| = length for t in [0, 1]
-            ab, as_ = b - a, a - start
-            qa, qb, qc = ab @ ab, 2 * ab @ as_, as_ @ as_ - length ** 2
-            disc = max(qb * qb - 4 * qa * qc, 0.0)
-            roots = [(-qb + s * math.sqrt(disc)) / (2 * qa) for s in (1, -1)] if qa > 0 else [0.0]
-            t = min((t for t in roots if -1e-9 <= t <= 1 + 1e-9), default=0.0)
-            return a + t * ab, i
-    return None
-
-
-def loop_target_angle(joint: np.ndarray, length: float, branch: np.ndarray, at: int, side: float,
-                      absolute: float, curl: float):
-    """Absolute flexion (degrees) that puts the link's far end on the loop
-    branch, and the branch index reached (None when the branch never gets
-    `length` away: then the angle curls by `curl` degrees)."""
-    hit = place_link(joint, length, branch, at)
-    if hit is None:
-        return absolute + curl, None
-    target, at = hit
-    step = target - joint
-    return math.degrees(math.atan2(-step[0], side * step[1])), at
-
-
-def link_end(joint: np.ndarray, length: float, side: float, absolute: float) -> np.ndarray:
-    """Far end (2,) of a link from `joint` (x, y) at absolute flexion (degrees)."""
-    a = math.radians(absolute)
-    return joint + length * np.array([-math.sin(a), side * math.cos(a)])
-
-
-def wrap_pose(hand: Gripper, loop: np.ndarray, index: int, pose: np.ndarray, touches) -> HandPose:
+def wrap_pose(model: HandModel, loop: np.ndarray, index: int, pose: np.ndarray, distance: ObjectDistance,
+              threshold: float) -> HandPose:
     """Close each finger along its loop branch: every link turns towards the
-    angle that puts its far joint on the loop, but no further than contact
-    (``touches(finger, angles) -> bool`` says whether a finger posture
-    penetrates the object); angles in degrees, within the joint limits."""
+    angle that puts its far joint on the loop (the first point of the
+    branch, from where the link before reached it, at the link's length),
+    within the joint limits, but no further than contact; a link with
+    nothing ahead to follow curls round (the proximal by 90°, the others to
+    their upper limit). Contact: the link's axis, sampled every 5 mm, comes
+    nearer the object's samples (grown by their uncertainty) than the
+    finger radius less `threshold` metres. The angle is searched from the
+    target back to the lower limit in 5° steps (contact is not monotone in
+    the angle: a straight link may hit a far part that a curled one clears),
+    then bisected three times towards the penetrating side; the lower limit
+    when every angle penetrates. Angles in degrees; the search runs in the
+    Rust core (``Hand.wrap``, rust/core/src/hand.rs)."""
     plus, minus = loop_branches(loop, index, pose)
-    limits = [hand.proximal_limits] + [hand.distal_limits] * (len(hand.links) - 1)
-    fingers = []
-    for finger in hand.finger_layout:
-        branch = (plus if finger.base[0] >= 0 else minus)[:, :2]
-        side = 1.0 if finger.base[0] >= 0 else -1.0
-        joint, at, absolute, angles = np.array([0.0, finger.base[0]]), 0, 0.0, []
-        beyond = False  # an earlier link already reached past the loop
-        for k, length in enumerate(hand.links):
-            lo, hi = limits[k]
-            curl = hi if k else 90.0
-            want, hit = loop_target_angle(joint, length, branch, at, side, absolute, curl)
-            if beyond or hit is None or want - absolute < lo:
-                want, beyond = absolute + curl, True  # nothing ahead to follow: curl round
-            else:
-                at = hit
-            target = float(np.clip(want - absolute, lo, hi))
-            rel = close_until_contact(lambda a: touches(finger, angles + [a]), lo, target)
-            angles.append(rel)
-            absolute += rel
-            joint = link_end(joint, length, side, absolute)
-        fingers.append(tuple(angles))
-    return HandPose(hand.spread_limits[0], fingers)
-
-
-def close_until_contact(penetrates, lo: float, target: float, step: float = 5.0, refine: int = 3) -> float:
-    """The angle in [lo, target] (degrees) nearest `target` at which the link
-    does not penetrate: scan back from target in `step` degrees (contact is
-    not monotone in the angle: a straight link may hit a far part that a
-    curled one clears), then bisect towards the penetrating side. lo when
-    every angle penetrates."""
-    if not penetrates(target):
-        return target
-    bad = target
-    for k in range(1, int(math.ceil(abs(target - lo) / step)) + 1):
-        angle = max(lo, target - k * step) if target >= lo else min(lo, target + k * step)
-        if not penetrates(angle):
-            good = angle
-            for _ in range(refine):
-                mid = 0.5 * (good + bad)
-                good, bad = (mid, bad) if not penetrates(mid) else (good, mid)
-            return good
-        bad = angle
-    return lo
+    angles = model.core.wrap(plus=np.ascontiguousarray(plus[:, :2]), minus=np.ascontiguousarray(minus[:, :2]),
+                             pose=np.ascontiguousarray(pose, dtype=np.float64), object=distance.near,
+                             threshold=float(threshold))
+    return HandPose(model.g.spread_limits[0], [tuple(float(a) for a in row) for row in angles])
 
 
 #: Turns of Dir1 about n, degrees, tried in this order when no origin
@@ -518,11 +451,9 @@ def configure_standing_off(loop, index, theta, hand, distance, up, voxel, cleara
     pose[:3, 3] = o + standoff * d1
     model = HandModel(hand)
     tol = 0.5 * hand.finger_radius if penetration_tolerance is None else penetration_tolerance
-    # closing searches with the fast nearest-sample distance; the final check
-    # below measures against the exact mesh
-    near = lambda points: distance.approximate(points, grown=True)
-    touches = lambda finger, angles: finger_penetration(model, finger, angles, pose, near) > 0.5 * tol
-    pre, wrapped = model.open_pose(), wrap_pose(hand, loop, index, pose, touches)
+    # closing searches with the fast nearest-sample distance, stopping at
+    # half the tolerance; the final check below measures against the exact mesh
+    pre, wrapped = model.open_pose(), wrap_pose(model, loop, index, pose, distance, 0.5 * tol)
     grasp = Grasp(o, d1, d2, n, pose, math.degrees(2 * theta), index, pre, wrapped, standoff=float(standoff),
                   turn=float(turn))
     check_interference(grasp, model, distance, voxel if clearance_tolerance is None else clearance_tolerance, tol)
@@ -556,20 +487,19 @@ def check_scene(grasp: Grasp, model: HandModel, distance: ObjectDistance, scene:
 def fingers_open(hand: Gripper, pre: HandPose, wrapped: HandPose) -> list:
     """Names of the fingers whose wrapped proximal link has not flexed from
     the pre-grasp: every angle towards the loop entered the object
-    (:func:`close_until_contact` gave up), so the finger takes no part in
+    (:func:`wrap_pose`'s closing search gave up), so the finger takes no part in
     the cage."""
     return [f.name for f, a, b in zip(hand.finger_layout, pre.fingers, wrapped.fingers) if b[0] <= a[0]]
 
 
-def finger_penetration(model: HandModel, finger, angles, pose: np.ndarray, distance, spacing=0.005) -> float:
-    """Deepest penetration (m) of one finger posture into the object."""
-    pts = model.finger_points(finger, 0.0, list(angles))
-    pts = pts[: len(angles) + 1] @ pose[:3, :3].T + pose[:3, 3]
-    axis = []
-    for a, b in zip(pts[:-1], pts[1:]):
-        n = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1)
-        axis.append(a + np.linspace(0, 1, n)[:, None] * (b - a))
-    return float(max(0.0, (model.g.finger_radius - distance(np.vstack(axis))).max()))
+def finger_penetration(model: HandModel, finger: int, angles, pose: np.ndarray, distance: ObjectDistance,
+                       spacing: float = 0.005) -> float:
+    """Deepest penetration (m, 0 when clear) into the object's grown samples
+    of finger `finger` (index into the layout) posed by its first
+    len(`angles`) link angles (degrees, spread 0) and `pose` (4, 4): the
+    measure :func:`wrap_pose`'s closing search stops at (Rust core)."""
+    return model.core.finger_penetration(int(finger), [float(a) for a in angles],
+                                         np.ascontiguousarray(pose, dtype=np.float64), distance.near, spacing)
 
 
 def check_enclosure(grasp: Grasp, model: HandModel, loop: np.ndarray, need: float = 0.5) -> None:

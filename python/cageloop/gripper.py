@@ -34,6 +34,7 @@ tool centre point whose pose the plan reports (:mod:`cageloop.ros`).
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -43,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _core
 from .errors import CageloopInputError, is_finite_number
 
 PROFILE_DIR = Path(__file__).with_name("grippers")
@@ -412,10 +414,20 @@ class HandPose:
 
 class HandModel:
     """Forward kinematics of a profile: capsules of the fingers and the palm
-    cylinder, in the hand frame or placed by a 4×4 pose."""
+    cylinder, in the hand frame or placed by a 4×4 pose. The kinematics and
+    the sampling run in the Rust core (``cageloop._core.Hand``, built on
+    first use)."""
 
     def __init__(self, gripper: Gripper):
         self.g = gripper
+        self._core = None
+
+    @property
+    def core(self) -> "_core.Hand":
+        """The hand in the Rust core (:func:`core_hand`)."""
+        if self._core is None:
+            self._core = core_hand(self.g)
+        return self._core
 
     def open_pose(self) -> HandPose:
         """The spread pre-grasp: every finger fully open (lower limits)."""
@@ -436,17 +448,11 @@ class HandModel:
 
     def finger_points(self, finger: Finger, spread: float, angles) -> np.ndarray:
         """Joint positions (links+1, 3) of one finger in the hand frame,
-        base first, for flexion `angles` (degrees, per link, relative)."""
-        out = np.zeros((len(self.g.links) + 1, 3))
-        out[0] = [0.0, finger.base[0], finger.base[1]]
-        outward = self.closing_direction(finger, spread)
-        inward = np.array([-1.0, 0.0, 0.0])
-        total = 0.0
-        for k, length in enumerate(self.g.links):
-            total += math.radians(angles[k] if k < len(angles) else 0.0)
-            direction = math.cos(total) * outward + math.sin(total) * inward
-            out[k + 1] = out[k] + length * direction
-        return out
+        base first, for flexion `angles` (degrees, per link, relative;
+        missing links 0). Each link turns by its angle from the one before,
+        in the plane of :meth:`closing_direction` and −x."""
+        return self.core.finger_points(self.g.finger_layout.index(finger), float(spread),
+                                       [float(a) for a in angles])
 
     def capsules(self, pose: HandPose, frame: np.ndarray | None = None) -> list:
         """Finger capsules [(a (3,), b (3,), radius)], world frame when a 4×4
@@ -472,30 +478,51 @@ class HandModel:
         """Points on the axes of the finger capsules (n, 3) with the capsule
         radius each (n,), and points filling the palm (m, 3): what the
         interference check measures against the object."""
-        axes, radii = [], []
-        for a, b, rad in self.capsules(pose, frame):
-            n = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1)
-            t = np.linspace(0.0, 1.0, n)[:, None]
-            axes.append(a + t * (b - a))
-            radii.append(np.full(n, rad))
-        centre, axis, radius, thick = self.palm(frame)
-        palm = _cylinder_points(centre, axis, radius, thick, spacing)
-        return np.vstack(axes), np.concatenate(radii), palm
+        axes, _, radii, palm = self.sample_points_along(pose, np.asarray(frame, float)[None], spacing)
+        return axes, radii, palm[0]
+
+    def sample_points_along(self, pose: HandPose, frames: np.ndarray, spacing: float = 0.004,
+                            palm: bool = True) -> tuple:
+        """:meth:`sample_points` for the hand in `pose` placed by each of
+        `frames` (m, 4, 4), in one call: (axes (N, 3), frame after frame,
+        counts (m,) of the axes of each frame, radii (N,) of the axes, palm
+        (m, p, 3), or None without `palm`). The capsules are sampled at most
+        `spacing` metres apart along each link, both ends included."""
+        frames = np.ascontiguousarray(frames, dtype=np.float64).reshape(-1, 4, 4)
+        angles = np.array([[float(a) for a in f] for f in pose.fingers], dtype=np.float64)
+        axes, counts = self.core.axis_samples(spread=float(pose.spread), angles=angles, frames=frames,
+                                              spacing=float(spacing))
+        radii = np.full(len(axes), self.g.finger_radius)
+        if not palm:
+            return axes, counts, radii, None
+        disc, layers = palm_disc(self.g.palm_radius, self.g.palm_thickness, float(spacing))
+        return axes, counts, radii, _core.palm_points(frames=frames, disc=disc, thickness=self.g.palm_thickness,
+                                                       layers=layers)
 
 
-def _cylinder_points(centre, axis, radius, thickness, spacing) -> np.ndarray:
-    """Points filling a cylinder (face centre, unit axis): face disc and
-    layers behind it."""
-    helper = np.eye(3)[np.argmin(np.abs(axis))]
-    u = np.cross(axis, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(axis, u)
-    rings = np.arange(0.0, radius + 1e-12, spacing)
-    pts = []
-    for rad in rings:
+def core_hand(gripper: Gripper) -> "_core.Hand":
+    """The hand's links, finger radius, finger bases and joint limits as a
+    :class:`cageloop._core.Hand`."""
+    return _core.Hand(links=[float(l) for l in gripper.links], finger_radius=float(gripper.finger_radius),
+                      bases=np.array([[float(v) for v in f.base] for f in gripper.finger_layout],
+                                     dtype=np.float64).reshape(-1, 2),
+                      spreads=[bool(f.spreads) for f in gripper.finger_layout],
+                      proximal_limits=tuple(float(v) for v in gripper.proximal_limits),
+                      distal_limits=tuple(float(v) for v in gripper.distal_limits))
+
+
+@functools.lru_cache(maxsize=32)
+def palm_disc(radius: float, thickness: float, spacing: float) -> tuple:
+    """The palm cylinder's sampling for :func:`cageloop._core.palm_points`:
+    (disc (p, 3), layers), per point of the face disc its ring's radius and
+    the cosine and sine of its angle (rings `spacing` apart from the
+    centre to `radius`, each with points about `spacing` apart), and the
+    number of layers from the face to `thickness` behind it."""
+    rows = []
+    for rad in np.arange(0.0, radius + 1e-12, spacing):
         count = max(1, int(2 * np.pi * rad / spacing))
         t = np.linspace(0, 2 * np.pi, count, endpoint=False)
-        pts.append(rad * (np.cos(t)[:, None] * u + np.sin(t)[:, None] * v))
-    disc = np.vstack(pts)
-    layers = np.linspace(0.0, thickness, max(2, int(thickness / (4 * spacing)) + 1))
-    return np.vstack([centre + disc + s * axis for s in layers])
+        rows.append(np.stack([np.full(count, rad), np.cos(t), np.sin(t)], axis=1))
+    disc = np.vstack(rows)
+    disc.setflags(write=False)
+    return disc, max(2, int(thickness / (4 * spacing)) + 1)

@@ -217,19 +217,27 @@ def scene_conflict(model, pose: np.ndarray, pregrasp, wrapped, scene: Scene,
     """'' when the open hand (`pregrasp`, a HandPose) stays at least the
     scene's margin from the table and obstacles along its approach to
     `pose` (4, 4), and the `wrapped` hand (or None) at `pose` does too;
-    else why not, in words."""
+    else why not, in words. The approach's frames are sampled in one call
+    (:meth:`cageloop.gripper.HandModel.sample_points_along`) and checked
+    in order, the pre-grasp first."""
     if scene.empty:
         return ""
-    for k, frame in enumerate(approach_frames(pose, distance)):
-        axes, radii, palm = model.sample_points(pregrasp, frame)
-        gap, what = scene.nearest(np.vstack([axes, palm]), np.concatenate([radii, np.zeros(len(palm))]))
-        worst = int(np.argmin(gap))
+    frames = np.array(approach_frames(pose, distance))
+    axes, counts, radii, palm = model.sample_points_along(pregrasp, frames)
+    # per frame its finger axes, then its palm
+    points = np.vstack([part for k, a in enumerate(np.split(axes, np.cumsum(counts)[:-1])) for part in (a, palm[k])])
+    sizes = np.column_stack([counts, np.full(len(frames), palm.shape[1])]).ravel()
+    gap, what = scene.nearest(points, np.repeat([model.g.finger_radius, 0.0] * len(frames), sizes))
+    starts = np.concatenate([[0], np.cumsum(counts + palm.shape[1])])
+    for k in range(len(frames)):
+        part = slice(starts[k], starts[k + 1])
+        worst = starts[k] + int(np.argmin(gap[part]))
         if gap[worst] < scene.margin:
             where = "at the grasp pose" if k == APPROACH_STEPS - 1 else \
                 f"{100 * distance * (1 - k / (APPROACH_STEPS - 1)):.0f} cm before the grasp pose"
             return f"the open hand meets {what[worst]} {where} ({_depth(gap[worst])})"
     if wrapped is not None:
-        axes, radii, _ = model.sample_points(wrapped, pose)
+        axes, _, radii, _ = model.sample_points_along(wrapped, pose, palm=False)
         gap, what = scene.nearest(axes, radii)
         worst = int(np.argmin(gap))
         if gap[worst] < scene.margin:
@@ -245,13 +253,17 @@ def path_conflict(model, pose: np.ndarray, pregrasp, distance_to_object, distanc
                   tolerance: float = PATH_TOLERANCE) -> str:
     """'' when the open hand's straight approach to `pose` stays clear of
     the object (to `tolerance` metres) before it reaches the pose, else why
-    not. ``distance_to_object(points (n, 3)) -> (n,)`` metres."""
-    for k, frame in enumerate(approach_frames(pose, distance)[:-1]):
-        axes, radii, _ = model.sample_points(pregrasp, frame, spacing=0.006)
-        gap = distance_to_object(axes) - radii
-        if gap.min() < -tolerance:
+    not (the first frame of the approach, from the pre-grasp, that does
+    not). ``distance_to_object(points (n, 3)) -> (n,)`` metres, asked once
+    for the finger axes of every frame."""
+    frames = np.array(approach_frames(pose, distance)[:-1])
+    axes, counts, radii, _ = model.sample_points_along(pregrasp, frames, spacing=0.006, palm=False)
+    gap = distance_to_object(axes) - radii
+    closest = np.minimum.reduceat(gap, np.concatenate([[0], np.cumsum(counts)[:-1]]))
+    for k, worst in enumerate(closest):
+        if worst < -tolerance:
             ahead = distance * (1 - k / (APPROACH_STEPS - 1))
-            return f"the open hand passes {-gap.min() * 1000:.0f} mm into the object {100 * ahead:.0f} cm before the grasp pose"
+            return f"the open hand passes {-worst * 1000:.0f} mm into the object {100 * ahead:.0f} cm before the grasp pose"
     return ""
 
 

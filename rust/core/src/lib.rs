@@ -16,11 +16,15 @@
 //! | [`tighten`]   | §III-B Def. 2, §IV-B     | shorten a loop against the continuous field    |
 //! | [`merge`]     | §IV-B                    | merge copies of one loop from different bases  |
 //! | [`mesh`]      | §V-B (interference)      | exact point-to-mesh distance through a BVH     |
+//! | [`kdtree`]    | §V-B (interference)      | nearest surface samples of a point             |
+//! | [`hand`]      | §V-B (configuration)     | finger kinematics, hand samples, closing search|
 
 pub mod critical;
 pub mod distance;
 pub mod field;
 pub mod geom;
+pub mod hand;
+pub mod kdtree;
 pub mod merge;
 pub mod mesh;
 pub mod rbf;

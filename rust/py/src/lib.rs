@@ -7,6 +7,7 @@
 use cageloop_core::critical::Kind;
 use cageloop_core::field::GridField;
 use cageloop_core::geom::V3;
+use cageloop_core::hand::{self, Closing, Frame, SampleDistance as CoreSampleDistance};
 use cageloop_core::mesh::TriangleBvh;
 use cageloop_core::rbf::{self, Rbf};
 use cageloop_core::space::Space;
@@ -249,7 +250,8 @@ fn farthest_points<'py>(
 }
 
 /// Closest points (n, 3), distances (n,) and face indices (n,).
-type ClosestArrays<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray1<i64>>);
+type ClosestArrays<'py> =
+    (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray1<i64>>);
 
 /// Exact closest points on a triangle mesh (vertices (v, 3), faces (f, 3)).
 #[pyclass(frozen, module = "cageloop._core")]
@@ -285,11 +287,7 @@ impl MeshDistance {
     }
 
     /// (closest points (n, 3), distances (n,), face indices (n,)) for points (n, 3).
-    fn closest<'py>(
-        &self,
-        py: Python<'py>,
-        points: PyReadonlyArray2<f64>,
-    ) -> PyResult<ClosestArrays<'py>> {
+    fn closest<'py>(&self, py: Python<'py>, points: PyReadonlyArray2<f64>) -> PyResult<ClosestArrays<'py>> {
         let p = points3(&points, "points")?;
         let found = py.detach(|| self.bvh.closest_many(&p));
         let nearest: Vec<V3> = found.iter().map(|c| c.map_or([f64::NAN; 3], |c| c.point)).collect();
@@ -299,9 +297,281 @@ impl MeshDistance {
     }
 }
 
+/// Rigid frames from an array (m, 4, 4) or a single (4, 4).
+fn frames_of(a: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Frame>> {
+    let shape_error = || PyValueError::new_err(format!("{what} must have shape (4, 4) or (m, 4, 4)"));
+    if let Ok(one) = a.extract::<PyReadonlyArray2<f64>>() {
+        let v = one.as_array();
+        if v.shape() != [4, 4] {
+            return Err(shape_error());
+        }
+        return Ok(vec![frame_from(v)]);
+    }
+    let many: PyReadonlyArray3<f64> = a.extract().map_err(|_| shape_error())?;
+    let v = many.as_array();
+    if v.shape()[1] != 4 || v.shape()[2] != 4 {
+        return Err(shape_error());
+    }
+    Ok(v.outer_iter().map(frame_from).collect())
+}
+
+fn frame_from(m: numpy::ndarray::ArrayView2<f64>) -> Frame {
+    let mut r = [[0.0; 3]; 3];
+    for (i, row) in r.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = m[[i, j]];
+        }
+    }
+    Frame { r, t: [m[[0, 3]], m[[1, 3]], m[[2, 3]]] }
+}
+
+fn points2(a: &PyReadonlyArray2<f64>, what: &str) -> PyResult<Vec<[f64; 2]>> {
+    let v = a.as_array();
+    if v.ncols() != 2 {
+        return Err(PyValueError::new_err(format!("{what} must have shape (k, 2), got {:?}", v.shape())));
+    }
+    Ok(v.rows().into_iter().map(|r| [r[0], r[1]]).collect())
+}
+
+fn angle_rows(a: &PyReadonlyArray2<f64>, hand: &hand::Hand) -> PyResult<Vec<Vec<f64>>> {
+    let v = a.as_array();
+    if v.nrows() != hand.fingers.len() {
+        return Err(PyValueError::new_err(format!(
+            "angles must have one row per finger ({}), got {}",
+            hand.fingers.len(),
+            v.nrows()
+        )));
+    }
+    Ok(v.rows().into_iter().map(|r| r.to_vec()).collect())
+}
+
+/// The surface samples of the object for the hand's checks: nearest
+/// sample distances, each sample grown by its uncertainty when asked.
+#[pyclass(frozen, module = "cageloop._core")]
+struct SampleDistance {
+    inner: CoreSampleDistance,
+}
+
+#[pymethods]
+impl SampleDistance {
+    #[new]
+    #[pyo3(signature = (samples, uncertainty=None))]
+    fn new(samples: PyReadonlyArray2<f64>, uncertainty: Option<PyReadonlyArray1<f64>>) -> PyResult<Self> {
+        let s = points3(&samples, "samples")?;
+        let u = uncertainty.map(|u| u.as_array().to_vec()).unwrap_or_default();
+        if !u.is_empty() && u.len() != s.len() {
+            return Err(PyValueError::new_err("uncertainty must have one entry per sample"));
+        }
+        if s.is_empty() {
+            return Err(PyValueError::new_err("a sample distance needs at least one sample"));
+        }
+        Ok(SampleDistance { inner: CoreSampleDistance::new(&s, u) })
+    }
+
+    /// Distances (n,) from points (n, 3) to the nearest sample, or with
+    /// `grown` to the nearest of the 8 nearest samples' uncertainty balls.
+    #[pyo3(signature = (points, grown=false))]
+    fn distance<'py>(
+        &self,
+        py: Python<'py>,
+        points: PyReadonlyArray2<f64>,
+        grown: bool,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let p = points3(&points, "points")?;
+        let d: Vec<f64> = py.detach(|| p.iter().map(|&x| self.inner.distance(x, grown)).collect());
+        Ok(Array1::from(d).into_pyarray(py))
+    }
+}
+
+/// A hand's kinematics (`cageloop.gripper.HandModel`) for the grasp stage.
+#[pyclass(frozen, module = "cageloop._core")]
+struct Hand {
+    inner: hand::Hand,
+}
+
+#[pymethods]
+impl Hand {
+    #[new]
+    #[pyo3(signature = (*, links, finger_radius, bases, spreads, proximal_limits, distal_limits))]
+    fn new(
+        links: Vec<f64>,
+        finger_radius: f64,
+        bases: PyReadonlyArray2<f64>,
+        spreads: Vec<bool>,
+        proximal_limits: (f64, f64),
+        distal_limits: (f64, f64),
+    ) -> PyResult<Self> {
+        let b = points2(&bases, "bases")?;
+        if b.len() != spreads.len() {
+            return Err(PyValueError::new_err("bases and spreads differ in length"));
+        }
+        if links.is_empty() || links.iter().any(|&l| !(l > 0.0)) {
+            return Err(PyValueError::new_err("links must be positive lengths, at least one"));
+        }
+        let fingers = b.into_iter().zip(spreads).map(|(base, spreads)| hand::Finger { base, spreads }).collect();
+        Ok(Hand {
+            inner: hand::Hand {
+                links,
+                finger_radius,
+                fingers,
+                proximal_limits: [proximal_limits.0, proximal_limits.1],
+                distal_limits: [distal_limits.0, distal_limits.1],
+            },
+        })
+    }
+
+    /// Joint positions (links + 1, 3) of one finger in the hand frame.
+    fn finger_points<'py>(
+        &self,
+        py: Python<'py>,
+        finger: usize,
+        spread: f64,
+        angles: Vec<f64>,
+    ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        self.check_finger(finger)?;
+        Ok(to_array2(&self.inner.finger_points(finger, spread, &angles)).into_pyarray(py))
+    }
+
+    /// (points (N, 3), counts (m,)): the finger axes of the posture placed
+    /// by each frame, frame after frame.
+    #[pyo3(signature = (*, spread, angles, frames, spacing))]
+    fn axis_samples<'py>(
+        &self,
+        py: Python<'py>,
+        spread: f64,
+        angles: PyReadonlyArray2<f64>,
+        frames: &Bound<'py, PyAny>,
+        spacing: f64,
+    ) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray1<i64>>)> {
+        let a = angle_rows(&angles, &self.inner)?;
+        let f = frames_of(frames, "frames")?;
+        check_spacing(spacing)?;
+        let mut all = Vec::new();
+        let mut counts = Vec::with_capacity(f.len());
+        for frame in &f {
+            let pts = self.inner.axis_samples(spread, &a, frame, spacing);
+            counts.push(pts.len() as i64);
+            all.extend(pts);
+        }
+        Ok((to_array2(&all).into_pyarray(py), Array1::from(counts).into_pyarray(py)))
+    }
+
+    /// Deepest reach (metres) of one finger's first len(angles) links,
+    /// placed by `pose`, into `object`'s grown samples.
+    #[pyo3(signature = (finger, angles, pose, object, spacing=0.005))]
+    fn finger_penetration(
+        &self,
+        finger: usize,
+        angles: Vec<f64>,
+        pose: &Bound<'_, PyAny>,
+        object: &SampleDistance,
+        spacing: f64,
+    ) -> PyResult<f64> {
+        self.check_finger(finger)?;
+        check_spacing(spacing)?;
+        if angles.is_empty() || angles.len() > self.inner.links.len() {
+            return Err(PyValueError::new_err("angles must give 1 to links angles"));
+        }
+        let frame = one_frame(pose)?;
+        Ok(self.inner.finger_penetration(finger, &angles, &frame, &object.inner, spacing))
+    }
+
+    /// The wrapped hand's relative angles (fingers, links), degrees: each
+    /// finger closed along its branch of the loop (`plus` for the fingers
+    /// at y ≥ 0, `minus` for the others; (k, 2) hand-frame x, y from o)
+    /// until it reaches `threshold` metres into `object`.
+    #[pyo3(signature = (*, plus, minus, pose, object, threshold, spacing=0.005, step=5.0, refine=3))]
+    #[allow(clippy::too_many_arguments)]
+    fn wrap<'py>(
+        &self,
+        py: Python<'py>,
+        plus: PyReadonlyArray2<f64>,
+        minus: PyReadonlyArray2<f64>,
+        pose: &Bound<'py, PyAny>,
+        object: &SampleDistance,
+        threshold: f64,
+        spacing: f64,
+        step: f64,
+        refine: usize,
+    ) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let branches = [points2(&plus, "plus")?, points2(&minus, "minus")?];
+        let frame = one_frame(pose)?;
+        check_spacing(spacing)?;
+        if !(step > 0.0) {
+            return Err(PyValueError::new_err("step must be positive"));
+        }
+        let closing = Closing { threshold, spacing, step, refine };
+        let angles = py.detach(|| self.inner.wrap(&branches, &frame, &object.inner, &closing));
+        let mut out = Array2::zeros((angles.len(), self.inner.links.len()));
+        for (i, row) in angles.iter().enumerate() {
+            for (j, &a) in row.iter().enumerate() {
+                out[[i, j]] = a;
+            }
+        }
+        Ok(out.into_pyarray(py))
+    }
+}
+
+impl Hand {
+    fn check_finger(&self, finger: usize) -> PyResult<()> {
+        if finger >= self.inner.fingers.len() {
+            return Err(PyValueError::new_err(format!("finger {finger} of {}", self.inner.fingers.len())));
+        }
+        Ok(())
+    }
+}
+
+fn check_spacing(spacing: f64) -> PyResult<()> {
+    if !(spacing > 0.0) {
+        return Err(PyValueError::new_err("spacing must be positive"));
+    }
+    Ok(())
+}
+
+fn one_frame(pose: &Bound<'_, PyAny>) -> PyResult<Frame> {
+    let f = frames_of(pose, "pose")?;
+    if f.len() != 1 {
+        return Err(PyValueError::new_err("pose must have shape (4, 4)"));
+    }
+    Ok(f[0])
+}
+
+/// Points (m, p·layers, 3) filling the palm cylinder of each frame (m, 4, 4):
+/// the disc `disc` ((radius, cos t, sin t) per point) in the plane normal to
+/// Dir1 through the frame's origin, in `layers` layers to `thickness`
+/// metres along Dir1.
+#[pyfunction]
+#[pyo3(signature = (*, frames, disc, thickness, layers))]
+fn palm_points<'py>(
+    py: Python<'py>,
+    frames: &Bound<'py, PyAny>,
+    disc: PyReadonlyArray2<f64>,
+    thickness: f64,
+    layers: usize,
+) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+    let f = frames_of(frames, "frames")?;
+    let d = points3(&disc, "disc")?;
+    if layers < 2 {
+        return Err(PyValueError::new_err("layers must be at least 2"));
+    }
+    let per = d.len() * layers;
+    let mut out = Array3::zeros((f.len(), per, 3));
+    for (k, frame) in f.iter().enumerate() {
+        for (i, p) in hand::palm_points(frame, &d, thickness, layers).into_iter().enumerate() {
+            for a in 0..3 {
+                out[[k, i, a]] = p[a];
+            }
+        }
+    }
+    Ok(out.into_pyarray(py))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<MeshDistance>()?;
+    m.add_class::<SampleDistance>()?;
+    m.add_class::<Hand>()?;
+    m.add_function(wrap_pyfunction!(palm_points, m)?)?;
     m.add_function(wrap_pyfunction!(rbf_evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(rbf_derivatives, m)?)?;
     m.add_function(wrap_pyfunction!(trace_loops, m)?)?;
