@@ -56,9 +56,80 @@ impl Rbf<'_> {
     }
 }
 
-/// f at every point, in parallel.
+/// Points evaluated together by [`Rbf::values`].
+const LANES: usize = 8;
+
+impl Rbf<'_> {
+    /// f at `LANES` points at once (structure of arrays: x, y, z). Each
+    /// lane performs exactly the operations of [`Rbf::value`] in the same
+    /// order, so the results are the same bit for bit; the lanes are
+    /// independent, which lets the compiler keep several square roots and
+    /// sums in flight (vector instructions across points).
+    #[inline(always)]
+    fn values_inline(&self, x: &[[f64; LANES]; 3]) -> [f64; LANES] {
+        let mut s = [0.0; LANES];
+        for l in 0..LANES {
+            s[l] = self.poly[0] + self.poly[1] * x[0][l] + self.poly[2] * x[1][l] + self.poly[3] * x[2][l];
+        }
+        for (c, &w) in self.centres.iter().zip(self.weights) {
+            for l in 0..LANES {
+                let dx = x[0][l] - c[0];
+                let dy = x[1][l] - c[1];
+                let dz = x[2][l] - c[2];
+                s[l] += w * (dx * dx + dy * dy + dz * dz).sqrt();
+            }
+        }
+        s
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn values_avx2(&self, x: &[[f64; LANES]; 3]) -> [f64; LANES] {
+        self.values_inline(x)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn values_avx512(&self, x: &[[f64; LANES]; 3]) -> [f64; LANES] {
+        self.values_inline(x)
+    }
+
+    /// f at up to `LANES` points (the rest of `out` untouched).
+    fn values(&self, points: &[V3], out: &mut [f64]) {
+        debug_assert!(points.len() <= LANES && out.len() >= points.len());
+        let mut x = [[0.0; LANES]; 3];
+        for (l, p) in points.iter().enumerate() {
+            for a in 0..3 {
+                x[a][l] = p[a];
+            }
+        }
+        // lanes past the points repeat the first point (their values are dropped)
+        for l in points.len()..LANES {
+            for a in 0..3 {
+                x[a][l] = points[0][a];
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        let s = if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F (checked just above)
+            unsafe { self.values_avx512(&x) }
+        } else if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above)
+            unsafe { self.values_avx2(&x) }
+        } else {
+            self.values_inline(&x)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let s = self.values_inline(&x);
+        out[..points.len()].copy_from_slice(&s[..points.len()]);
+    }
+}
+
+/// f at every point, in parallel (blocks of [`LANES`] points).
 pub fn evaluate(rbf: &Rbf, points: &[V3]) -> Vec<f64> {
-    points.par_iter().with_min_len(64).map(|&p| rbf.value(p)).collect()
+    let mut out = vec![0.0; points.len()];
+    out.par_chunks_mut(LANES).zip(points.par_chunks(LANES)).with_min_len(8).for_each(|(o, p)| rbf.values(p, o));
+    out
 }
 
 /// f, ∇f (n×3) and Hessians (n×9) at every point, in parallel.
@@ -106,6 +177,27 @@ mod tests {
                 let hd = (gp[b] - gm[b]) / (2.0 * e);
                 assert!((hd - h[3 * a + b]).abs() < 1e-6, "hess {a}{b}");
             }
+        }
+    }
+
+    /// The blocked evaluation (several points at a time, vector
+    /// instructions) gives exactly the numbers of the one-point sum.
+    #[test]
+    fn blocked_evaluation_is_the_one_point_sum_bit_for_bit() {
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let c: Vec<V3> = (0..300).map(|_| [next(), next(), next()]).collect();
+        let w: Vec<f64> = (0..300).map(|_| next()).collect();
+        let rbf = Rbf { centres: &c, weights: &w, poly: [0.1, 0.2, -0.3, 0.4] };
+        let pts: Vec<V3> = (0..1003).map(|_| [next(), next(), next()]).collect();
+        let f = evaluate(&rbf, &pts);
+        for (p, v) in pts.iter().zip(&f) {
+            assert_eq!(v.to_bits(), rbf.value(*p).to_bits());
         }
     }
 
