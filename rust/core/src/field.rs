@@ -28,14 +28,31 @@ impl GridField<'_> {
         for a in 0..3 {
             let n = self.shape[a];
             let u = ((x[a] - self.origin[a]) / self.h).clamp(0.0, (n - 1) as f64);
-            let i = (u.floor() as usize).min(n.saturating_sub(2));
+            // u ≥ 0 (or NaN, which casts to 0 as its floor would): the
+            // truncating cast is the floor, without a call into libm
+            let i = (u as usize).min(n.saturating_sub(2));
             idx[a] = i;
             t[a] = u - i as f64;
         }
         (idx, t)
     }
 
+    /// The value at `x`: the first of [`GridField::sample`], the same
+    /// number, without the gradient's work.
+    #[inline]
+    pub fn value(&self, x: V3) -> f64 {
+        let ([i, j, k], [tx, ty, tz]) = self.locate(x);
+        let c = |a, b, d| self.at(i + a, j + b, k + d);
+        let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+        let c00 = lerp(c(0, 0, 0), c(1, 0, 0), tx);
+        let c10 = lerp(c(0, 1, 0), c(1, 1, 0), tx);
+        let c01 = lerp(c(0, 0, 1), c(1, 0, 1), tx);
+        let c11 = lerp(c(0, 1, 1), c(1, 1, 1), tx);
+        lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz)
+    }
+
     /// (value, gradient) at `x`.
+    #[inline]
     pub fn sample(&self, x: V3) -> (f64, V3) {
         let ([i, j, k], [tx, ty, tz]) = self.locate(x);
         let c = |a, b, d| self.at(i + a, j + b, k + d);
@@ -79,6 +96,7 @@ mod tests {
         let f = GridField { shape, origin, h, values: &v };
         let x = [0.013, 0.377, 0.61];
         let (val, g) = f.sample(x);
+        assert_eq!(f.value(x).to_bits(), val.to_bits());
         assert!((val - lin(x)).abs() < 1e-12);
         assert!((g[0] - 2.0).abs() < 1e-9 && (g[1] + 3.0).abs() < 1e-9 && (g[2] - 0.5).abs() < 1e-9);
     }

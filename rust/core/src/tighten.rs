@@ -100,11 +100,14 @@ impl<'a> Constraints<'a> {
     }
 
     /// Move `x` into G_r: Newton onto f = level where f < level, then onto
-    /// the violated hull planes; three rounds.
+    /// the violated hull planes; three rounds. A point already inside
+    /// returns after one look-up of the field, and each round's closing
+    /// look-up serves as the next round's first (the point has not moved
+    /// in between); the gradient is computed only for a Newton step.
     pub fn project(&self, mut x: V3) -> V3 {
         let h = self.field.h;
+        let mut v = self.field.value(x);
         for _ in 0..3 {
-            let (v, g) = self.field.sample(x);
             let goal = if v < self.level {
                 self.level
             } else if v > self.level_max {
@@ -112,7 +115,9 @@ impl<'a> Constraints<'a> {
             } else {
                 v
             };
-            if goal != v {
+            let off_level = goal != v;
+            if off_level {
+                let g = self.field.sample(x).1;
                 let gg = dot(g, g);
                 if gg > 1e-18 {
                     let mut step = (goal - v) / gg;
@@ -131,7 +136,11 @@ impl<'a> Constraints<'a> {
                     outside = true;
                 }
             }
-            let v = self.field.sample(x).0;
+            if !off_level && !outside {
+                // x has not moved and level ≤ v ≤ level_max: inside
+                break;
+            }
+            v = self.field.value(x);
             if !outside && v >= self.level - 1e-9 * h && v <= self.level_max + 1e-9 * h {
                 break;
             }
@@ -145,7 +154,7 @@ impl<'a> Constraints<'a> {
     /// passage and would inflate a 0.3 mm deficit to millimetres) or the
     /// distance outside the hull, whichever is larger.
     pub fn violation(&self, x: V3) -> f64 {
-        let v = self.field.sample(x).0;
+        let v = self.field.value(x);
         let field_gap = if v < self.level { self.level - v } else { (v - self.level_max).max(0.0) };
         let hull_gap = self.hull.iter().map(|p| p[0] * x[0] + p[1] * x[1] + p[2] * x[2] - p[3]).fold(0.0, f64::max);
         field_gap.max(hull_gap)

@@ -182,7 +182,16 @@ fn tighten_loops<'py>(
     if shape.iter().any(|&n| n < 2) {
         return Err(PyValueError::new_err("field must have at least 2 samples per axis"));
     }
-    let values: Vec<f64> = f.iter().copied().collect();
+    // the caller's array itself when it is C-contiguous (it always is from
+    // cageloop.loops.tighten), else a copy in logical C order
+    let owned: Vec<f64>;
+    let values: &[f64] = match f.as_slice() {
+        Some(v) => v,
+        None => {
+            owned = f.iter().copied().collect();
+            &owned
+        }
+    };
     let o = vec3(&origin, "origin")?;
     let hv = hull.as_array();
     if hv.nrows() > 0 && hv.ncols() != 4 {
@@ -193,7 +202,7 @@ fn tighten_loops<'py>(
     let params =
         TightenParams { spacing: vertex_spacing, levels, max_iterations, tolerance, min_length, check_from_resampled };
     let result = py.detach(|| {
-        let field = GridField { shape, origin: o, h: spacing, values: &values };
+        let field = GridField { shape, origin: o, h: spacing, values };
         let c = Constraints { field, level, level_max, hull: &planes };
         tighten_many(&c, &input, &params)
     });
