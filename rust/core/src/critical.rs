@@ -40,6 +40,37 @@ fn lower(m: &Marcher, a: usize, b: usize) -> bool {
 /// All saddles and maxima of the field in `m` with value ≥ `min_value`,
 /// sorted by value (lowest first).
 pub fn find_critical(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F (checked just above)
+            return unsafe { find_critical_avx512(space, m, min_value) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above)
+            return unsafe { find_critical_avx2(space, m, min_value) };
+        }
+    }
+    find_critical_inline(space, m, min_value)
+}
+
+/// [`find_critical`] compiled for AVX-512: the 26 neighbour look-ups of a
+/// cell become vector gathers and compares (the same comparisons, so the
+/// same result).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn find_critical_avx512(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical> {
+    find_critical_inline(space, m, min_value)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn find_critical_avx2(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical> {
+    find_critical_inline(space, m, min_value)
+}
+
+#[inline(always)]
+fn find_critical_inline(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical> {
     let adj = neighbour_adjacency();
     let lens = offset_lengths();
     let mut out = Vec::new();
@@ -84,7 +115,7 @@ pub fn find_critical(space: &Space, m: &Marcher, min_value: f64) -> Vec<Critical
 /// and whether every neighbour in G_r was reached. Branch-free: a missing
 /// neighbour (−1) reads the marcher's NaN sentinel, which is neither lower
 /// nor higher, and an unreached one reads +∞.
-#[inline]
+#[inline(always)]
 fn classify_neighbours(space: &Space, m: &Marcher, c: usize, dc: f64) -> (u32, bool, bool) {
     let sentinel = space.len() as u32;
     debug_assert!(m.dist.len() > space.len() && m.dist[space.len()].is_nan());

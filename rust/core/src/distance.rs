@@ -25,16 +25,15 @@
 use crate::geom::{dist, V3};
 use crate::space::Space;
 
-const FAR: u8 = 0;
-const TRIAL: u8 = 1;
-const KNOWN: u8 = 2;
-
 /// Reusable buffers for repeated marches over one [`Space`].
 pub struct Marcher {
-    /// D_p per compact cell; `f64::INFINITY` where not reached. One extra
-    /// slot at the end holds NaN, read for missing neighbours (−1).
+    /// D_p per compact cell, final values only: `f64::INFINITY` where not
+    /// (yet) reached, so a cell is known exactly when its value is finite.
+    /// One extra slot at the end holds NaN, read for missing neighbours (−1):
+    /// it is neither lower nor higher than any value.
     pub dist: Vec<f64>,
-    state: Vec<u8>,
+    /// tentative values of the cells on the front, `f64::INFINITY` elsewhere
+    trial: Vec<f64>,
     queue: BucketQueue,
 }
 
@@ -91,26 +90,25 @@ impl Marcher {
         let n = space.len();
         let mut dist = vec![f64::INFINITY; n + 1];
         dist[n] = f64::NAN;
-        Marcher { dist, state: vec![FAR; n], queue: BucketQueue::new() }
+        Marcher { dist, trial: vec![f64::INFINITY; n], queue: BucketQueue::new() }
     }
 
     /// Whether cell `c` has its final value (reached within the radius).
     #[inline]
     pub fn known(&self, c: usize) -> bool {
-        self.state[c] == KNOWN
+        self.dist[c].is_finite()
     }
 
     /// Compute D_p from `source` up to `radius`. Returns the number of cells
     /// reached, 0 when no cell of G_r lies within 1.5 voxels of the source.
     pub fn march(&mut self, space: &Space, source: V3, radius: f64) -> usize {
-        let n = self.state.len();
+        let n = self.trial.len();
         self.dist[..n].iter_mut().for_each(|d| *d = f64::INFINITY);
-        self.state.iter_mut().for_each(|s| *s = FAR);
+        self.trial.iter_mut().for_each(|d| *d = f64::INFINITY);
         self.queue.reset(space.h / 32.0);
         let seeds = space.cells_near(source, 1.5 * space.h);
         for &c in &seeds {
             self.dist[c] = dist(space.position(c), source);
-            self.state[c] = KNOWN;
         }
         if seeds.is_empty() {
             return 0;
@@ -121,61 +119,58 @@ impl Marcher {
         let mut reached = seeds.len();
         while let Some((d, c)) = self.queue.pop() {
             let c = c as usize;
-            if self.state[c] == KNOWN || d > self.dist[c] {
+            if self.known(c) || d > self.trial[c] {
                 continue; // stale heap entry
             }
             if d > radius {
                 break;
             }
-            self.state[c] = KNOWN;
+            // not stale: d is the smallest value pushed for c, its tentative one
+            self.dist[c] = d;
             reached += 1;
             self.update_neighbours(space, c);
         }
-        // trial values beyond the radius are not final
-        for (d, &s) in self.dist.iter_mut().zip(&self.state) {
-            if s != KNOWN {
-                *d = f64::INFINITY;
-            }
-        }
+        // trial values beyond the radius are not final: dist holds none of them
         reached
     }
 
+    #[inline]
     fn update_neighbours(&mut self, space: &Space, c: usize) {
         for n in 0..6 {
             let m = space.faces[c][n];
-            if m < 0 || self.state[m as usize] == KNOWN {
+            if m < 0 || self.known(m as usize) {
                 continue;
             }
             let m = m as usize;
             let t = self.solve(space, m);
-            if t < self.dist[m] {
-                self.dist[m] = t;
-                self.state[m] = TRIAL;
+            if t < self.trial[m] {
+                self.trial[m] = t;
                 self.queue.push(t, m as u32);
             }
         }
     }
 
-    /// Upwind value of cell `c` from its known face neighbours.
+    /// Upwind value of cell `c` from its known face neighbours. Unknown
+    /// neighbours read +∞ and missing ones the NaN sentinel, neither of
+    /// which is taken as an upwind value.
+    #[inline]
     fn solve(&self, space: &Space, c: usize) -> f64 {
+        let sentinel = self.trial.len() as u32;
+        let at = |m: i32| -> f64 {
+            // SAFETY: m < 0 becomes the sentinel slot, the last of dist
+            unsafe { *self.dist.get_unchecked((m as u32).min(sentinel) as usize) }
+        };
         // per axis: (first-order value a1, optional second-order value a2)
         let mut axes: [(f64, f64); 3] = [(f64::INFINITY, f64::INFINITY); 3];
+        let faces = &space.faces[c];
         for (axis, slot) in axes.iter_mut().enumerate() {
             for side in 0..2 {
                 let dir = 2 * axis + side;
-                let m = space.faces[c][dir];
-                if m < 0 || self.state[m as usize] != KNOWN {
-                    continue;
-                }
-                let a1 = self.dist[m as usize];
+                let m = faces[dir];
+                let a1 = at(m);
                 if a1 < slot.0 {
-                    let m2 = space.faces[m as usize][dir];
-                    let a2 = if m2 >= 0 && self.state[m2 as usize] == KNOWN && self.dist[m2 as usize] <= a1 {
-                        self.dist[m2 as usize]
-                    } else {
-                        f64::INFINITY
-                    };
-                    *slot = (a1, a2);
+                    let a2 = at(space.faces[m as usize][dir]);
+                    *slot = (a1, if a2 <= a1 { a2 } else { f64::INFINITY });
                 }
             }
         }
@@ -197,7 +192,16 @@ struct Term {
 /// terms while the solution stays upwind of them. Fixed-size: no allocation
 /// in the inner loop of the march.
 fn solve_terms(terms: &mut [Term], h: f64) -> Option<f64> {
-    terms.sort_unstable_by(|x, y| x.a.total_cmp(&y.a));
+    // insertion sort by upwind value, equal values kept in order: the order
+    // slice::sort_unstable_by gives these few terms (it sorts short slices by
+    // insertion), without its call
+    for i in 1..terms.len() {
+        let mut j = i;
+        while j > 0 && terms[j].a.total_cmp(&terms[j - 1].a).is_lt() {
+            terms.swap(j, j - 1);
+            j -= 1;
+        }
+    }
     let mut best = None;
     let (mut sa, mut sb, mut sc) = (0.0, 0.0, 0.0);
     for k in 0..terms.len() {
