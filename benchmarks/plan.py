@@ -1,35 +1,59 @@
-"""Benchmark of ``cageloop.plan`` on the design notes' cases.
+"""Benchmark of ``cageloop.plan`` on the design notes' cases, against the
+scipy port of the paper run in the same benchmark run.
 
 Usage::
 
-    python benchmarks/plan.py [--repeats N] [--cases fertility-50 ...] [--markdown]
+    python benchmarks/plan.py [--repeats N] [--cases fertility-50 ...] [--markdown] [--no-baseline]
 
 Each case gets one untimed warm-up run, then ``--repeats`` timed runs
-(default 5 at resolution 50, 3 at resolution 100). The table reports medians
-(machines are noisy) and the min–max range of the end-to-end time; nothing
+(default 5 at resolution 50, 3 at resolution 100 and above) in one warm
+process. After each timed plan the straightforward scipy port of the paper
+(``../shared/baseline/scipy_port.py``, beside the repository; no
+tightening, stability test or grasp stage) plans the same mesh at the same
+size, finger radius and resolution in a process of its own, so that both
+see the same drift of a shared machine; its in-process total
+(``t_total``) is compared with cageloop's in-process total. Bundled shapes
+(torus, mug) are written to a temporary OBJ for the port. Without the
+port's file, or with ``--no-baseline``, the port is not run and the table
+says so. The table reports medians (machines are noisy), the min–max
+range of the end-to-end time, the ratios of the medians, and the peak
+resident memory of this process and of the largest port process; nothing
 is asserted about time limits. Progress goes to stderr, the table to stdout.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
+import resource
+import shlex
 import statistics
+import subprocess
 import sys
+import tempfile
+from datetime import date
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
 
 import cageloop
 
-FERTILITY = Path(__file__).resolve().parents[2] / "shared" / "models" / "fertility.obj"
-SCIPY_PORT_SECONDS = 7.5  # straightforward scipy port, Fertility 50³, 2-core machine
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from provenance import commit  # benchmarks/provenance.py, beside this script  # noqa: E402
+
+SHARED = Path(__file__).resolve().parents[2] / "shared"
+FERTILITY = SHARED / "models" / "fertility.obj"
+SCIPY_PORT = SHARED / "baseline" / "scipy_port.py"
 PAPER_SECONDS = 1.5  # paper, per 2K-vertex model at the same settings
+LIBRARIES = ("numpy", "scipy", "trimesh", "threadpoolctl")
 
 CASES = {
     "fertility-50": dict(source=FERTILITY, size=0.20, resolution=50),
     "fertility-100": dict(source=FERTILITY, size=0.20, resolution=100),
+    "fertility-128": dict(source=FERTILITY, size=0.20, resolution=128),
     "torus-50": dict(source="torus", size=None, resolution=50),
     # the bundled mug: its loops round the handle need more than one hand
     # frame, so its "grasps" stage shows the cost of the turned frames
@@ -37,6 +61,8 @@ CASES = {
     # plan --margins: five more fits and grids of f, at r + 0.08 ... 0.48 r
     "fertility-50-margins": dict(source=FERTILITY, size=0.20, resolution=50, margins=True),
 }
+#: the cases run when --cases is not given (128³ takes long: ask for it)
+DEFAULT_CASES = [c for c in CASES if c != "fertility-128"]
 COMMON = dict(gripper="bh8-282", base_points=500, seed=0)
 
 STAGES = ["load", "offset surface", "grasping space", "base points", "loops",
@@ -53,9 +79,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=None,
                    help="timed runs per case (default 5 at resolution 50, 3 at 100)")
-    p.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES),
-                   help="cases to run (default: all)")
+    p.add_argument("--cases", nargs="+", choices=list(CASES), default=DEFAULT_CASES,
+                   help=f"cases to run (default: all but {', '.join(sorted(set(CASES) - set(DEFAULT_CASES)))})")
     p.add_argument("--markdown", action="store_true", help="print a GitHub markdown table")
+    p.add_argument("--no-baseline", action="store_true",
+                   help="do not run the scipy port (quicker; no ratios)")
     args = p.parse_args(argv)
     if args.repeats is not None and args.repeats < 1:
         p.error("--repeats must be at least 1")
@@ -84,25 +112,87 @@ def run_once(case: dict):
                          margins=case.get("margins", False), **COMMON)
 
 
-def run_case(name: str, repeats: int | None) -> dict:
-    """Warm up once, then time ``repeats`` runs; return the summary of one case."""
+def baseline_missing(no_baseline: bool, port: Path = SCIPY_PORT) -> str:
+    """Why the scipy port is not run ('' when it is)."""
+    if no_baseline:
+        return "scipy port not run (--no-baseline): no ratios"
+    if not port.is_file():
+        return f"scipy port not run: {port} not found (it lies beside the repository, in ../shared): no ratios"
+    return ""
+
+
+def port_mesh(case: dict, folder: Path) -> tuple:
+    """(mesh file, size in metres) the port plans for a case: the model file
+    at the case's size, or a bundled shape written to an OBJ in `folder` at
+    its own size."""
+    source = case["source"]
+    if isinstance(source, Path):
+        return source, case["size"]
+    from cageloop.shapes import default_object
+
+    mesh = default_object(source)
+    path = folder / f"{source}.obj"
+    if not path.exists():
+        mesh.export(path)
+    return path, float(np.ptp(mesh.vertices, axis=0).max())
+
+
+def port_command(mesh: Path, size: float, finger_radius: float, resolution: int, port: Path = SCIPY_PORT) -> list:
+    """The command that runs the port's main() on one case (its other
+    settings are its defaults: finger length 0.12 m, 500 base points)."""
+    code = (f"import sys; sys.path.insert(0, {str(port.parent)!r}); import scipy_port; "
+            f"scipy_port.main({str(mesh)!r}, size={size!r}, r={finger_radius!r}, res={resolution!r})")
+    return [sys.executable, "-c", code]
+
+
+def port_seconds(output: str) -> float:
+    """The port's in-process total (``t_total``, seconds) from its output,
+    whose last line is JSON."""
+    lines = [line for line in output.strip().splitlines() if line.strip()]
+    if not lines:
+        raise ValueError("the scipy port printed nothing")
+    return float(json.loads(lines[-1])["t_total"])
+
+
+def run_port(command: list) -> float:
+    """Run the port once; its in-process total in seconds."""
+    done = subprocess.run(command, capture_output=True, text=True, timeout=3600,
+                          env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    if done.returncode != 0:
+        raise RuntimeError(f"the scipy port failed ({done.returncode}): {done.stderr.strip()[-500:]}")
+    return port_seconds(done.stdout)
+
+
+def run_case(name: str, repeats: int | None, baseline: bool, folder: Path) -> dict:
+    """Warm up once, then time ``repeats`` runs, each followed by a run of
+    the scipy port when `baseline`; return the summary of one case."""
     case = CASES[name]
     n = repeats if repeats is not None else default_repeats(case["resolution"])
+    command = None
+    if baseline:
+        mesh, size = port_mesh(case, folder)
+        command = port_command(mesh, size, cageloop.load_gripper(COMMON["gripper"]).finger_radius,
+                               case["resolution"])
     print(f"{name}: warm-up", file=sys.stderr, flush=True)
     run_once(case)
-    plans = []
+    plans, port = [], []
     for i in range(n):
         plans.append(run_once(case))
-        print(f"{name}: run {i + 1}/{n} {plans[-1].total_seconds:.2f} s", file=sys.stderr, flush=True)
-    return summarise(name, plans)
+        line = f"{name}: run {i + 1}/{n} {plans[-1].total_seconds:.2f} s"
+        if command:
+            port.append(run_port(command))
+            line += f", scipy port {port[-1]:.2f} s"
+        print(line, file=sys.stderr, flush=True)
+    return summarise(name, plans, port)
 
 
-def summarise(name: str, plans: list) -> dict:
-    """Median stage times, end-to-end median and range, and the counts of the last run."""
+def summarise(name: str, plans: list, port: list = ()) -> dict:
+    """Median stage times, end-to-end median and range, the port's median
+    and the ratios, and the counts of the last run."""
     totals = [p.total_seconds for p in plans]
     loop_totals = [sum(p.timings.get(s, 0.0) for s in LOOP_STAGES) for p in plans]
     last = plans[-1]
-    return {
+    out = {
         "case": name,
         "runs": len(plans),
         "stages": {s: statistics.median(p.timings.get(s, float("nan")) for p in plans) for s in STAGES},
@@ -113,7 +203,12 @@ def summarise(name: str, plans: list) -> dict:
         "bases_used": last.counts.get("bases_used"),
         "raw_loops": last.counts.get("raw_loops"),
         "loops": len(last.loops),
+        "port": statistics.median(port) if port else float("nan"),
+        "port_range": (min(port), max(port)) if port else None,
     }
+    out["ratio"] = out["port"] / out["total"]
+    out["loops_ratio"] = out["port"] / out["loops_total"]
+    return out
 
 
 def table_rows(results: list) -> tuple[list, list]:
@@ -123,6 +218,11 @@ def table_rows(results: list) -> tuple[list, list]:
     rows.append(["stages 1–8 (loops), median (s)"] + [f"{r['loops_total']:.3f}" for r in results])
     rows.append(["end to end with grasps, median (s)"] + [f"{r['total']:.3f}" for r in results])
     rows.append(["end to end, min–max (s)"] + [f"{r['range'][0]:.2f}–{r['range'][1]:.2f}" for r in results])
+    rows.append(["scipy port, median (s)"] + [seconds(r["port"]) for r in results])
+    rows.append(["scipy port, min–max (s)"] + [f"{r['port_range'][0]:.2f}–{r['port_range'][1]:.2f}"
+                                                if r["port_range"] else "–" for r in results])
+    rows.append(["port ÷ cageloop end to end"] + [times(r["ratio"]) for r in results])
+    rows.append(["port ÷ cageloop stages 1–8"] + [times(r["loops_ratio"]) for r in results])
     for key, label in (("voxels", "voxels in G_r"), ("bases_used", "base points used"),
                        ("raw_loops", "raw loops"), ("loops", "final loops")):
         rows.append([label] + [str(r[key]) for r in results])
@@ -132,6 +232,11 @@ def table_rows(results: list) -> tuple[list, list]:
 def seconds(value: float) -> str:
     """A stage time for the table; '–' for a stage the case does not run."""
     return "–" if np.isnan(value) else f"{value:.3f}"
+
+
+def times(value: float) -> str:
+    """A ratio for the table ('4.2×'); '–' without the port."""
+    return "–" if np.isnan(value) else f"{value:.1f}×"
 
 
 def format_markdown(header: list, rows: list) -> str:
@@ -150,22 +255,50 @@ def format_plain(header: list, rows: list) -> str:
     return "\n".join([line(header), "  ".join("-" * w for w in widths)] + [line(r) for r in rows])
 
 
-def ratio_phrase(reference: float, measured: float, what: str) -> str:
-    """'x.x times faster/slower than <what>' for a measured time against a reference time."""
-    if measured <= reference:
-        return f"{reference / measured:.1f} times faster than {what} ({reference:g} s)"
-    return f"{measured / reference:.1f} times slower than {what} ({reference:g} s)"
+def comparison_lines(results: list, missing: str) -> list:
+    """Per case the port's median against cageloop's, and Fertility 50³
+    against the paper."""
+    out = []
+    for r in results:
+        if missing:
+            break
+        out.append(f"{r['case']}: the scipy port takes {r['port']:.2f} s (median of {r['runs']}), cageloop "
+                   f"{r['total']:.2f} s end to end ({faster(r['ratio'])}) and {r['loops_total']:.2f} s for "
+                   f"the loops, stages 1–8 ({faster(r['loops_ratio'])}).")
+    if missing:
+        out.append(f"Comparison: {missing}.")
+    fertility = next((r for r in results if r["case"] == "fertility-50"), None)
+    if fertility is not None:
+        how = "faster" if fertility["loops_total"] <= PAPER_SECONDS else "slower"
+        ratio = max(PAPER_SECONDS / fertility["loops_total"], fertility["loops_total"] / PAPER_SECONDS)
+        out.append(f"Fertility 50³, loops (stages 1–8) {fertility['loops_total']:.2f} s: {ratio:.1f} times {how} "
+                   f"than the paper ({PAPER_SECONDS:g} s per model).")
+    return out
 
 
-def comparison_line(results: list) -> str:
-    """The Fertility 50³ median against the scipy port and the paper."""
-    r = next((r for r in results if r["case"] == "fertility-50"), None)
-    if r is None:
-        return "Comparison: fertility-50 not run, no comparison with the reference figures."
-    return (f"Fertility 50³ median, loops (stages 1–8) {r['loops_total']:.2f} s: "
-            f"{ratio_phrase(SCIPY_PORT_SECONDS, r['loops_total'], 'the scipy port')}; "
-            f"{ratio_phrase(PAPER_SECONDS, r['loops_total'], 'the paper')}; "
-            f"with ranking and gripper configuration {r['total']:.2f} s.")
+def faster(ratio: float) -> str:
+    """'4.2× faster' for a ratio port ÷ cageloop of 4.2, '1.3× slower' for 0.77."""
+    return f"{ratio:.1f}× faster" if ratio >= 1 else f"{1 / ratio:.1f}× slower"
+
+
+def peak_memory_line(ran_port: bool) -> str:
+    """Peak resident memory of this process and of the largest port run."""
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    line = f"Peak resident memory: this process (cageloop) {own:.0f} MiB"
+    if ran_port:
+        line += f", the largest scipy port process {resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024:.0f} MiB"
+    return line + "."
+
+
+def library_versions() -> str:
+    """'cageloop 0.1.0, numpy 2.4.6, ...' and Python's version."""
+    out = [f"cageloop {cageloop.__version__}"]
+    for name in LIBRARIES:
+        try:
+            out.append(f"{name} {version(name)}")
+        except PackageNotFoundError:
+            out.append(f"{name} (not installed)")
+    return ", ".join(out) + f", Python {platform.python_version()}"
 
 
 def env_flag(name: str) -> str:
@@ -174,12 +307,11 @@ def env_flag(name: str) -> str:
     return f"{name}={value}" if value is not None else f"{name} not set"
 
 
-def machine_line(load_before: str) -> str:
-    """CPU count, Python and numpy versions, BLAS settings and the load before the runs."""
-    blas = ", ".join(env_flag(v) for v in ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS"))
-    return (f"Machine: {os.cpu_count()} CPUs, Python {platform.python_version()}, "
-            f"numpy {np.__version__}, cageloop {cageloop.__version__}, {blas}, "
-            f"load average before the runs {load_before}.")
+def machine_line(load_before: str, load_after: str) -> str:
+    """CPU count, BLAS and Rust thread settings and the load before and after the runs."""
+    flags = ", ".join(env_flag(v) for v in ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS", "RAYON_NUM_THREADS"))
+    return (f"Machine: {os.cpu_count()} CPUs, {flags}, load average {load_before} before the runs and "
+            f"{load_after} after.")
 
 
 def load_average() -> str:
@@ -194,13 +326,21 @@ def main(argv=None) -> int:
     """Run the selected cases and print the table, comparison and machine."""
     args = parse_args(argv)
     check_models(args.cases)
+    missing = baseline_missing(args.no_baseline)
+    if missing:
+        print(f"benchmarks/plan.py: {missing}", file=sys.stderr)
     load_before = load_average()
-    results = [run_case(name, args.repeats) for name in args.cases]
+    with tempfile.TemporaryDirectory() as folder:
+        results = [run_case(name, args.repeats, not missing, Path(folder)) for name in args.cases]
     header, rows = table_rows(results)
     print(format_markdown(header, rows) if args.markdown else format_plain(header, rows))
     print()
-    print(comparison_line(results))
-    print(machine_line(load_before))
+    for line in comparison_lines(results, missing):
+        print(line)
+    print(peak_memory_line(not missing))
+    print(machine_line(load_before, load_average()))
+    command = " ".join(["python", "benchmarks/plan.py", *map(shlex.quote, sys.argv[1:] if argv is None else argv)])
+    print(f"Recorded at {commit()} on {date.today().isoformat()}: {library_versions()}; `{command}`.")
     return 0
 
 

@@ -197,3 +197,41 @@ def test_with_a_clearance_fertilitys_noisy_cloud_keeps_the_clean_meshs_best_loop
     for plan in (clean, noisy):
         need = plan.offset.r - plan.space.spacing
         assert min(trimesh.proximity.closest_point(mesh, l.points)[1].min() for l in plan.loops) >= need
+
+
+@pytest.fixture(scope="module")
+def plan_bench():
+    """benchmarks/plan.py as a module."""
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "plan.py"
+    spec = importlib.util.spec_from_file_location("plan_bench", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_plan_benchmark_reads_the_port_s_total_from_its_last_line(plan_bench):
+    output = "loading...\n{\"model\": \"x\", \"t_offset\": 0.1, \"t_total\": 3.25}\n\n"
+    assert plan_bench.port_seconds(output) == 3.25
+    with pytest.raises(ValueError):
+        plan_bench.port_seconds("")
+
+
+def test_the_plan_benchmark_says_why_the_port_is_not_run(plan_bench, tmp_path):
+    assert "--no-baseline" in plan_bench.baseline_missing(True)
+    absent = tmp_path / "scipy_port.py"
+    assert str(absent) in plan_bench.baseline_missing(False, absent)
+    absent.write_text("")
+    assert plan_bench.baseline_missing(False, absent) == ""
+
+
+def test_the_port_plans_a_bundled_shape_from_an_obj_at_its_own_size(plan_bench, tmp_path):
+    """The torus case gives the port the bundled torus as an OBJ file,
+    scaled to its own longest extent (0.14 m: core 0.05 m, tube 0.02 m),
+    and the port's command passes the case's finger radius and resolution."""
+    path, size = plan_bench.port_mesh(plan_bench.CASES["torus-50"], tmp_path)
+    assert path.suffix == ".obj" and path.is_file()
+    assert size == pytest.approx(0.14, rel=1e-3)
+    assert trimesh.load(path, force="mesh").extents.max() == pytest.approx(size)
+    command = plan_bench.port_command(path, size, 0.0125, 50, Path("/somewhere/scipy_port.py"))
+    assert "size=" in command[-1] and "r=0.0125" in command[-1] and "res=50" in command[-1]
+    assert "'/somewhere'" in command[-1]
