@@ -148,6 +148,130 @@ impl<'a> Constraints<'a> {
         x
     }
 
+    /// [`Constraints::project`] of every point, the same points: the points
+    /// already inside are recognised [`PROJECT_LANES`] at a time (vector
+    /// instructions where the CPU has them), the others are projected one
+    /// by one.
+    pub fn project_all(&self, pts: Vec<V3>) -> Vec<V3> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has AVX-512F (checked just above)
+                return unsafe { self.project_all_avx512(pts) };
+            }
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above)
+                return unsafe { self.project_all_avx2(pts) };
+            }
+        }
+        self.project_all_inline(pts)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn project_all_avx512(&self, pts: Vec<V3>) -> Vec<V3> {
+        self.project_all_inline(pts)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn project_all_avx2(&self, pts: Vec<V3>) -> Vec<V3> {
+        self.project_all_inline(pts)
+    }
+
+    #[inline(always)]
+    fn project_all_inline(&self, mut pts: Vec<V3>) -> Vec<V3> {
+        for block in pts.chunks_mut(PROJECT_LANES) {
+            self.project_lanes(block);
+        }
+        pts
+    }
+
+    /// [`Constraints::project`] of up to [`PROJECT_LANES`] points in place,
+    /// lane by lane the same operations: a lane stops where `project` would
+    /// break out of its rounds, and a round is skipped once every lane has
+    /// stopped.
+    #[inline(always)]
+    fn project_lanes(&self, block: &mut [V3]) {
+        const L: usize = PROJECT_LANES;
+        let h = self.field.h;
+        let mut x = [[0.0; L]; 3];
+        let mut active = [false; L];
+        for l in 0..L {
+            // lanes past the block's points repeat its first, inactive
+            let p = block.get(l).copied().unwrap_or(block[0]);
+            active[l] = l < block.len();
+            for a in 0..3 {
+                x[a][l] = p[a];
+            }
+        }
+        let mut v = self.field.values(&x);
+        for _ in 0..3 {
+            let mut goal = [0.0; L];
+            let mut off = [false; L];
+            for l in 0..L {
+                goal[l] = if v[l] < self.level {
+                    self.level
+                } else if v[l] > self.level_max {
+                    self.level_max
+                } else {
+                    v[l]
+                };
+                off[l] = goal[l] != v[l];
+            }
+            if (0..L).any(|l| active[l] && off[l]) {
+                let g = self.field.gradients(&x);
+                for l in 0..L {
+                    if !(active[l] && off[l]) {
+                        continue;
+                    }
+                    let gl = [g[0][l], g[1][l], g[2][l]];
+                    let gg = dot(gl, gl);
+                    if gg > 1e-18 {
+                        let mut step = (goal[l] - v[l]) / gg;
+                        let move_len = step * gg.sqrt();
+                        if move_len > h {
+                            step *= h / move_len;
+                        }
+                        for a in 0..3 {
+                            x[a][l] += gl[a] * step;
+                        }
+                    }
+                }
+            }
+            let mut outside = [false; L];
+            for p in self.hull {
+                for l in 0..L {
+                    let s = p[0] * x[0][l] + p[1] * x[1][l] + p[2] * x[2][l] - p[3];
+                    if active[l] && s > 0.0 {
+                        for a in 0..3 {
+                            x[a][l] -= p[a] * s;
+                        }
+                        outside[l] = true;
+                    }
+                }
+            }
+            for l in 0..L {
+                // x has not moved and level ≤ v ≤ level_max: inside
+                active[l] &= off[l] || outside[l];
+            }
+            if !active.iter().any(|&a| a) {
+                break;
+            }
+            v = self.field.values(&x);
+            for l in 0..L {
+                let fits = v[l] >= self.level - 1e-9 * h && v[l] <= self.level_max + 1e-9 * h;
+                active[l] &= outside[l] || !fits;
+            }
+            if !active.iter().any(|&a| a) {
+                break;
+            }
+        }
+        for (l, q) in block.iter_mut().enumerate() {
+            *q = [x[0][l], x[1][l], x[2][l]];
+        }
+    }
+
     /// How much `x` misses the constraints, metres (0 inside): the offset
     /// deficit r − f (f is a distance, so this is the clearance it lacks;
     /// not divided by |∇f|, which is near 0 on the ridge of a narrow
@@ -160,6 +284,10 @@ impl<'a> Constraints<'a> {
         field_gap.max(hull_gap)
     }
 }
+
+/// Points [`Constraints::project_all`] projects together (4 measured faster
+/// than 2, 8 or 16 on the plans' tightening).
+pub const PROJECT_LANES: usize = 4;
 
 fn laplacian_step(pts: &[V3], lambda: f64) -> Vec<V3> {
     let n = pts.len();
@@ -203,7 +331,7 @@ fn vertex_count(length: f64, spacing: f64) -> usize {
 /// Tighten one closed polyline.
 pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tightened {
     let start_length = closed_length(loop_points).max(p.min_length);
-    let mut pts: Vec<V3> = loop_points.iter().map(|&x| c.project(x)).collect();
+    let mut pts: Vec<V3> = c.project_all(loop_points.to_vec());
     let mut total_iterations = 0;
     let mut converged = false;
     let mut planes = Vec::new();
@@ -220,12 +348,12 @@ pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tighte
         let margin = 5.0 * c.field.h + 2.0 * spacing;
         let mut local = c.near(&pts, margin, &mut planes);
         if p.check_from_resampled {
-            pts = pts.into_iter().map(|x| local.project(x)).collect();
+            pts = local.project_all(pts);
             length = closed_length(&pts);
         }
         let mut since_check = 0;
         for _ in 0..p.max_iterations {
-            pts = laplacian_step(&pts, 0.5).into_iter().map(|x| local.project(x)).collect();
+            pts = local.project_all(laplacian_step(&pts, 0.5));
             total_iterations += 1;
             since_check += 1;
             if since_check < 5 {
@@ -243,7 +371,7 @@ pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tighte
                 break 'levels;
             }
             pts = resample_closed(&pts, vertex_count(new_length, spacing));
-            pts = pts.into_iter().map(|x| local.project(x)).collect();
+            pts = local.project_all(pts);
             if (length - new_length).abs() < p.tolerance * new_length {
                 converged = true;
                 break;
@@ -260,7 +388,7 @@ pub fn tighten(c: &Constraints, loop_points: &[V3], p: &TightenParams) -> Tighte
         // even spacing for the caller: resample once more and project; where
         // the projection spread points apart (round a sharp ridge of S_r), fill in
         let count = vertex_count(closed_length(&pts), p.spacing);
-        pts = resample_closed(&pts, count).into_iter().map(|x| c.project(x)).collect();
+        pts = c.project_all(resample_closed(&pts, count));
         pts = refine(c, pts, 1.5 * p.spacing);
     }
     let length = closed_length(&pts);
