@@ -349,3 +349,21 @@ def test_hand_samples_lie_on_the_finger_axes_and_fill_the_palm():
     across = np.linalg.norm((palm - centre) - along[:, None] * axis, axis=1)
     assert along.min() == pytest.approx(0.0, abs=1e-12) and along.max() == pytest.approx(thickness)
     assert across.max() <= radius + 1e-12
+
+
+def test_the_widest_cone_at_a_point_above_a_plane_is_bounded_by_the_plane_s_edge():
+    """A point 10 mm above a disc of samples (radius 50 mm), cone axis
+    straight up: within a reach of 0.2 m every sample lies below the point,
+    the nearest direction to the axis is towards the disc's rim, so the
+    free cone's half-angle is π/2 + atan(0.01 / 0.05); with a reach of
+    5 mm no sample counts and the cone is the whole sphere (π)."""
+    from cageloop import _core
+    from cageloop.grasp import cone_openings
+
+    radius = np.linspace(0.0, 0.05, 51)
+    angle = np.linspace(0.0, 2 * np.pi, 180, endpoint=False)
+    disc = np.array([[r * math.cos(a), r * math.sin(a), 0.0] for r in radius for a in angle])
+    tree = _core.SampleDistance(disc)
+    point, up = np.array([[0.0, 0.0, 0.01]]), np.array([[0.0, 0.0, 1.0]])
+    assert cone_openings(point, up, tree, 0.2)[0] == pytest.approx(math.pi / 2 + math.atan(0.01 / 0.05))
+    assert cone_openings(point, up, tree, 0.005)[0] == pytest.approx(math.pi)

@@ -90,6 +90,11 @@ class SampleDistance:
         """(m,) metres from points (m, 3) to the nearest sample; with
         `grown` (and uncertainties) to the nearest of the 8 nearest
         samples' balls, distance less uncertainty."""
+    def largest_cosines(self, points: NDArray[np.float64], axes: NDArray[np.float64],
+                        reach: float) -> NDArray[np.float64]:
+        """(k,) per point (k, 3) and unit axis (k, 3): the largest cosine of
+        the angle between the axis and the direction to a sample within
+        `reach` metres, -1 when none is (the widest free cone's cos θ)."""
 
 class Hand:
     """A hand's kinematics (cageloop.gripper.HandModel): `links` lengths per

@@ -267,20 +267,15 @@ def cone_axes(loop: np.ndarray, f: OffsetField, normal: np.ndarray, on_surface_t
     return axes
 
 
-def cone_openings(loop: np.ndarray, axes: np.ndarray, samples: cKDTree, reach: float,
-                  chunk: int = 64) -> np.ndarray:
+def cone_openings(loop: np.ndarray, axes: np.ndarray, samples: "_core.SampleDistance", reach: float) -> np.ndarray:
     """Half-angle θ_p (k,), radians, of the widest cone at each loop point
-    about its axis containing no object sample within `reach` (vectorised
-    over chunks of loop points × all samples)."""
-    pts = samples.data
-    theta = np.full(len(loop), math.pi)
-    for s in range(0, len(loop), chunk):
-        d = pts[None, :, :] - loop[s:s + chunk, None, :]
-        dist = np.linalg.norm(d, axis=2)
-        cos = np.einsum("kij,kj->ki", d, axes[s:s + chunk]) / np.maximum(dist, 1e-300)
-        cos = np.where(dist <= reach, cos, -1.0)
-        theta[s:s + chunk] = np.arccos(np.clip(cos.max(axis=1), -1.0, 1.0))
-    return theta
+    about its axis containing no object sample within `reach`: the arc
+    cosine of the largest cosine between the axis and the direction to a
+    sample that near (π when none is), the samples' k-d tree in the Rust
+    core (:meth:`cageloop._core.SampleDistance.largest_cosines`)."""
+    cosine = samples.largest_cosines(np.ascontiguousarray(loop, dtype=np.float64),
+                                     np.ascontiguousarray(axes, dtype=np.float64), float(reach))
+    return np.arccos(np.clip(cosine, -1.0, 1.0))
 
 
 def hand_frame(loop: np.ndarray, o: np.ndarray, up: np.ndarray, turn: float = 0.0):
@@ -355,7 +350,8 @@ FRAME_TURNS = (-10.0, 10.0, -20.0, 20.0)
 SCENE_TURNS = (45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)
 
 
-def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: cKDTree, distance: ObjectDistance,
+def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: "_core.SampleDistance",
+              distance: ObjectDistance,
               up: np.ndarray, voxel: float, clearance_tolerance: float | None = None,
               penetration_tolerance: float | None = None, candidates: int = 4,
               turns=FRAME_TURNS, scene: Scene = Scene(), scene_turns=SCENE_TURNS) -> Grasp:

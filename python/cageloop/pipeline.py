@@ -29,6 +29,7 @@ import trimesh
 from scipy.spatial import cKDTree
 from threadpoolctl import threadpool_limits
 
+from . import _core
 from .cloud import FindTable, undo_shrinkage
 from .errors import MAX_SEED, CageloopInputError, is_finite_number, is_whole_number
 from .files import compact_json
@@ -1102,12 +1103,12 @@ def grasp_checks(obj: Surface, space: GraspingSpace, r: float) -> tuple:
     loop's hand against, for finger radius r (metres): the k-d tree of the
     object's samples, the :class:`cageloop.grasp.ObjectDistance` to its
     known surface (:func:`known_surface`, grown by
-    :func:`guess_uncertainty` for a cloud) and the k-d tree of about 4000
-    of those points for the cone openings."""
+    :func:`guess_uncertainty` for a cloud) and about 4000 of those points
+    for the cone openings (:class:`cageloop._core.SampleDistance`)."""
     samples = known_surface(obj, space, r)
     seen = cKDTree(obj.points)
     distance = ObjectDistance(samples, obj.mesh, guess_uncertainty(obj, samples, space.spacing, r, seen))
-    return seen, distance, cKDTree(samples[:: max(1, len(samples) // 4000)])
+    return seen, distance, _core.SampleDistance(np.ascontiguousarray(samples[:: max(1, len(samples) // 4000)]))
 
 
 def rank_and_configure(loops: list, obj: Surface, f: OffsetField, space: GraspingSpace, hand: Gripper,

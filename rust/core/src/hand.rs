@@ -220,6 +220,29 @@ impl SampleDistance {
     }
 }
 
+impl SampleDistance {
+    /// The cosine of the narrowest angle between `axis` (unit) and the
+    /// direction from `p` to a sample within `reach` metres, −1 when none is
+    /// that near: cos θ_p of the widest free cone at a loop point
+    /// (`cageloop.grasp.cone_openings`), computed as numpy's einsum did it,
+    /// ((q − p)·axis) / max(‖q − p‖, 1e-300) with the dot product summed
+    /// (x + z) + y, the samples with ‖q − p‖ ≤ reach.
+    pub fn largest_cosine(&self, p: V3, axis: V3, reach: f64) -> f64 {
+        let mut best = -1.0f64;
+        self.tree.visit_near(p, reach, |q| {
+            let d = [q[0] - p[0], q[1] - p[1], q[2] - p[2]];
+            let dist = norm_plain(d);
+            if dist <= reach {
+                let cos = (d[0] * axis[0] + d[2] * axis[2] + d[1] * axis[1]) / dist.max(1e-300);
+                if cos > best {
+                    best = cos;
+                }
+            }
+        });
+        best
+    }
+}
+
 /// The loop in the hand frame as seen by one side's fingers: its branch
 /// leaving o, (x, y) per vertex, from o to half way round.
 pub type Branch = [Vec<[f64; 2]>; 2];
@@ -528,6 +551,19 @@ mod tests {
         let d = SampleDistance::new(&samples, vec![0.0, 0.004]);
         assert!((d.distance([0.09, 0.0, 0.0], true) - 0.006).abs() < 1e-15);
         assert!((d.distance([0.09, 0.0, 0.0], false) - 0.01).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_widest_free_cone_is_bounded_by_the_nearest_direction_to_a_sample() {
+        // samples at 45° and 90° off the axis +z, 0.1 m away, and one straight
+        // ahead but beyond the reach
+        let s = 0.1 / 2f64.sqrt();
+        let samples = vec![[s, 0.0, s], [0.0, 0.1, 0.0], [0.0, 0.0, 0.5]];
+        let d = SampleDistance::new(&samples, vec![]);
+        let cos = d.largest_cosine([0.0; 3], [0.0, 0.0, 1.0], 0.2);
+        assert!((cos - 0.5f64.sqrt()).abs() < 1e-12, "{cos}");
+        assert!((d.largest_cosine([0.0; 3], [0.0, 0.0, 1.0], 0.6) - 1.0).abs() < 1e-12);
+        assert_eq!(d.largest_cosine([0.0; 3], [0.0, 0.0, 1.0], 0.05), -1.0);
     }
 
     #[test]

@@ -167,6 +167,32 @@ impl PointTree {
         false
     }
 
+    /// Call `visit` with every sample that may lie within `reach` of `p`
+    /// (all those that do, and some a little farther: the caller tests the
+    /// distance itself), in no particular order.
+    pub fn visit_near(&self, p: V3, reach: f64, mut visit: impl FnMut(V3)) {
+        if self.nodes.is_empty() || !(reach >= 0.0) {
+            return;
+        }
+        let bound = reach * reach * (1.0 + 1e-9) + 1e-300;
+        let mut stack = Vec::with_capacity(64);
+        stack.push(0usize);
+        while let Some(i) = stack.pop() {
+            let node = &self.nodes[i];
+            if node.distance2(p) > bound {
+                continue;
+            }
+            if node.count > 0 {
+                for &q in &self.points[node.start..node.start + node.count] {
+                    visit(q);
+                }
+            } else {
+                stack.push(node.left);
+                stack.push(node.right);
+            }
+        }
+    }
+
     #[inline]
     fn push_children(&self, node: &Node, p: V3, stack: &mut Vec<usize>) {
         // nearer child last, so it is searched first

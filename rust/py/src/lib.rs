@@ -390,6 +390,26 @@ impl SampleDistance {
         let d: Vec<f64> = py.detach(|| p.iter().map(|&x| self.inner.distance(x, grown)).collect());
         Ok(Array1::from(d).into_pyarray(py))
     }
+
+    /// Per point (k, 3) with its unit axis (k, 3): the largest cosine of
+    /// the angle between the axis and the direction to a sample within
+    /// `reach` metres (−1 when none).
+    fn largest_cosines<'py>(
+        &self,
+        py: Python<'py>,
+        points: PyReadonlyArray2<f64>,
+        axes: PyReadonlyArray2<f64>,
+        reach: f64,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let p = points3(&points, "points")?;
+        let a = points3(&axes, "axes")?;
+        if a.len() != p.len() {
+            return Err(PyValueError::new_err("points and axes differ in length"));
+        }
+        let c: Vec<f64> =
+            py.detach(|| p.iter().zip(&a).map(|(&x, &axis)| self.inner.largest_cosine(x, axis, reach)).collect());
+        Ok(Array1::from(c).into_pyarray(py))
+    }
 }
 
 /// A hand's kinematics (`cageloop.gripper.HandModel`) for the grasp stage.
