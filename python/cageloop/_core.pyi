@@ -45,6 +45,11 @@ def rbf_derivatives(centres: NDArray[np.float64], weights: NDArray[np.float64], 
                                                           NDArray[np.float64]]:
     """(f (m,), gradient (m, 3), Hessian (m, 3, 3)) at points (m, 3)."""
 
+def rbf_gradient(centres: NDArray[np.float64], weights: NDArray[np.float64], poly: NDArray[np.float64],
+                 points: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(f (m,), gradient (m, 3)) at points (m, 3): those of rbf_derivatives,
+    the same numbers, without the Hessian's work."""
+
 def trace_loops(mask: NDArray[np.bool_], origin: NDArray[np.float64], spacing: float, bases: NDArray[np.float64],
                 radius: float, min_value: float, min_separation: float, suppress_radius: float,
                 max_per_base: int) -> TracedLoops:

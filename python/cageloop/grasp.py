@@ -254,7 +254,7 @@ def oriented_plane_normal(points: np.ndarray, up: np.ndarray) -> np.ndarray:
 def cone_axes(loop: np.ndarray, f: OffsetField, normal: np.ndarray, on_surface_tol: float) -> np.ndarray:
     """Outward cone axis (k, 3) per loop point: ∇f/‖∇f‖ on S_r, else the
     Remark's t_p × n oriented away from the loop centre."""
-    values, grad, _ = f.derivatives(loop)
+    values, grad = f.gradient(loop)
     axes = grad / np.maximum(np.linalg.norm(grad, axis=1, keepdims=True), 1e-300)
     tangent = np.roll(loop, -1, axis=0) - np.roll(loop, 1, axis=0)
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-300)

@@ -131,11 +131,17 @@ class OffsetField:
         pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
         return _core.rbf_derivatives(self.centres, self.weights, self.poly, pts)
 
+    def gradient(self, points: np.ndarray):
+        """(f (n,), ∇f (n, 3)) at points (n, 3): those of :meth:`derivatives`
+        without the Hessian."""
+        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        return _core.rbf_gradient(self.centres, self.weights, self.poly, pts)
+
     def project(self, points: np.ndarray, iterations: int = 4) -> np.ndarray:
         """Newton steps along ∇f moving points (n, 3) onto S_r = {f = r}."""
         x = np.array(points, dtype=np.float64).reshape(-1, 3)
         for _ in range(iterations):
-            f, g, _ = self.derivatives(x)
+            f, g = self.gradient(x)
             gg = np.maximum(np.einsum("ij,ij->i", g, g), 1e-18)
             x += ((self.r - f) / gg)[:, None] * g
         return x

@@ -125,6 +125,85 @@ impl Rbf<'_> {
     }
 }
 
+impl Rbf<'_> {
+    /// (f, ∇f) at `LANES` points at once: lane by lane the operations of
+    /// [`Rbf::derivatives`] for f and ∇f in the same order (the Hessian's
+    /// are left out), so the numbers are the same bit for bit.
+    #[inline(always)]
+    fn gradients_inline(&self, x: &[[f64; LANES]; 3]) -> ([f64; LANES], [[f64; LANES]; 3]) {
+        let mut f = [0.0; LANES];
+        let mut g = [[self.poly[1]; LANES], [self.poly[2]; LANES], [self.poly[3]; LANES]];
+        for l in 0..LANES {
+            f[l] = self.poly[0] + self.poly[1] * x[0][l] + self.poly[2] * x[1][l] + self.poly[3] * x[2][l];
+        }
+        for (c, &w) in self.centres.iter().zip(self.weights) {
+            for l in 0..LANES {
+                let d = [x[0][l] - c[0], x[1][l] - c[1], x[2][l] - c[2]];
+                let t = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                f[l] += w * t;
+                // a centre closer than 1e-12 adds nothing to the gradient
+                let near = t < 1e-12;
+                for a in 0..3 {
+                    let term = w * (d[a] / t);
+                    g[a][l] = if near { g[a][l] } else { g[a][l] + term };
+                }
+            }
+        }
+        (f, g)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn gradients_avx2(&self, x: &[[f64; LANES]; 3]) -> ([f64; LANES], [[f64; LANES]; 3]) {
+        self.gradients_inline(x)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn gradients_avx512(&self, x: &[[f64; LANES]; 3]) -> ([f64; LANES], [[f64; LANES]; 3]) {
+        self.gradients_inline(x)
+    }
+
+    /// (f, ∇f) at up to `LANES` points.
+    fn gradients(&self, points: &[V3], f_out: &mut [f64], g_out: &mut [V3]) {
+        let mut x = [[0.0; LANES]; 3];
+        for l in 0..LANES {
+            let p = points.get(l).copied().unwrap_or(points[0]);
+            for a in 0..3 {
+                x[a][l] = p[a];
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        let (f, g) = if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F (checked just above)
+            unsafe { self.gradients_avx512(&x) }
+        } else if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above)
+            unsafe { self.gradients_avx2(&x) }
+        } else {
+            self.gradients_inline(&x)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let (f, g) = self.gradients_inline(&x);
+        for l in 0..points.len() {
+            f_out[l] = f[l];
+            g_out[l] = [g[0][l], g[1][l], g[2][l]];
+        }
+    }
+}
+
+/// f and ∇f (n×3) at every point, in parallel (blocks of [`LANES`] points):
+/// the first two of [`evaluate_derivatives`], the same numbers.
+pub fn evaluate_gradients(rbf: &Rbf, points: &[V3]) -> (Vec<f64>, Vec<V3>) {
+    let mut f = vec![0.0; points.len()];
+    let mut g = vec![[0.0; 3]; points.len()];
+    f.par_chunks_mut(LANES)
+        .zip(g.par_chunks_mut(LANES))
+        .zip(points.par_chunks(LANES))
+        .for_each(|((fo, go), p)| rbf.gradients(p, fo, go));
+    (f, g)
+}
+
 /// f at every point, in parallel (blocks of [`LANES`] points).
 pub fn evaluate(rbf: &Rbf, points: &[V3]) -> Vec<f64> {
     let mut out = vec![0.0; points.len()];
@@ -198,6 +277,31 @@ mod tests {
         let f = evaluate(&rbf, &pts);
         for (p, v) in pts.iter().zip(&f) {
             assert_eq!(v.to_bits(), rbf.value(*p).to_bits());
+        }
+    }
+
+    #[test]
+    fn blocked_gradients_are_those_of_the_derivatives_bit_for_bit() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut c: Vec<V3> = (0..200).map(|_| [next(), next(), next()]).collect();
+        let w: Vec<f64> = (0..200).map(|_| next()).collect();
+        let mut pts: Vec<V3> = (0..101).map(|_| [next(), next(), next()]).collect();
+        pts[7] = c[3]; // on a centre: its term adds nothing to the gradient
+        c[5] = pts[50];
+        let rbf = Rbf { centres: &c, weights: &w, poly: [0.1, 0.2, -0.3, 0.4] };
+        let (f, g) = evaluate_gradients(&rbf, &pts);
+        for (i, p) in pts.iter().enumerate() {
+            let (f1, g1, _) = rbf.derivatives(*p);
+            assert_eq!(f[i].to_bits(), f1.to_bits());
+            for a in 0..3 {
+                assert_eq!(g[i][a].to_bits(), g1[a].to_bits());
+            }
         }
     }
 

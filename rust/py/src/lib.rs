@@ -106,6 +106,20 @@ fn rbf_derivatives<'py>(
     Ok((Array1::from(f).into_pyarray(py), to_array2(&g).into_pyarray(py), hess.into_pyarray(py)))
 }
 
+/// (f (m,), grad (m,3)) at points: the first two of rbf_derivatives.
+#[pyfunction]
+fn rbf_gradient<'py>(
+    py: Python<'py>,
+    centres: PyReadonlyArray2<f64>,
+    weights: PyReadonlyArray1<f64>,
+    poly: PyReadonlyArray1<f64>,
+    points: PyReadonlyArray2<f64>,
+) -> PyResult<(Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray2<f64>>)> {
+    let (c, w, p, x) = rbf_inputs(&centres, &weights, &poly, &points)?;
+    let (f, g) = py.detach(|| rbf::evaluate_gradients(&Rbf { centres: &c, weights: &w, poly: p }, &x));
+    Ok((Array1::from(f).into_pyarray(py), to_array2(&g).into_pyarray(py)))
+}
+
 /// Trace raw p-based loops in the grasping space `mask` (nx,ny,nz bool) from
 /// every base point (b,3). Returns a dict of lists/arrays and counts.
 #[pyfunction]
@@ -603,6 +617,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(palm_points, m)?)?;
     m.add_function(wrap_pyfunction!(rbf_evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(rbf_derivatives, m)?)?;
+    m.add_function(wrap_pyfunction!(rbf_gradient, m)?)?;
     m.add_function(wrap_pyfunction!(trace_loops, m)?)?;
     m.add_function(wrap_pyfunction!(tighten_loops, m)?)?;
     m.add_function(wrap_pyfunction!(merge_loops, m)?)?;
