@@ -88,7 +88,8 @@ class SampleDistance:
     """The object's surface samples (n, 3) for the hand's checks, each with
     an optional uncertainty (n,) metres: how far outside the sample the
     true surface may lie. A k-d tree answers nearest-sample queries with
-    the arithmetic of scipy's cKDTree (the same distances bit for bit)."""
+    the arithmetic of scipy's cKDTree (the same distances bit for bit;
+    +inf, like cKDTree's, without samples)."""
 
     def __init__(self, samples: NDArray[np.float64], uncertainty: NDArray[np.float64] | None = None) -> None: ...
     def distance(self, points: NDArray[np.float64], grown: bool = False) -> NDArray[np.float64]:

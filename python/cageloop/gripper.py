@@ -34,6 +34,7 @@ tool centre point whose pose the plan reports (:mod:`cageloop.ros`).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -451,8 +452,12 @@ class HandModel:
         base first, for flexion `angles` (degrees, per link, relative;
         missing links 0). Each link turns by its angle from the one before,
         in the plane of :meth:`closing_direction` and −x."""
-        return self.core.finger_points(self.g.finger_layout.index(finger), float(spread),
-                                       [float(a) for a in angles])
+        angles = [float(a) for a in angles]
+        if finger in self.g.finger_layout:
+            return self.core.finger_points(self.g.finger_layout.index(finger), float(spread), angles)
+        # a finger of no layout of this hand: the same kinematics on its own
+        alone = core_hand(dataclasses.replace(self.g, finger_layout=(finger,)))
+        return alone.finger_points(0, float(spread), angles)
 
     def capsules(self, pose: HandPose, frame: np.ndarray | None = None) -> list:
         """Finger capsules [(a (3,), b (3,), radius)], world frame when a 4×4

@@ -385,9 +385,6 @@ impl SampleDistance {
         if !u.is_empty() && u.len() != s.len() {
             return Err(PyValueError::new_err("uncertainty must have one entry per sample"));
         }
-        if s.is_empty() {
-            return Err(PyValueError::new_err("a sample distance needs at least one sample"));
-        }
         Ok(SampleDistance { inner: CoreSampleDistance::new(&s, u) })
     }
 
