@@ -17,8 +17,9 @@ see the same drift of a shared machine; its in-process total
 port's file, or with ``--no-baseline``, the port is not run and the table
 says so. The table reports medians (machines are noisy), the min–max
 range of the end-to-end time, the ratios of the medians, and the peak
-resident memory of this process and of the largest port process; nothing
-is asserted about time limits. Progress goes to stderr, the table to stdout.
+resident memory of the benchmark's process after each case (cases in the
+order given) and of the largest port run; nothing is asserted about time
+limits. Progress goes to stderr, the table to stdout.
 """
 
 from __future__ import annotations
@@ -27,7 +28,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import shlex
 import statistics
 import subprocess
@@ -139,9 +139,18 @@ def port_mesh(case: dict, folder: Path) -> tuple:
 
 def port_command(mesh: Path, size: float, finger_radius: float, resolution: int, port: Path = SCIPY_PORT) -> list:
     """The command that runs the port's main() on one case (its other
-    settings are its defaults: finger length 0.12 m, 500 base points)."""
-    code = (f"import sys; sys.path.insert(0, {str(port.parent)!r}); import scipy_port; "
-            f"scipy_port.main({str(mesh)!r}, size={size!r}, r={finger_radius!r}, res={resolution!r})")
+    settings are its defaults: finger length 0.12 m, 500 base points), then
+    prints the process's peak resident memory as :func:`peak_memory_kib`
+    reads it, on stderr (nothing where /proc is absent)."""
+    code = "\n".join([
+        f"import sys; sys.path.insert(0, {str(port.parent)!r}); import scipy_port",
+        f"scipy_port.main({str(mesh)!r}, size={size!r}, r={finger_radius!r}, res={resolution!r})",
+        "try:",
+        "    peak = [l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM:')]",
+        "    print('peak_kib', *peak, file=sys.stderr)",
+        "except OSError:",
+        "    pass",
+    ])
     return [sys.executable, "-c", code]
 
 
@@ -154,13 +163,29 @@ def port_seconds(output: str) -> float:
     return float(json.loads(lines[-1])["t_total"])
 
 
-def run_port(command: list) -> float:
-    """Run the port once; its in-process total in seconds."""
+def peak_memory_kib() -> int | None:
+    """This process's peak resident memory in KiB (VmHWM of
+    /proc/self/status, Linux), or None. Not getrusage: a child started by
+    a large process reports that process's peak as its own."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def run_port(command: list) -> tuple:
+    """Run the port once: (its in-process total in seconds, its peak
+    resident memory in KiB or None)."""
     done = subprocess.run(command, capture_output=True, text=True, timeout=3600,
                           env={**os.environ, "PYTHONWARNINGS": "ignore"})
     if done.returncode != 0:
         raise RuntimeError(f"the scipy port failed ({done.returncode}): {done.stderr.strip()[-500:]}")
-    return port_seconds(done.stdout)
+    peak = [line.split()[1] for line in done.stderr.splitlines() if line.startswith("peak_kib ")]
+    return port_seconds(done.stdout), (int(peak[-1]) if peak and peak[-1].isdigit() else None)
 
 
 def run_case(name: str, repeats: int | None, baseline: bool, folder: Path) -> dict:
@@ -175,15 +200,20 @@ def run_case(name: str, repeats: int | None, baseline: bool, folder: Path) -> di
                                case["resolution"])
     print(f"{name}: warm-up", file=sys.stderr, flush=True)
     run_once(case)
-    plans, port = [], []
+    plans, port, port_memory = [], [], []
     for i in range(n):
         plans.append(run_once(case))
         line = f"{name}: run {i + 1}/{n} {plans[-1].total_seconds:.2f} s"
         if command:
-            port.append(run_port(command))
-            line += f", scipy port {port[-1]:.2f} s"
+            seconds, memory = run_port(command)
+            port.append(seconds)
+            port_memory.append(memory)
+            line += f", scipy port {seconds:.2f} s"
         print(line, file=sys.stderr, flush=True)
-    return summarise(name, plans, port)
+    summary = summarise(name, plans, port)
+    summary["memory"] = peak_memory_kib()
+    summary["port_memory"] = max((m for m in port_memory if m is not None), default=None)
+    return summary
 
 
 def summarise(name: str, plans: list, port: list = ()) -> dict:
@@ -223,6 +253,8 @@ def table_rows(results: list) -> tuple[list, list]:
                                                 if r["port_range"] else "–" for r in results])
     rows.append(["port ÷ cageloop end to end"] + [times(r["ratio"]) for r in results])
     rows.append(["port ÷ cageloop stages 1–8"] + [times(r["loops_ratio"]) for r in results])
+    rows.append(["peak memory, cageloop process so far (MiB)"] + [mebibytes(r.get("memory")) for r in results])
+    rows.append(["peak memory, scipy port (MiB)"] + [mebibytes(r.get("port_memory")) for r in results])
     for key, label in (("voxels", "voxels in G_r"), ("bases_used", "base points used"),
                        ("raw_loops", "raw loops"), ("loops", "final loops")):
         rows.append([label] + [str(r[key]) for r in results])
@@ -232,6 +264,11 @@ def table_rows(results: list) -> tuple[list, list]:
 def seconds(value: float) -> str:
     """A stage time for the table; '–' for a stage the case does not run."""
     return "–" if np.isnan(value) else f"{value:.3f}"
+
+
+def mebibytes(kib) -> str:
+    """Memory for the table, MiB; '–' when not measured."""
+    return "–" if kib is None else f"{kib / 1024:.0f}"
 
 
 def times(value: float) -> str:
@@ -281,15 +318,6 @@ def faster(ratio: float) -> str:
     return f"{ratio:.1f}× faster" if ratio >= 1 else f"{1 / ratio:.1f}× slower"
 
 
-def peak_memory_line(ran_port: bool) -> str:
-    """Peak resident memory of this process and of the largest port run."""
-    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    line = f"Peak resident memory: this process (cageloop) {own:.0f} MiB"
-    if ran_port:
-        line += f", the largest scipy port process {resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024:.0f} MiB"
-    return line + "."
-
-
 def library_versions() -> str:
     """'cageloop 0.1.0, numpy 2.4.6, ...' and Python's version."""
     out = [f"cageloop {cageloop.__version__}"]
@@ -337,7 +365,6 @@ def main(argv=None) -> int:
     print()
     for line in comparison_lines(results, missing):
         print(line)
-    print(peak_memory_line(not missing))
     print(machine_line(load_before, load_average()))
     command = " ".join(["python", "benchmarks/plan.py", *map(shlex.quote, sys.argv[1:] if argv is None else argv)])
     print(f"Recorded at {commit()} on {date.today().isoformat()}: {library_versions()}; `{command}`.")
