@@ -2,6 +2,10 @@
 
 import sys
 
-from .cli.main import main
+from .cli.interrupt import install
+
+install()  # before the heavy imports: a Ctrl-C during start-up ends the command too
+
+from .cli.main import main  # noqa: E402
 
 sys.exit(main())

@@ -41,6 +41,7 @@ from ..core.errors import CageloopInputError, is_whole_number
 from ..io.files import write_atomically, write_stdout
 from ..planner.gripper import GRIPPER_MAP_HELP, Gripper, gripper_help
 from ..planner.hands import load_gripper
+from .interrupt import forget, on_interrupt
 
 # The planner (and trimesh, scipy) load when a batch runs, not when the CLI
 # builds its parser: `cageloop --help` stays quick.
@@ -377,6 +378,7 @@ def ray_backend(ray, jobs: list, kwargs: dict, options: BatchOptions):
         if local:
             raise CageloopInputError(f"cannot start Ray here: {exc} (--backend process plans without it)") from None
         raise CageloopInputError(f"cannot reach a Ray cluster at '{options.address}': {exc}") from None
+    on_interrupt(ray.shutdown)  # a local Ray's processes go with the command, also on Ctrl-C
     try:
         if not local:
             workers = cluster_workers(ray, options.workers, len(jobs))
@@ -385,6 +387,7 @@ def ray_backend(ray, jobs: list, kwargs: dict, options: BatchOptions):
         actor = ray.remote(num_cpus=1)(Planner)
         yield _dispatch(ray, lambda: actor.remote(threads), workers, jobs, kwargs)
     finally:
+        forget(ray.shutdown)
         ray.shutdown()
 
 

@@ -6,9 +6,10 @@ PLAN.json`` (:mod:`cageloop.cli.view`), ``cageloop scan MESH --out CLOUD``
 
 Exit status: 0 on success (also when no loop fits the hand: then ``loops``
 is empty and ``message`` says why), 2 with one line on stderr for bad input
-or options, 1 for an internal error, 130 when interrupted, 141 when the
-reader of standard output closed it early. Output files are
-written whole or not at all.
+or options, 1 for an internal error, 130 when interrupted (Ctrl-C), 143
+when terminated (SIGTERM), 141 when the reader of standard output closed
+it early. Output files are written whole or not at all, also when a signal
+ends the command (:mod:`cageloop.cli.interrupt`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from .. import __version__
 from ..core.errors import CageloopInputError
 from ..io.files import check_outputs, check_picture_targets, write_atomically, write_stdout
 from .batch import add_batch_command
+from .interrupt import install
 from ..planner.gripper import GRIPPER_MAP_HELP, gripper_help
 from ..planner.hands import load_gripper
 from .serve import add_serve_command
@@ -325,6 +327,13 @@ def run_scan(args) -> int:
         print(f"cageloop: {len(result.points)} points from {views} ({counts}){table}, "
               f"written to {args.out}", file=sys.stderr)
     return 0
+
+
+def run() -> None:
+    """The ``cageloop`` console script: :func:`main` with Ctrl-C and
+    SIGTERM ending it at once (:mod:`cageloop.cli.interrupt`)."""
+    install()
+    sys.exit(main())
 
 
 def main(argv=None) -> int:

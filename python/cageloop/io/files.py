@@ -125,6 +125,17 @@ def _same_file(a, b) -> bool:
         return False
 
 
+#: Temporary files being written by :func:`write_atomically` right now.
+_PENDING: set = set()
+
+
+def remove_pending() -> None:
+    """Remove the temporary files of the outputs being written, so that a
+    process ended mid-write (:mod:`cageloop.cli.interrupt`) leaves none."""
+    for tmp in list(_PENDING):
+        Path(tmp).unlink(missing_ok=True)
+
+
 def write_atomically(path: str, text: str | bytes) -> None:
     """Write `text` (str, or bytes such as a PNG) to `path` via a temporary
     file in the same folder; a symbolic link is followed (its target is
@@ -141,6 +152,7 @@ def write_atomically(path: str, text: str | bytes) -> None:
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".tmp")
     except OSError as exc:
         raise CageloopInputError(f"cannot write '{path}': {exc.strerror or exc}") from None
+    _PENDING.add(tmp)
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode of a new file
         with os.fdopen(fd, "wb" if isinstance(text, bytes) else "w") as out:
@@ -152,6 +164,8 @@ def write_atomically(path: str, text: str | bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    finally:
+        _PENDING.discard(tmp)
 
 
 def _umask() -> int:
