@@ -2,25 +2,15 @@
 verdicts on the torus, its tuning options in a run, and a clearance that
 keeps Fertility's best loop under noise."""
 
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
 import trimesh
 
 from cageloop.core.topology import circle
 
-NOISE_SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "noise.py"
 
 
-@pytest.fixture(scope="module")
-def noise_bench():
-    """benchmarks/noise.py as a module."""
-    spec = importlib.util.spec_from_file_location("noise_bench", NOISE_SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_the_torus_best_loop_is_the_same_meridian_for_every_seed(noise_bench):

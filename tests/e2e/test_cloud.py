@@ -13,20 +13,8 @@ from cageloop.io.clouds import Cloud, write_cloud
 from cageloop.io.meshes import load_mesh
 from cageloop.io.shapes import torus
 from cageloop.planner.ranking import DEFAULT_WEIGHTS, NOISY_CLOUD_WEIGHTS
+from conftest import torus_cloud
 
-
-def torus_cloud(count=4000, seed=0, noise=0.0, core=0.05, tube=0.02):
-    """Area-uniform samples of a torus about z (by default the default
-    torus, core radius 0.05, tube 0.02) with their exact outward normals,
-    optionally with isotropic Gaussian noise (m)."""
-    rng = np.random.default_rng(seed)
-    # rejection sampling of the torus parametrisation for uniform area
-    u, v = rng.uniform(0, 2 * np.pi, (2, 4 * count))
-    keep = rng.uniform(0, 1, 4 * count) < (core + tube * np.cos(v)) / (core + tube)
-    u, v = u[keep][:count], v[keep][:count]
-    normals = np.column_stack([np.cos(v) * np.cos(u), np.cos(v) * np.sin(u), np.sin(v)])
-    points = np.column_stack([np.cos(u) * core, np.sin(u) * core, np.zeros_like(u)]) + tube * normals
-    return points + noise * rng.standard_normal(points.shape), normals
 
 
 # ---------------------------------------------------------------- normals

@@ -2,36 +2,25 @@
 through cageloop batch gives rows with every metric, measured in the plan's
 world frame."""
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "dataset.py"
 
 
-@pytest.fixture(scope="module")
-def bench():
-    """benchmarks/dataset.py as a module."""
-    spec = importlib.util.spec_from_file_location("dataset_bench", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
 
 
-def test_a_tiny_run_plans_through_batch_and_gives_rows_with_every_metric(bench, tmp_path):
+def test_a_tiny_run_plans_through_batch_and_gives_rows_with_every_metric(dataset_bench, tmp_path):
     rows_file = tmp_path / "rows.jsonl"
     markdown = tmp_path / "dataset.md"
     out = tmp_path / "dataset"
     args = ["--families", "torus", "blob", "--sizes", "0.15", "--resolution", "24", "--jobs", "1",
             "--backend", "process", "--out", str(out),
             "--rows", str(rows_file), "--markdown", str(markdown), "--only", "torus-04-a0.34", "blob-00-noisy"]
-    assert bench.main(args) == 0
+    assert dataset_bench.main(args) == 0
     # the batch's files: one turned mesh per object, one plan per object and size, its summary
     meshes = sorted(p.name for p in (out / "meshes").glob("*.obj"))
     assert meshes == ["blob-00-noisy.obj", "torus-04-a0.34.obj"]
@@ -48,7 +37,7 @@ def test_a_tiny_run_plans_through_batch_and_gives_rows_with_every_metric(bench, 
         doc = json.loads(Path(row["plan_file"]).read_text())
         assert doc["input"]["source"] == str((out / "meshes" / f"{row['object']}.obj").resolve())
         # the exact mesh in the plan's world frame stands on the plan's table
-        truth, _ = bench.world_truth(Path(doc["input"]["source"]), doc)
+        truth, _ = dataset_bench.world_truth(Path(doc["input"]["source"]), doc)
         normal, offset = np.asarray(row["support"][:3]), row["support"][3]
         assert (truth.vertices @ normal - offset).min() == pytest.approx(0.0, abs=1e-6)  # n·x = d
         for loop, planned in zip(row["loops"], doc["loops"]):
@@ -63,6 +52,6 @@ def test_a_tiny_run_plans_through_batch_and_gives_rows_with_every_metric(bench, 
     assert "| **total** |" in text and "Command:" in text and "commit" in text
     # --resume keeps the rows and measures nothing new; the batch plans nothing new
     before = {p.name: p.stat().st_mtime_ns for p in plans.glob("*.json")}
-    assert bench.main(args + ["--resume"]) == 0
+    assert dataset_bench.main(args + ["--resume"]) == 0
     assert len(rows_file.read_text().splitlines()) == 2
     assert {p.name: p.stat().st_mtime_ns for p in plans.glob("*.json")} == before

@@ -3,7 +3,6 @@
 plan of a benchmark takes."""
 
 import ast
-import importlib.util
 import math
 from pathlib import Path
 
@@ -13,17 +12,10 @@ import trimesh
 
 from cageloop.core.topology import circle
 from cageloop.io.shapes import torus
+from conftest import BENCHMARKS
 
-NOISE_SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "noise.py"
 
 
-@pytest.fixture(scope="module")
-def noise_bench():
-    """benchmarks/noise.py as a module."""
-    spec = importlib.util.spec_from_file_location("noise_bench", NOISE_SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_a_meridian_loop_wraps_the_tube_of_a_torus(noise_bench):
@@ -90,7 +82,7 @@ def plan_calls_without_tuning(path: Path) -> list:
 
 @pytest.mark.parametrize("script", ["noise.py", "grasp_success.py"])
 def test_every_plan_of_a_benchmark_takes_its_tuning(script):
-    assert plan_calls_without_tuning(NOISE_SCRIPT.with_name(script)) == []
+    assert plan_calls_without_tuning(BENCHMARKS / script) == []
 
 
 def test_tables_name_the_library_versions_they_were_measured_with(noise_bench):
@@ -136,14 +128,6 @@ def test_perturbed_meshes_move_along_their_normals_by_the_rms_asked(noise_bench)
     assert np.abs(along[a] - along[b]).mean() < 0.2 * 0.0005
 
 
-@pytest.fixture(scope="module")
-def plan_bench():
-    """benchmarks/plan.py as a module."""
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "plan.py"
-    spec = importlib.util.spec_from_file_location("plan_bench", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_the_plan_benchmark_reads_the_port_s_total_from_its_last_line(plan_bench):
