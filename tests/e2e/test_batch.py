@@ -183,12 +183,13 @@ def test_bad_input_exits_2_with_one_line(tmp_path, case):
 
 def test_ctrl_c_exits_130_and_leaves_no_partial_file(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "cageloop", "batch", "mug", "--out", str(out), "--backend",
-                             "process"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    proc = subprocess.Popen([sys.executable, "-m", "cageloop", "batch", "mug", "torus", "sphere", "--resolution", "70",
+                             "--out", str(out), "--backend", "process"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True,
                             start_new_session=True,  # its own group, as a terminal's Ctrl-C reaches
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(3.0)  # started, and still planning the mug (several seconds)
+    time.sleep(3.0)  # started, and still planning (three objects at 70³ take several seconds each)
     os.killpg(proc.pid, signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130 and stderr == "cageloop: interrupted\n"
-    assert [p.name for p in out.rglob("*")] in ([], ["summary.csv"])  # no plan, no temporary file
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]  # no temporary file

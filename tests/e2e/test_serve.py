@@ -517,11 +517,11 @@ def test_more_points_than_the_limit_answer_422(limited, tmp_path):
 
 @needs_serve
 def test_a_full_queue_answers_503_and_a_plan_past_the_timeout_504(limited):
-    """One worker, no queue, 5 s: a slow plan (the sphere at resolution
-    80, about 14 s) holds the worker, a second request meanwhile answers
+    """One worker, no queue, 5 s: a slow plan (the free-floating sphere at
+    resolution 115, about 8 s) holds the worker, a second request meanwhile answers
     503 with Retry-After, and the slow one answers 504 at 5 s; its worker
     is killed and replaced, and the next plan is served."""
-    slow = {"shape": "sphere", "options": {"resolution": 80}}
+    slow = {"shape": "sphere", "options": {"resolution": 115, "up": "none"}}
     first = {}
 
     def send():
@@ -559,7 +559,7 @@ def test_a_full_queue_answers_503_and_a_plan_past_the_timeout_504(limited):
 def test_a_worker_that_dies_while_planning_answers_500_and_is_replaced(limited):
     first = {}
     thread = threading.Thread(target=lambda: first.update(answer=limited.post_json(
-        {"shape": "sphere", "options": {"resolution": 80}})))
+        {"shape": "sphere", "options": {"resolution": 115, "up": "none"}})))
     thread.start()
     end = time.monotonic() + 10
     while limited.get("/health")[1]["busy"] != 1:

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-COMMAND = [sys.executable, "-m", "cageloop", "plan", "mug", "--gripper", "bh8-282"]
+COMMAND = [sys.executable, "-m", "cageloop", "plan", "mug", "--gripper", "bh8-282", "--resolution", "80"]  # several seconds
 #: seconds after the start at which the signal is sent: during the imports,
 #: during the load and fit, during the loop search
 DELAYS = (0.4, 1.2, 2.0)

@@ -41,7 +41,7 @@ from ..core.errors import CageloopInputError, is_whole_number
 from ..io.files import write_atomically, write_stdout
 from ..planner.gripper import GRIPPER_MAP_HELP, Gripper, gripper_help
 from ..planner.hands import load_gripper
-from .interrupt import forget, on_interrupt
+from .interrupt import forget, on_interrupt, raising_keyboard_interrupt
 
 # The planner (and trimesh, scipy) load when a batch runs, not when the CLI
 # builds its parser: `cageloop --help` stays quick.
@@ -462,16 +462,17 @@ def process_backend(jobs: list, kwargs: dict, options: BatchOptions):
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
                                initializer=init_worker, initargs=(max(1, cores() // workers), True))
     try:
-        futures = {pool.submit(plan_one, job.source, kwargs): job for job in jobs}
+        with raising_keyboard_interrupt():  # stop_pool ends the workers, then 130
+            futures = {pool.submit(plan_one, job.source, kwargs): job for job in jobs}
 
-        def results():
-            for future in as_completed(futures):
-                try:
-                    yield futures[future], future.result()
-                except Exception as exc:  # BrokenProcessPool: a worker died, and with it the pool
-                    yield futures[future], Outcome(None, f"worker lost: {type(exc).__name__}: {exc}", 0.0)
+            def results():
+                for future in as_completed(futures):
+                    try:
+                        yield futures[future], future.result()
+                    except Exception as exc:  # BrokenProcessPool: a worker died, and with it the pool
+                        yield futures[future], Outcome(None, f"worker lost: {type(exc).__name__}: {exc}", 0.0)
 
-        yield results()
+            yield results()
         pool.shutdown()
     except BaseException:
         stop_pool(pool)
