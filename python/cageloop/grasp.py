@@ -351,8 +351,7 @@ SCENE_TURNS = (45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)
 
 
 def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: "_core.SampleDistance",
-              distance: ObjectDistance,
-              up: np.ndarray, voxel: float, clearance_tolerance: float | None = None,
+              distance: ObjectDistance, up: np.ndarray, voxel: float, clearance_tolerance: float | None = None,
               penetration_tolerance: float | None = None, candidates: int = 4,
               turns=FRAME_TURNS, scene: Scene = Scene(), scene_turns=SCENE_TURNS) -> Grasp:
     """The §V-B configuration of one loop (k, 3) and its interference check.
