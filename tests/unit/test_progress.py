@@ -19,17 +19,14 @@ def test_notes_are_written_on_a_terminal_only():
     assert piped.getvalue() == ""
 
 
-def test_a_stage_run_twice_counts_both_runs(monkeypatch):
+def test_a_stage_run_twice_counts_both_runs():
     """A scan planned again without its extra clearance runs its stages
     twice; the plan's timings add both runs (each stage here takes one
     tick of a clock that advances by one second per reading)."""
     import itertools
 
-    from cageloop.core import progress
-
     clock = itertools.count()
-    monkeypatch.setattr(progress.time, "perf_counter", lambda: float(next(clock)))
-    prog = Progress(False)
+    prog = Progress(False, clock=lambda: float(next(clock)))
     for _ in range(2):
         with prog.stage("offset surface"):
             pass

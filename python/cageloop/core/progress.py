@@ -12,11 +12,13 @@ from tqdm import tqdm
 class Progress:
     """Stage timer and optional progress bar.
 
-    ``timings`` collects seconds per stage whether or not anything is shown.
-    Bars are drawn only on a terminal, so logs and pipes stay clean.
+    ``timings`` collects seconds per stage whether or not anything is shown,
+    read from `clock` (seconds, ``time.perf_counter`` by default). Bars are
+    drawn only on a terminal, so logs and pipes stay clean.
     """
 
-    def __init__(self, enabled: bool = False, stream=None):
+    def __init__(self, enabled: bool = False, stream=None, clock=time.perf_counter):
+        self.clock = clock
         self.stream = stream or sys.stderr
         self.enabled = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
         self.timings: dict = {}
@@ -25,7 +27,7 @@ class Progress:
     @contextmanager
     def stage(self, name: str, total: int | None = None):
         """Time a stage; with `total`, show a bar advanced by :meth:`update`."""
-        start = time.perf_counter()
+        start = self.clock()
         if self.enabled:
             self._bar = tqdm(total=total, desc=f"{name:<16}", file=self.stream, leave=False,
                              bar_format="{desc} {bar} {n_fmt}/{total_fmt} [{elapsed}]" if total else "{desc} [{elapsed}]")
@@ -33,7 +35,7 @@ class Progress:
             yield self
         finally:
             # a stage run twice (a scan planned again without its extra clearance) counts both runs
-            self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - start
+            self.timings[name] = self.timings.get(name, 0.0) + self.clock() - start
             if self._bar is not None:
                 self._bar.close()
                 self._bar = None
