@@ -329,15 +329,22 @@ def test_a_plan_of_a_scanned_cloud_uploaded_as_a_ply_file(server, tmp_path):
 
 @needs_serve
 def test_the_python_client_of_docs_serve_md_runs(server, tmp_path):
-    """The page's client, pointed at the test's server, prints the best
-    grasp's PoseStamped and JointState contents."""
+    """The page's client, pointed at the test's server, plans the bundled
+    mug and the mug's two-camera scan (written as the page says) and
+    prints each best grasp's PoseStamped and JointState contents."""
     page = (ROOT / "docs" / "serve.md").read_text(encoding="utf-8")
     code = re.search(r"^```python\n(.*?)^```", page, re.S | re.M).group(1)
-    assert "http://127.0.0.1:8000" in code and len(code.strip().splitlines()) <= 15
+    assert "http://127.0.0.1:8000" in code and len(code.strip().splitlines()) <= 20
     code = code.replace("http://127.0.0.1:8000", f"http://127.0.0.1:{server.port}")
+    scan = subprocess.run([sys.executable, "-m", "cageloop", "scan", "mug", "--table", "0", "--out", "mug-scan.xyz",
+                           "--quiet"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert scan.returncode == 0, scan.stderr
     done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert "'frame_id': 'base_link'" in done.stdout and "'position'" in done.stdout and "'name'" in done.stdout
+    lines = done.stdout.splitlines()
+    assert len(lines) == 2
+    for line in lines:
+        assert "'frame_id': 'base_link'" in line and "'position'" in line and "'name'" in line
 
 
 @needs_serve
