@@ -378,18 +378,20 @@ def configure(loop: np.ndarray, f: OffsetField, hand: Gripper, samples: "_core.S
     if idle is not None:
         return idle
     closing_only = [g.origin_index for g in tried if g.checks.get("approach_clear")]
-    for turn in turns:
-        for index in closing_only:
-            grasp = at(index, turn)
-            if grasp.feasible:
-                return grasp
     blocked = [g.origin_index for g in tried if g.checks.get("only_way_in")]
-    for turn in scene_turns:
-        for index in blocked:
+    turned = first_feasible(at, closing_only, turns) or first_feasible(at, blocked, scene_turns)
+    return turned or tried[0]
+
+
+def first_feasible(at, indices: list, turns) -> Grasp | None:
+    """The first feasible ``at(index, turn)`` over `turns` (degrees, outer)
+    and `indices` (loop points, inner), or None."""
+    for turn in turns:
+        for index in indices:
             grasp = at(index, turn)
             if grasp.feasible:
                 return grasp
-    return tried[0]
+    return None
 
 
 def origin_candidates(loop: np.ndarray, theta: np.ndarray, count: int) -> list:
