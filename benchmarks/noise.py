@@ -137,6 +137,9 @@ from cageloop.planner.pipeline import Tuning
 from cageloop.sim.scan import scan_mesh
 from cageloop.stages.loops import LoopParams
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import provenance  # noqa: E402  (benchmarks/provenance.py, beside this script)
+
 MODELS_DIR = Path(__file__).resolve().parents[2] / "shared" / "models"
 SHARED = ["fertility", "kitten", "yoga", "tweezers", "tucano"]
 LEVELS = [0.01, 0.03, 0.05, 0.07]
@@ -404,19 +407,9 @@ MEASURED_WITH = ("numpy", "scipy", "trimesh", "mujoco", "coacd")
 
 
 def library_versions(names=MEASURED_WITH) -> str:
-    """The installed versions of the distributions `names`, as
-    "numpy 2.4.6, scipy 1.17.1, …" ("not installed" for a missing one): a
-    table is only reproducible with the libraries it was measured with
-    (Table I moved when a fresh machine installed newer ones)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    def one(name):
-        try:
-            return f"{name} {version(name)}"
-        except PackageNotFoundError:
-            return f"{name} not installed"
-
-    return ", ".join(one(n) for n in names)
+    """:func:`provenance.library_versions` of `names` (Table I moved when a
+    fresh machine installed newer libraries)."""
+    return provenance.library_versions(names)
 
 
 def print_table(rows, markdown: bool) -> None:

@@ -34,7 +34,6 @@ import subprocess
 import sys
 import tempfile
 from datetime import date
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +41,7 @@ import numpy as np
 import cageloop
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from provenance import commit  # benchmarks/provenance.py, beside this script  # noqa: E402
+from provenance import commit, library_versions as versions_of  # benchmarks/provenance.py, beside this script  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 FERTILITY = SHARED / "models" / "fertility.obj"
@@ -320,13 +319,7 @@ def faster(ratio: float) -> str:
 
 def library_versions() -> str:
     """'cageloop 0.1.0, numpy 2.4.6, ...' and Python's version."""
-    out = [f"cageloop {cageloop.__version__}"]
-    for name in LIBRARIES:
-        try:
-            out.append(f"{name} {version(name)}")
-        except PackageNotFoundError:
-            out.append(f"{name} (not installed)")
-    return ", ".join(out) + f", Python {platform.python_version()}"
+    return f"cageloop {cageloop.__version__}, {versions_of(LIBRARIES)}, Python {platform.python_version()}"
 
 
 def env_flag(name: str) -> str:

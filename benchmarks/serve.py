@@ -30,10 +30,9 @@ import time
 import uuid
 from concurrent.futures import ThreadPoolExecutor
 from datetime import date
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-from provenance import commit  # benchmarks/provenance.py, beside this script
+from provenance import commit, library_versions as versions_of  # benchmarks/provenance.py, beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 START_SECONDS = 300
@@ -128,13 +127,7 @@ def library_versions() -> str:
     sys.path.insert(0, str(ROOT / "python"))
     import cageloop
 
-    out = [f"cageloop {cageloop.__version__}"]
-    for name in LIBRARIES:
-        try:
-            out.append(f"{name} {version(name)}")
-        except PackageNotFoundError:
-            out.append(f"{name} (not installed)")
-    return ", ".join(out)
+    return f"cageloop {cageloop.__version__}, {versions_of(LIBRARIES)}"
 
 
 def main(argv=None) -> int:

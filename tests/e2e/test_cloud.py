@@ -235,20 +235,6 @@ def test_plan_on_a_cloud_file_through_the_cli(tmp_path):
     assert round(abs(linking_number(best, circle([0, 0, 0], [0, 0, 1], 0.05, 400)))) == 1
 
 
-# ---------------------------------------------------------------- bad input
-
-def _points(n=500, seed=0):
-    return torus_cloud(n, seed)[0]
-
-
-_nan = _points()
-_nan[7, 1] = np.nan
-_inf = _points()
-_inf[3, 0] = np.inf
-_zero_normals = torus_cloud(500)[1]
-_zero_normals[10] = 0.0
-
-
 def other_warnings(warnings: list) -> list:
     """The warnings besides the one every cloud without normals or view
     points gets (:func:`cageloop.planner.pipeline.orientation_warnings`)."""
