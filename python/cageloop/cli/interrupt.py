@@ -2,9 +2,10 @@
 
 Python's own SIGINT handling raises KeyboardInterrupt in the main thread,
 which a library may catch (trimesh's optional imports catch every
-exception, so a Ctrl-C during start-up was lost and the command ran to its
-end) and which waits for whatever the main thread is doing. The handler
-installed here does not raise: it removes the temporary files of any
+exception: a Ctrl-C during start-up would be lost and the command would run
+to its end) and which waits for whatever the main thread is doing. The
+handler installed here does not raise (except inside
+:func:`raising_keyboard_interrupt`): it removes the temporary files of any
 output being written (:func:`cageloop.io.files.remove_pending`), kills the
 worker processes this process started (a batch's or simulate's pool, which
 would otherwise go on planning and hold the command's output pipes open),
